@@ -1,0 +1,17 @@
+"""danceanyway: music in, beat-aligned 3D dance out (DanceAnyWay, AAAI'24).
+
+The core (skeleton, audio, data, metrics) imports without torch; ``generate`` and the models
+load torch lazily.
+"""
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__", "generate", "Dance"]
+
+
+def __getattr__(name):  # lazy: keep `import danceanyway` light
+    if name in ("generate", "Dance"):
+        from . import pipeline
+
+        return getattr(pipeline, name)
+    raise AttributeError(f"module 'danceanyway' has no attribute {name!r}")

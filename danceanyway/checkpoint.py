@@ -1,0 +1,68 @@
+"""Checkpoint files: plain dicts of tensors, written atomically, read with ``weights_only=True``.
+
+A checkpoint never holds pickled Python objects, so ``torch.load(path, weights_only=True)``
+reads it and a file from an untrusted source cannot run code. Every file carries
+``format`` / ``format_version`` so an incompatible or foreign file is refused with a clear
+:class:`CheckpointError` instead of a KeyError deep inside ``load_state_dict``.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .errors import CheckpointError
+from .io import atomic_write_bytes
+
+FORMAT = "danceanyway"
+FORMAT_VERSION = 1
+
+
+def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any]) -> Path:
+    """Write ``payload`` (plain dicts, lists, numbers, strings, tensors) to ``path`` atomically.
+
+    ``format``, ``format_version`` and ``package_version`` are added.
+    """
+    import torch
+
+    payload = dict(payload)
+    payload.setdefault("format", FORMAT)
+    payload.setdefault("format_version", FORMAT_VERSION)
+    payload.setdefault("package_version", __version__)
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def load_checkpoint(path: str | os.PathLike, *, map_location: Any = "cpu",
+                    require: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Read a checkpoint written by :func:`save_checkpoint`.
+
+    Raises :class:`CheckpointError` naming the file if it is missing, unreadable, truncated, not
+    a danceanyway checkpoint, of a newer format, or lacks any key in ``require``.
+    """
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: checkpoint not found")
+    try:
+        payload = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:  # torch raises many types for corrupt files
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CheckpointError(f"{path}: not a readable checkpoint ({reason[:160]})") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not a danceanyway checkpoint")
+    version = payload.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise CheckpointError(
+            f"{path}: checkpoint format version {version!r} is newer than this package supports "
+            f"({FORMAT_VERSION}); upgrade danceanyway"
+        )
+    missing = [key for key in require if key not in payload]
+    if missing:
+        raise CheckpointError(f"{path}: checkpoint lacks {missing}")
+    return payload
