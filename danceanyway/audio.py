@@ -1,0 +1,505 @@
+"""Audio in, motion-rate features out: MFCC (+Δ, ΔΔ), Chroma CENS, onset strength and beats.
+
+Shape legend: n samples, T frames at the model rate (``AudioConfig.fps``), c channels,
+B beat slots (``ClipConfig.max_beats``).
+
+Time has one source of truth: audio is loaded at ``sample_rate = fps * hop_length``
+(10 x 1536 = 15360 Hz), so the centred analysis frame i of every feature sits at
+``i * hop_length / sample_rate = i / fps`` seconds, exactly motion frame i. A signal of n samples
+has ``T = n // hop_length`` frames; librosa returns ``1 + n // hop_length`` centred frames and the
+extra one is cropped, so every feature array has exactly T rows.
+
+Beats are tracked on a finer hop (``AudioConfig.beat_hop_length``) for timing precision and then
+rounded to the nearest motion frame.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import AudioConfig, ClipConfig
+from .errors import AudioError
+
+__all__ = [
+    "SILENCE_PEAK",
+    "AudioFeatures",
+    "load_audio",
+    "extract_features",
+    "load_features",
+    "clip_beats",
+    "sample_at_frames",
+    "grid_beats",
+]
+
+# Peak amplitude (full scale = 1.0) below which a signal counts as silence: -80 dBFS, the floor of
+# 16-bit dither. Beat tracking on such a signal only finds noise, so it reports no beats.
+SILENCE_PEAK = 1e-4
+
+# librosa frames a signal of n samples into 1 + n // hop centred frames; one extra frame is
+# expected and cropped. A larger disagreement means the framing convention changed: fail loudly.
+_MAX_FRAME_SLACK = 2
+
+# librosa warns about these on short or silent input; both are expected here and harmless
+# (short input: the STFT zero-pads; silence: tuning estimation falls back to 0).
+_QUIET_WARNINGS = (
+    r"n_fft=\d+ is too large for input signal",
+    r"Trying to estimate tuning from empty frequency set",
+)
+
+
+@dataclass(frozen=True)
+class AudioFeatures:
+    """Audio features aligned to the motion frame rate.
+
+    Attributes
+    ----------
+    mfcc : np.ndarray [shape=(T, 3 * n_mfcc), dtype=float32]
+        MFCC, their first and second time derivatives, concatenated in that order.
+    chroma : np.ndarray [shape=(T, n_chroma), dtype=float32]
+        Chroma CENS (0 on silent frames, never NaN).
+    onset : np.ndarray [shape=(T,), dtype=float32]
+        Onset strength (spectral flux) at the model rate.
+    beats : np.ndarray [shape=(nb,), dtype=int64]
+        Beat frames at ``fps``, sorted, unique, in ``[0, T)``. Empty for silence.
+    tempo : float
+        Estimated tempo in BPM; 0.0 when no beats were found.
+    fps : int
+        Frame rate of every array above.
+    n_frames : int
+        T.
+    """
+
+    mfcc: np.ndarray
+    chroma: np.ndarray
+    onset: np.ndarray
+    beats: np.ndarray
+    tempo: float
+    fps: int
+    n_frames: int
+
+    def __post_init__(self) -> None:
+        for name in ("mfcc", "chroma", "onset"):
+            rows = getattr(self, name).shape[0]
+            if rows != self.n_frames:
+                raise AudioError(
+                    f"AudioFeatures.{name} has {rows} frames, expected n_frames = {self.n_frames}"
+                )
+        if self.beats.size and (self.beats.min() < 0 or self.beats.max() >= self.n_frames):
+            raise AudioError(
+                f"AudioFeatures.beats must lie in [0, {self.n_frames}), got "
+                f"[{self.beats.min()}, {self.beats.max()}]"
+            )
+
+    @property
+    def duration(self) -> float:
+        """Length in seconds covered by the frames (``n_frames / fps``)."""
+        return self.n_frames / self.fps
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+
+
+def load_audio(path: str | os.PathLike, *, sample_rate: int) -> np.ndarray:
+    """Load an audio file as mono float32 at ``sample_rate``.
+
+    wav, flac, ogg and mp3 are read with soundfile (libsndfile >= 1.1 decodes mp3); anything it
+    cannot read (m4a/aac, opus in some containers, an older libsndfile's mp3) is decoded by the
+    ffmpeg binary bundled with ``imageio-ffmpeg``. Multichannel audio is averaged to mono, then
+    resampled with soxr (librosa's default high-quality resampler).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The audio file.
+    sample_rate : int > 0
+        Target sample rate in Hz (``AudioConfig.sample_rate`` for features).
+
+    Returns
+    -------
+    y : np.ndarray [shape=(n,), dtype=float32]
+
+    Raises
+    ------
+    AudioError
+        If the file is missing, is not decodable audio, holds no samples, or holds NaN/inf.
+    """
+    if isinstance(sample_rate, bool) or not isinstance(sample_rate, (int, np.integer)) or sample_rate <= 0:
+        raise AudioError(f"load_audio: sample_rate must be a positive int, got {sample_rate!r}")
+    sample_rate = int(sample_rate)
+    path = Path(path)
+    if not path.exists():
+        raise AudioError(f"{path}: audio file not found")
+    if not path.is_file():
+        raise AudioError(f"{path}: not a file, expected an audio file")
+
+    data, file_rate = _read_soundfile_or_ffmpeg(path, sample_rate=sample_rate)
+    if data.shape[0] == 0:
+        raise AudioError(f"{path}: audio file contains no samples")
+    # Check before resampling: the resampler would smear one NaN over its whole filter length.
+    if not np.isfinite(data).all():
+        bad = int(np.count_nonzero(~np.isfinite(data)))
+        raise AudioError(f"{path}: audio contains {bad} non-finite (NaN/inf) samples")
+
+    y = data.mean(axis=1, dtype=np.float64).astype(np.float32)
+    if file_rate != sample_rate:
+        import librosa
+
+        y = librosa.resample(y, orig_sr=file_rate, target_sr=sample_rate, res_type="soxr_hq")
+        y = np.ascontiguousarray(y, dtype=np.float32)
+    if y.shape[0] == 0:
+        raise AudioError(f"{path}: audio file contains no samples at {sample_rate} Hz")
+    return y
+
+
+def _read_soundfile_or_ffmpeg(path: Path, *, sample_rate: int) -> tuple[np.ndarray, int]:
+    """Return ``(data (n, channels) float32, rate)``, trying soundfile first, then ffmpeg."""
+    import soundfile as sf
+
+    try:
+        data, rate = sf.read(str(path), dtype="float32", always_2d=True)
+        return data, int(rate)
+    except (sf.SoundFileError, RuntimeError) as exc:
+        # soundfile prefixes "Error opening '<path>': "; the path already leads our message.
+        soundfile_reason = _one_line(str(exc)).split("': ", 1)[-1]
+    data = _decode_with_ffmpeg(path, sample_rate=sample_rate, soundfile_reason=soundfile_reason)
+    return data, sample_rate
+
+
+def _decode_with_ffmpeg(path: Path, *, sample_rate: int, soundfile_reason: str) -> np.ndarray:
+    """Decode any ffmpeg-readable file to ``(n, 2)`` float32 at ``sample_rate``.
+
+    Two output channels make the downmix ours, not ffmpeg's: ffmpeg duplicates a mono input into
+    both channels and keeps stereo as is, so the later channel mean is the plain L/R average in
+    both cases (ffmpeg's own stereo-to-mono matrix is not guaranteed to be a plain mean).
+    """
+    try:
+        import imageio_ffmpeg
+
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+    except (ImportError, RuntimeError) as exc:
+        raise AudioError(
+            f"{path}: not readable by soundfile ({soundfile_reason}) and no ffmpeg fallback "
+            f"is available ({_one_line(str(exc))})"
+        ) from None
+    cmd = [
+        exe, "-nostdin", "-hide_banner", "-loglevel", "error", "-i", str(path), "-vn",
+        "-f", "f32le", "-acodec", "pcm_f32le", "-ac", "2", "-ar", str(sample_rate), "-",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, check=False)
+    if proc.returncode != 0:
+        reason = proc.stderr.decode("utf-8", "replace").strip().splitlines()
+        raise AudioError(
+            f"{path}: not a readable audio file (soundfile: {soundfile_reason}; "
+            f"ffmpeg: {_one_line(reason[-1] if reason else 'exit code ' + str(proc.returncode))})"
+        )
+    n = len(proc.stdout) // 8  # 2 channels x 4 bytes
+    return np.frombuffer(proc.stdout[: n * 8], dtype="<f4").reshape(n, 2).astype(np.float32)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+# --------------------------------------------------------------------------------------------
+# Features
+
+
+def extract_features(y: np.ndarray, *, config: AudioConfig) -> AudioFeatures:
+    """Compute motion-rate audio features of a mono signal sampled at ``config.sample_rate``.
+
+    Parameters
+    ----------
+    y : np.ndarray [shape=(n,)], real, finite, n >= config.hop_length
+        Mono audio at ``config.sample_rate`` (as returned by :func:`load_audio`).
+    config : AudioConfig
+        Frame rate, hop lengths and feature sizes.
+
+    Returns
+    -------
+    AudioFeatures
+        With ``T = n // config.hop_length`` frames: ``mfcc (T, 3 * n_mfcc)``,
+        ``chroma (T, n_chroma)``, ``onset (T,)``, ``beats (nb,)``, ``tempo``.
+
+    Raises
+    ------
+    AudioError
+        If ``y`` is not a 1-D finite real array of at least one hop, or a librosa feature does
+        not have the expected number of frames.
+    """
+    import librosa
+
+    y = _check_signal(y, config=config)
+    sr, hop = config.sample_rate, config.hop_length
+    n_frames = y.shape[0] // hop
+
+    with warnings.catch_warnings():
+        for message in _QUIET_WARNINGS:
+            warnings.filterwarnings("ignore", message=message, category=UserWarning)
+
+        mfcc = librosa.feature.mfcc(y=y, sr=sr, n_mfcc=config.n_mfcc, hop_length=hop)
+        # Derivatives along TIME (axis=-1 of librosa's (c, t) layout); the authors' code took
+        # them along the coefficient axis. 'nearest' works for any length (interp needs
+        # t >= delta_width) and keeps edge behaviour the same for short and long inputs.
+        d1 = librosa.feature.delta(mfcc, width=config.delta_width, order=1, axis=-1, mode="nearest")
+        d2 = librosa.feature.delta(mfcc, width=config.delta_width, order=2, axis=-1, mode="nearest")
+        mfcc_all = np.concatenate([mfcc, d1, d2], axis=0)
+
+        chroma = librosa.feature.chroma_cens(y=y, sr=sr, hop_length=hop, n_chroma=config.n_chroma)
+        # CENS normalises each frame; an all-zero frame can come out 0/0.
+        chroma = np.nan_to_num(chroma, nan=0.0, posinf=0.0, neginf=0.0)
+
+        onset = librosa.onset.onset_strength(y=y, sr=sr, hop_length=hop)
+
+        beats, tempo = _track_beats(y, config=config, n_frames=n_frames)
+
+    return AudioFeatures(
+        mfcc=_fit_frames(mfcc_all, n_frames, name="mfcc").T.astype(np.float32),
+        chroma=_fit_frames(chroma, n_frames, name="chroma").T.astype(np.float32),
+        onset=_fit_frames(onset[None], n_frames, name="onset")[0].astype(np.float32),
+        beats=beats,
+        tempo=tempo,
+        fps=config.fps,
+        n_frames=n_frames,
+    )
+
+
+def _check_signal(y: Any, *, config: AudioConfig) -> np.ndarray:
+    y = np.asarray(y)
+    if y.ndim != 1:
+        raise AudioError(f"audio signal y must be 1-D mono (n,), got shape {y.shape}")
+    if not (np.issubdtype(y.dtype, np.floating) or np.issubdtype(y.dtype, np.integer)):
+        raise AudioError(f"audio signal y must be real-valued, got dtype {y.dtype}")
+    y = y.astype(np.float32, copy=False)
+    if y.shape[0] < config.hop_length:
+        raise AudioError(
+            f"audio signal is too short: {y.shape[0]} samples, fewer than one hop "
+            f"({config.hop_length} samples = {1 / config.fps:g} s at {config.sample_rate} Hz)"
+        )
+    if not np.isfinite(y).all():
+        bad = int(np.count_nonzero(~np.isfinite(y)))
+        raise AudioError(f"audio signal y contains {bad} non-finite (NaN/inf) samples")
+    return y
+
+
+def _fit_frames(x: np.ndarray, n_frames: int, *, name: str) -> np.ndarray:
+    """Crop/edge-pad ``x (c, t)`` to ``(c, n_frames)``; raise if ``t`` is off by more than slack."""
+    t = x.shape[-1]
+    if abs(t - n_frames) > _MAX_FRAME_SLACK:
+        raise AudioError(
+            f"audio feature {name} has {t} frames but the signal has {n_frames} frames "
+            f"(n // hop_length); expected at most {_MAX_FRAME_SLACK} frames difference"
+        )
+    if t >= n_frames:
+        return x[..., :n_frames]
+    return np.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, n_frames - t)], mode="edge")
+
+
+def _track_beats(y: np.ndarray, *, config: AudioConfig, n_frames: int) -> tuple[np.ndarray, float]:
+    """Beat frames at ``config.fps`` (int64, sorted, unique, < n_frames) and tempo in BPM."""
+    import librosa
+
+    if float(np.max(np.abs(y))) < SILENCE_PEAK:
+        return np.zeros(0, dtype=np.int64), 0.0
+    sr, hop = config.sample_rate, config.beat_hop_length
+    envelope = librosa.onset.onset_strength(y=y, sr=sr, hop_length=hop)
+    if not np.any(envelope > 0):
+        return np.zeros(0, dtype=np.int64), 0.0
+    tempo = float(librosa.feature.tempo(onset_envelope=envelope, sr=sr, hop_length=hop)[0])
+    _, times = librosa.beat.beat_track(
+        onset_envelope=envelope, sr=sr, hop_length=hop, bpm=tempo, units="time"
+    )
+    # Round half up (not numpy's half-to-even) so a beat exactly between frames always moves later.
+    frames = np.unique(np.floor(np.asarray(times, dtype=np.float64) * config.fps + 0.5).astype(np.int64))
+    frames = frames[(frames >= 0) & (frames < n_frames)]
+    return frames, (tempo if frames.size else 0.0)
+
+
+def load_features(
+    path: str | os.PathLike,
+    *,
+    config: AudioConfig,
+    start: float | None = None,
+    end: float | None = None,
+) -> AudioFeatures:
+    """Load an audio file and compute its features, optionally for the span ``[start, end)``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Any file :func:`load_audio` reads.
+    config : AudioConfig
+    start, end : float or None
+        Span in seconds, ``0 <= start < end <= duration``; None means the file's start / end.
+        The audio is cut before feature extraction, so frame 0 of the result is at ``start``.
+
+    Returns
+    -------
+    AudioFeatures
+        With ``T = len(segment) // hop_length`` frames.
+
+    Raises
+    ------
+    AudioError
+        For every :func:`load_audio` error, an invalid span, or a span shorter than one hop.
+    """
+    sr = config.sample_rate
+    y = load_audio(path, sample_rate=sr)
+    duration = y.shape[0] / sr
+    t0 = 0.0 if start is None else _seconds(start, name="start", path=path)
+    t1 = duration if end is None else _seconds(end, name="end", path=path)
+    if not (0.0 <= t0 < t1 <= duration + 0.5 / sr):
+        raise AudioError(
+            f"{path}: invalid span start={t0:g} s, end={t1:g} s; expected "
+            f"0 <= start < end <= duration ({duration:g} s)"
+        )
+    i0 = int(round(t0 * sr))
+    i1 = min(y.shape[0], int(round(t1 * sr)))
+    segment = y[i0:i1]
+    if segment.shape[0] < config.hop_length:
+        raise AudioError(
+            f"{path}: audio span [{t0:g}, {t1:g}) s is too short: {segment.shape[0]} samples, "
+            f"fewer than one hop ({config.hop_length} samples = {1 / config.fps:g} s)"
+        )
+    return extract_features(segment, config=config)
+
+
+def _seconds(value: Any, *, name: str, path: str | os.PathLike) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise AudioError(f"{path}: {name} must be a number of seconds, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise AudioError(f"{path}: {name} must be finite, got {value!r}")
+    return value
+
+
+# --------------------------------------------------------------------------------------------
+# Beats
+
+
+def clip_beats(beats: np.ndarray, *, start: int, clip: ClipConfig) -> dict[str, np.ndarray]:
+    """Beat slots of the window ``[start, start + clip.clip_frames)``, relative to ``start``.
+
+    Slots ``0 .. seed_beats-1`` hold the *last* ``seed_beats`` beats inside the seed
+    ``[0, seed_frames)`` (fewer: the trailing seed slots are masked). Slots
+    ``seed_beats .. max_beats-1`` hold the following beats in ``[seed_frames, clip_frames)`` in
+    time order (more than fit: the latest are dropped; fewer: masked). Masked slots have
+    frame 0, which is always a valid index into the window.
+
+    Parameters
+    ----------
+    beats : np.ndarray [shape=(nb,), integer]
+        Beat frames of the whole sequence (any order, duplicates ignored).
+    start : int >= 0
+        First frame of the window in the sequence.
+    clip : ClipConfig
+
+    Returns
+    -------
+    dict
+        ``beat_frames (B,) int64``, ``beat_mask (B,) bool`` (every real beat, seed included),
+        ``seed_beat_mask (B,) bool`` (the real seed beats; a subset of ``beat_mask``).
+
+    Raises
+    ------
+    AudioError
+        If ``beats`` is not a 1-D integer array or ``start`` is not a non-negative int.
+    """
+    beats = _check_frames(beats, name="beats")
+    if isinstance(start, bool) or not isinstance(start, (int, np.integer)) or start < 0:
+        raise AudioError(f"clip_beats: start must be a non-negative int frame, got {start!r}")
+    rel = np.unique(beats) - int(start)
+    rel = rel[(rel >= 0) & (rel < clip.clip_frames)]
+    seed = rel[rel < clip.seed_frames][-clip.seed_beats:]
+    follow = rel[rel >= clip.seed_frames][: clip.max_beats - clip.seed_beats]
+
+    frames = np.zeros(clip.max_beats, dtype=np.int64)
+    beat_mask = np.zeros(clip.max_beats, dtype=bool)
+    seed_mask = np.zeros(clip.max_beats, dtype=bool)
+    frames[: seed.size] = seed
+    beat_mask[: seed.size] = True
+    seed_mask[: seed.size] = True
+    lo = clip.seed_beats
+    frames[lo : lo + follow.size] = follow
+    beat_mask[lo : lo + follow.size] = True
+    return {"beat_frames": frames, "beat_mask": beat_mask, "seed_beat_mask": seed_mask}
+
+
+def sample_at_frames(features: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Rows of ``features`` at ``frames``.
+
+    Parameters
+    ----------
+    features : np.ndarray [shape=(T, ...)]
+        Any per-frame array, e.g. ``mfcc (T, 60)`` or bones ``(T, 23, 3)``.
+    frames : np.ndarray [shape=(B,), integer in [0, T)]
+
+    Returns
+    -------
+    np.ndarray [shape=(B, ...)]
+
+    Raises
+    ------
+    AudioError
+        If ``frames`` is not 1-D integer or indexes outside ``[0, T)``.
+    """
+    features = np.asarray(features)
+    if features.ndim < 1:
+        raise AudioError("sample_at_frames: features must have a frame axis (T, ...), got a scalar")
+    frames = _check_frames(frames, name="frames")
+    n = features.shape[0]
+    if frames.size and (frames.min() < 0 or frames.max() >= n):
+        raise AudioError(
+            f"sample_at_frames: frames must lie in [0, {n}), got [{frames.min()}, {frames.max()}]"
+        )
+    return features[frames]
+
+
+def grid_beats(n_frames: int, *, fps: float, bpm: float = 120.0) -> np.ndarray:
+    """Evenly spaced beats at ``bpm`` from frame 0, the fallback for beatless audio.
+
+    Parameters
+    ----------
+    n_frames : int >= 0
+    fps : float > 0
+    bpm : float > 0
+
+    Returns
+    -------
+    beats : np.ndarray [shape=(nb,), dtype=int64]
+        ``round(k * 60 * fps / bpm)`` for k = 0, 1, ..., sorted, unique, < n_frames.
+
+    Raises
+    ------
+    AudioError
+        For a negative ``n_frames`` or a non-positive/non-finite ``fps`` or ``bpm``.
+    """
+    if isinstance(n_frames, bool) or not isinstance(n_frames, (int, np.integer)) or n_frames < 0:
+        raise AudioError(f"grid_beats: n_frames must be a non-negative int, got {n_frames!r}")
+    for name, value in (("fps", fps), ("bpm", bpm)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(value) or value <= 0:
+            raise AudioError(f"grid_beats: {name} must be a positive finite number, got {value!r}")
+    period = 60.0 * float(fps) / float(bpm)
+    k = np.arange(int(math.ceil(n_frames / period)) + 1, dtype=np.float64)
+    frames = np.unique(np.floor(k * period + 0.5).astype(np.int64))
+    return frames[frames < n_frames]
+
+
+def _check_frames(frames: Any, *, name: str) -> np.ndarray:
+    frames = np.asarray(frames)
+    if frames.ndim != 1:
+        raise AudioError(f"{name} must be a 1-D array of frame indices, got shape {frames.shape}")
+    if frames.size == 0:
+        return frames.astype(np.int64)
+    if not np.issubdtype(frames.dtype, np.integer):
+        raise AudioError(f"{name} must hold integer frame indices, got dtype {frames.dtype}")
+    return frames.astype(np.int64, copy=False)
