@@ -1,0 +1,318 @@
+"""The training cache: AIST++ motions and their music, preprocessed once at the model rate.
+
+Layout (docs/design.md, "Cache")::
+
+    CACHE/index.json        format, version, audio_config, splits, ignore, sequences
+    CACHE/seqs/<seq>.npz    bones (T, 23, 3) f32, root (T, 3) f32, mfcc (T, 3*n_mfcc) f32,
+                            chroma (T, n_chroma) f32, onset (T,) f32, beats (nb,) i64
+                            + audio_config (JSON string), motion_frames, audio_frames
+
+T of a sequence is ``min(motion frames at fps, audio frames)``: the song may outlast the dance
+(or the other way round), and both are cropped to the shorter. Every file is written atomically
+and index.json last, so an interrupted run leaves only complete entries and a rerun resumes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..config import AudioConfig
+from ..errors import DatasetError
+from ..io import atomic_path, atomic_write_text
+from .aist import SPLITS, AistDataset, downsample_motion, load_motion, motion_to_bones
+
+CACHE_FORMAT = "danceanyway-cache"
+CACHE_VERSION = 1
+INDEX_NAME = "index.json"
+SEQ_DIR = "seqs"
+ARRAY_KEYS: tuple[str, ...] = ("bones", "root", "mfcc", "chroma", "onset", "beats")
+
+
+@dataclass
+class PrepareReport:
+    """What :func:`prepare_cache` did: the index it wrote and which entries it (re)built."""
+
+    cache_dir: Path
+    index: dict[str, Any]
+    written: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+
+
+def entry_path(cache_dir: str | os.PathLike, seq: str) -> Path:
+    return Path(cache_dir) / SEQ_DIR / f"{seq}.npz"
+
+
+def _config_json(config: AudioConfig) -> str:
+    return json.dumps(config.to_dict(), sort_keys=True)
+
+
+def read_cache_index(cache_dir: str | os.PathLike) -> dict[str, Any]:
+    """Read and check ``CACHE/index.json``.
+
+    Raises
+    ------
+    DatasetError
+        If the folder or index is missing (run ``danceanyway prepare``), not JSON, or not a
+        danceanyway cache of a supported version.
+    """
+    cache_dir = Path(cache_dir)
+    path = cache_dir / INDEX_NAME
+    if not cache_dir.is_dir():
+        raise DatasetError(
+            f"{cache_dir}: cache folder not found (create it with danceanyway prepare)"
+        )
+    if not path.is_file():
+        raise DatasetError(
+            f"{path}: not found; {cache_dir} is not a finished cache "
+            f"(run danceanyway prepare --out {cache_dir})"
+        )
+    try:
+        index = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(index, dict) or index.get("format") != CACHE_FORMAT:
+        found = index.get("format") if isinstance(index, dict) else type(index).__name__
+        raise DatasetError(f"{path}: format is {found!r}, expected {CACHE_FORMAT!r}")
+    if index.get("version") != CACHE_VERSION:
+        raise DatasetError(
+            f"{path}: cache version {index.get('version')!r}, this danceanyway reads version "
+            f"{CACHE_VERSION}; prepare a new cache"
+        )
+    for key in ("audio_config", "splits", "ignore", "sequences"):
+        if key not in index:
+            raise DatasetError(f"{path}: missing key {key!r}")
+    return index
+
+
+def load_entry(path: str | os.PathLike, *, audio_config: AudioConfig) -> dict[str, np.ndarray]:
+    """Read one ``seqs/<seq>.npz`` and check it is complete and consistent.
+
+    Returns
+    -------
+    dict
+        ``bones (T, 23, 3) f32, root (T, 3) f32, mfcc (T, 3*n_mfcc) f32, chroma (T, n_chroma) f32,
+        onset (T,) f32, beats (nb,) i64`` with ``0 <= beats < T``.
+
+    Raises
+    ------
+    DatasetError
+        Naming the file: missing, unreadable, missing arrays, wrong shapes, or prepared with an
+        audio config different from ``audio_config``.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            data = {k: npz[k] for k in npz.files}
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: cache entry not found (rerun danceanyway prepare)") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise DatasetError(f"{path}: unreadable cache entry ({exc})") from None
+    missing = [k for k in ARRAY_KEYS + ("audio_config",) if k not in data]
+    if missing:
+        raise DatasetError(f"{path}: cache entry lacks arrays {missing}")
+    stored = str(data.pop("audio_config"))
+    if stored != _config_json(audio_config):
+        raise DatasetError(
+            f"{path}: prepared with audio config {stored}, expected {_config_json(audio_config)}"
+        )
+    n = data["bones"].shape[0]
+    expected = {
+        "bones": (n, 23, 3), "root": (n, 3), "mfcc": (n, audio_config.mfcc_channels),
+        "chroma": (n, audio_config.n_chroma), "onset": (n,),
+    }
+    for key, shape in expected.items():
+        if data[key].shape != shape:
+            raise DatasetError(f"{path}: {key} has shape {data[key].shape}, expected {shape}")
+        if not np.all(np.isfinite(data[key])):
+            raise DatasetError(f"{path}: {key} has non-finite values")
+        data[key] = data[key].astype(np.float32, copy=False)
+    beats = data["beats"]
+    if beats.ndim != 1 or not np.issubdtype(beats.dtype, np.integer):
+        raise DatasetError(
+            f"{path}: beats must be a 1-D integer array, got {beats.dtype} {beats.shape}"
+        )
+    if beats.size and (beats.min() < 0 or beats.max() >= n):
+        raise DatasetError(
+            f"{path}: beats must lie in [0, {n}), got [{beats.min()}, {beats.max()}]"
+        )
+    data["beats"] = beats.astype(np.int64, copy=False)
+    return data
+
+
+def _entry_config_matches(path: Path, audio_config: AudioConfig) -> bool | None:
+    """True/False if the entry's stored audio config matches; None if it cannot be read."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            return str(npz["audio_config"]) == _config_json(audio_config)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError):
+        return None
+
+
+def _check_out_dir(out_dir: Path, audio_config: AudioConfig) -> None:
+    if out_dir.exists() and not out_dir.is_dir():
+        raise DatasetError(f"{out_dir}: exists and is not a folder")
+    if not (out_dir / INDEX_NAME).exists():
+        return
+    index = read_cache_index(out_dir)
+    if index["audio_config"] != audio_config.to_dict():
+        raise DatasetError(
+            f"{out_dir}: prepared with audio config "
+            f"{json.dumps(index['audio_config'], sort_keys=True)}, not {_config_json(audio_config)}; "
+            f"use a new --out folder for a different config"
+        )
+
+
+def _remove_stale_temps(seq_dir: Path) -> None:
+    # A killed run (SIGKILL, power loss) can leave atomic_path's ".<name>.npz.<random>.npz".
+    if seq_dir.is_dir():
+        for tmp in seq_dir.glob(".*.npz.*"):
+            tmp.unlink(missing_ok=True)
+
+
+def build_entry(motion_path: Path, features: Any, *,
+                audio_config: AudioConfig) -> dict[str, np.ndarray]:
+    """Arrays of one cache entry from an AIST++ motion file and its song's features.
+
+    Parameters
+    ----------
+    motion_path : Path
+        ``motions/<seq>.pkl``.
+    features : AudioFeatures
+        The whole song at ``audio_config.fps`` (``mfcc``, ``chroma``, ``onset``, ``beats``,
+        ``n_frames``).
+    """
+    motion = downsample_motion(load_motion(motion_path), fps=audio_config.fps)
+    n_audio = int(features.n_frames)
+    n = min(motion.n_frames, n_audio)
+    if n == 0:
+        raise DatasetError(f"{motion_path}: its music has no audio frames; nothing to cache")
+    cropped = dataclasses.replace(motion, poses=motion.poses[:n], trans=motion.trans[:n])
+    bones, root = motion_to_bones(cropped)
+    beats = np.asarray(features.beats, dtype=np.int64)
+    return {
+        "bones": bones.astype(np.float32),
+        "root": root.astype(np.float32),
+        "mfcc": np.asarray(features.mfcc[:n], dtype=np.float32),
+        "chroma": np.asarray(features.chroma[:n], dtype=np.float32),
+        "onset": np.asarray(features.onset[:n], dtype=np.float32),
+        "beats": beats[(beats >= 0) & (beats < n)],
+        "audio_config": np.array(_config_json(audio_config)),
+        "motion_frames": np.array(motion.n_frames, dtype=np.int64),
+        "audio_frames": np.array(n_audio, dtype=np.int64),
+    }
+
+
+def _write_entry(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+
+
+def prepare_cache(aist_dir: str | os.PathLike, music_dir: str | os.PathLike,
+                  out_dir: str | os.PathLike, *, audio_config: AudioConfig = AudioConfig(),
+                  progress: bool = True) -> PrepareReport:
+    """Preprocess every sequence of the AIST++ crossmodal splits into ``out_dir``.
+
+    1. check inputs: splits, motion and music files, an existing cache's audio config;
+    2. for each sequence without a valid entry: load the motion, take every
+       ``60 // fps``-th frame, FK with SMPL's J0, bones + root; music features once per song;
+       crop both to the shorter; write ``seqs/<seq>.npz`` atomically;
+    3. write ``index.json`` last.
+
+    Parameters
+    ----------
+    aist_dir : str or PathLike
+        AIST++ folder (``motions/``, ``splits/``, ``ignore_list.txt``).
+    music_dir : str or PathLike
+        Folder of ``<music id>.wav``.
+    out_dir : str or PathLike
+        Cache folder, created if needed. Rerunning resumes: valid entries are kept.
+    audio_config : AudioConfig
+        Feature settings; must equal those of an existing cache in ``out_dir``.
+    progress : bool
+        Show a tqdm bar.
+
+    Returns
+    -------
+    PrepareReport
+
+    Raises
+    ------
+    DatasetError
+        For an inconsistent dataset (missing split, motion or music file) or a cache prepared
+        with another audio config.
+    MotionFormatError, AudioError
+        For an unreadable motion or music file (naming it).
+    """
+    from tqdm.auto import tqdm
+
+    from ..audio import load_features
+
+    # 1. check inputs
+    dataset = AistDataset(aist_dir, music_dir)
+    out_dir = Path(out_dir)
+    splits = {s: dataset.sequences(s, drop_ignored=False) for s in SPLITS}
+    ordered = list(dict.fromkeys(seq for s in SPLITS for seq in splits[s]))
+    music = {seq: dataset.music_path(seq) for seq in ordered}
+    _check_out_dir(out_dir, audio_config)
+    seq_dir = out_dir / SEQ_DIR
+    _remove_stale_temps(seq_dir)
+
+    # 2. entries
+    report = PrepareReport(cache_dir=out_dir, index={})
+    song_features: dict[Path, Any] = {}  # many sequences share a song: extract it once
+    sequences: dict[str, dict[str, Any]] = {}
+    bar = tqdm(ordered, desc="prepare", unit="seq", disable=not progress)
+    for seq in bar:
+        path = entry_path(out_dir, seq)
+        entry = None
+        if path.exists():
+            if _entry_config_matches(path, audio_config) is False:
+                raise DatasetError(
+                    f"{path}: prepared with a different audio config than "
+                    f"{_config_json(audio_config)}; use a new --out folder for a different config"
+                )
+            try:
+                entry = load_entry(path, audio_config=audio_config)
+            except DatasetError:
+                entry = None  # damaged (not by this package's atomic writes): rebuild it
+            if entry is not None and {"motion_frames", "audio_frames"} <= set(entry):
+                report.skipped.append(seq)
+            else:
+                entry = None
+        if entry is None:
+            song = music[seq]
+            if song not in song_features:
+                song_features[song] = load_features(song, config=audio_config)
+            entry = build_entry(dataset.motion_path(seq), song_features[song],
+                                audio_config=audio_config)
+            _write_entry(path, entry)
+            report.written.append(seq)
+        sequences[seq] = {
+            "frames": int(entry["bones"].shape[0]),
+            "music": dataset.music_id(seq),
+            "motion_frames": int(entry["motion_frames"]),
+            "audio_frames": int(entry["audio_frames"]),
+        }
+    bar.close()
+
+    # 3. index last: its presence means every listed entry is complete
+    index = {
+        "format": CACHE_FORMAT,
+        "version": CACHE_VERSION,
+        "audio_config": audio_config.to_dict(),
+        "splits": splits,
+        "ignore": dataset.ignore_list,
+        "sequences": sequences,
+    }
+    atomic_write_text(out_dir / INDEX_NAME, json.dumps(index, indent=1, sort_keys=True))
+    report.index = index
+    return report

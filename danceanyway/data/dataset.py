@@ -1,0 +1,149 @@
+"""Torch dataset of training clips sliced from a prepared cache.
+
+Items follow docs/design.md "Batch dict" (T = clip_frames, B = max_beats)::
+
+    bones (T, 23, 3) f32   root (T, 3) f32   mfcc (T, 3*n_mfcc) f32   chroma (T, 12) f32
+    onset (T,) f32         beat_frames (B,) i64   beat_mask (B,) bool   seed_beat_mask (B,) bool
+    seq str                start int (frame of the clip in its sequence)
+
+Every sequence's arrays are read once, at construction; items are slices of them, so audio is
+never re-extracted and an epoch costs no disk reads.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ..config import AudioConfig, ClipConfig
+from ..errors import DatasetError
+from .aist import SPLITS
+from .cache import entry_path, load_entry, read_cache_index
+
+__all__ = ["ClipDataset", "count_clips", "read_cache_index", "split_sequences"]
+
+_ARRAYS = ("bones", "root", "mfcc", "chroma", "onset", "beats")
+
+
+def count_clips(frames: int, *, clip: ClipConfig) -> int:
+    """Clips of ``clip.clip_frames`` at stride ``clip.stride_frames`` in ``frames`` frames.
+
+    ``floor((frames - T) / stride) + 1`` for ``frames >= T``, else 0.
+    """
+    if frames < clip.clip_frames:
+        return 0
+    return (frames - clip.clip_frames) // clip.stride_frames + 1
+
+
+def split_sequences(index: dict[str, Any], split: str, *,
+                    drop_ignored: bool | None = None) -> list[str]:
+    """Names of ``split`` in a cache index; the ignore list is dropped from train by default."""
+    if split not in SPLITS:
+        raise DatasetError(f"split {split!r}: expected one of {list(SPLITS)}")
+    names = list(index["splits"].get(split, []))
+    if drop_ignored is None:
+        drop_ignored = split == "train"
+    if drop_ignored:
+        ignored = set(index["ignore"])
+        names = [n for n in names if n not in ignored]
+    return names
+
+
+class ClipDataset(Dataset):
+    """Every ``clip_frames`` window at stride ``stride_frames`` of a cache split.
+
+    Parameters
+    ----------
+    cache_dir : str or PathLike
+        A folder written by :func:`danceanyway.data.prepare_cache`.
+    split : {"train", "val", "test"}
+        Which split; the ignore list is dropped from ``train``.
+    clip : ClipConfig
+        Window length, stride and beat slots.
+    sequences : sequence of str, optional
+        Use exactly these sequences of the cache instead of the split's.
+
+    Attributes
+    ----------
+    sequences : list of str
+        Sequences that yield at least one clip.
+    skipped : list of str
+        Sequences shorter than one clip (``len(skipped)`` is the count).
+    audio_config : AudioConfig
+        The cache's feature settings.
+    """
+
+    def __init__(self, cache_dir: str | os.PathLike, split: str, *, clip: ClipConfig = ClipConfig(),
+                 sequences: Sequence[str] | None = None) -> None:
+        self.cache_dir = Path(cache_dir)
+        self.split = split
+        self.clip = clip
+        index = read_cache_index(self.cache_dir)
+        self.audio_config = AudioConfig.from_dict(index["audio_config"])
+        if sequences is None:
+            names = split_sequences(index, split)
+        else:
+            names = list(sequences)
+            unknown = [n for n in names if n not in index["sequences"]]
+            if unknown:
+                raise DatasetError(
+                    f"{self.cache_dir / 'index.json'}: sequences {unknown} are not in the cache"
+                )
+        self.sequences: list[str] = []
+        self.skipped: list[str] = []
+        self._arrays: list[dict[str, np.ndarray]] = []
+        self._items: list[tuple[int, int]] = []  # (sequence slot, start frame)
+        for name in names:
+            frames = int(index["sequences"][name]["frames"])
+            n_clips = count_clips(frames, clip=clip)
+            if n_clips == 0:
+                self.skipped.append(name)
+                continue
+            arrays = load_entry(entry_path(self.cache_dir, name), audio_config=self.audio_config)
+            if arrays["bones"].shape[0] != frames:
+                raise DatasetError(
+                    f"{entry_path(self.cache_dir, name)}: has {arrays['bones'].shape[0]} frames, "
+                    f"index.json says {frames}; prepare the cache again"
+                )
+            slot = len(self._arrays)
+            self._arrays.append({k: arrays[k] for k in _ARRAYS})
+            self.sequences.append(name)
+            self._items.extend((slot, i * clip.stride_frames) for i in range(n_clips))
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        from ..audio import clip_beats
+
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"clip {i} out of range for {len(self)} clips")
+        slot, start = self._items[i]
+        arrays = self._arrays[slot]
+        window = slice(start, start + self.clip.clip_frames)
+        slots = clip_beats(arrays["beats"], start=start, clip=self.clip)
+        item: dict[str, Any] = {
+            key: torch.from_numpy(arrays[key][window].copy())  # never alias the cache
+            for key in ("bones", "root", "mfcc", "chroma", "onset")
+        }
+        item["beat_frames"] = torch.as_tensor(np.asarray(slots["beat_frames"], dtype=np.int64))
+        item["beat_mask"] = torch.as_tensor(np.asarray(slots["beat_mask"], dtype=bool))
+        item["seed_beat_mask"] = torch.as_tensor(np.asarray(slots["seed_beat_mask"], dtype=bool))
+        item["seq"] = self.sequences[slot]
+        item["start"] = start
+        return item
+
+    def sequence_arrays(self, seq: str) -> dict[str, np.ndarray]:
+        """The whole cached sequence (read-only views), e.g. for seed banks or evaluation."""
+        try:
+            arrays = self._arrays[self.sequences.index(seq)]
+        except ValueError:
+            raise DatasetError(
+                f"sequence {seq!r}: not among this dataset's {len(self.sequences)} sequences"
+            ) from None
+        return dict(arrays)
