@@ -282,7 +282,8 @@ class SynthDance:
         Pelvis position in metres, y-up, floor at y = 0 (``forward_kinematics(poses, pelvis)``).
     fps : int
     genre : str
-    moves : list of (name, start beat index, mirrored)
+    moves : list of (name, start beat, mirrored)
+        Start beats index ``beat_times`` (negative: grid beats before the first given one).
     """
 
     poses: np.ndarray
