@@ -1,0 +1,48 @@
+"""`danceanyway evaluate`: the paper's Table 1 protocol, generate for a split and score it.
+
+Example::
+
+    danceanyway evaluate --aist aist_plusplus_final --music aist_music \\
+        --checkpoint runs/paper/model.pt --out reports/paper
+
+writes ``reports/paper/{report.json, report.md, beat_alignment.png, reference.txt}`` and the
+generated dances ``reports/paper/pred/<seq>.npz``, which ``danceanyway metrics --gt ...
+--pred reports/paper/pred --music aist_music`` re-scores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--aist", required=True, metavar="DIR",
+                        help="AIST++ folder (motions/, splits/, ignore_list.txt)")
+    parser.add_argument("--music", required=True, metavar="DIR", help="folder of the songs (mBR0.wav, ...)")
+    parser.add_argument("--checkpoint", required=True, metavar="CKPT", help="model file (RUN/model.pt)")
+    parser.add_argument("--out", required=True, metavar="REPORT_DIR", help="report folder")
+    parser.add_argument("--split", default="test+val",
+                        help="splits to generate for, joined by '+' (default: test+val, 40 sequences on AIST++)")
+    parser.add_argument("--seconds", type=float, default=20.0,
+                        help="seconds generated per song, also the FID/diversity window (default 20)")
+    parser.add_argument("--seed", type=int, default=0, help="base seed of the generation noise (default 0)")
+    parser.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"])
+    parser.add_argument("--label", default=None, help="row name in report.md (default: DanceAnyWay)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an existing report and regenerate every dance")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars and no table on stdout")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..protocol import REPORT_JSON, evaluate_checkpoint, markdown_table
+
+    report = evaluate_checkpoint(
+        aist_dir=args.aist, music_dir=args.music, checkpoint=args.checkpoint, out_dir=args.out,
+        splits=args.split, seconds=args.seconds, seed=args.seed, device=args.device,
+        overwrite=args.overwrite, progress=not args.quiet, label=args.label,
+    )
+    if not args.quiet:
+        print(markdown_table([(report["protocol"]["label"], report["pred"])], gt=report["gt"]))
+        print(f"report: {args.out}/{REPORT_JSON}", file=sys.stderr)
+    return 0

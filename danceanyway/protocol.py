@@ -1,0 +1,527 @@
+"""The paper's Table 1 protocol end to end: generate for a split of AIST++, score, report.
+
+Stages of :func:`evaluate_checkpoint` (numbered in the code):
+
+1. check inputs (dataset, checkpoint, splits, seconds, output folder)
+2. the sequences to generate for, and the ground-truth reference set
+3. load the model once
+4. one dance per sequence: the first 2 s of its ground truth as the seed motion, the first
+   ``seconds`` of its song as the music, 60 fps; saved to ``OUT/pred/<seq>.npz``
+5. per-motion scores of the generated dances (features, BAS, PFC)
+6. per-motion scores of the reference set, streamed (AIST++ has 1,363 reference motions; their
+   joints are never all held in memory at once)
+7. Table-1 numbers, ``report.json``, ``report.md`` and ``beat_alignment.png``
+
+Which frames each metric sees follows REFERENCE §4 (the Bailando/EDGE protocol): FID and
+diversity on the first ``seconds`` (20 s = 1,200 frames) of every motion, root-zeroed,
+normalised with the ground-truth statistics only; BAS on the whole motion against the beats of
+its music; PFC on the whole motion at 30 fps. The metric math lives in
+:mod:`danceanyway.metrics`; this module only decides what is fed to it.
+
+Shape legend: T frames at 60 fps, 24 joints.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from . import __version__
+from .errors import (
+    AudioError, CheckpointError, ConfigError, DatasetError, MotionFormatError, OutputExistsError,
+)
+from .io import atomic_write_text, check_writable
+
+PROTOCOL_FPS = 60
+DEFAULT_SPLITS: tuple[str, ...] = ("test", "val")
+DEFAULT_SECONDS = 20.0
+REPORT_JSON, REPORT_MD, FIGURE, PRED_DIR = "report.json", "report.md", "beat_alignment.png", "pred"
+REFERENCE_LIST = "reference.txt"
+
+# Table 1 columns: (title, key, arrow, digits). The arrow says which way is better; "→" means
+# closer to the ground-truth row is better (diversity).
+COLUMNS: tuple[tuple[str, str, str, int], ...] = (
+    ("FID_k", "fid_k", "↓", 2), ("FID_g", "fid_g", "↓", 2), ("MD_k", "div_k", "→", 2),
+    ("MD_g", "div_g", "→", 2), ("BAS", "bas", "↑", 4), ("PFC", "pfc", "↓", 4),
+)
+PRED_KEYS: tuple[str, ...] = ("fid_k", "fid_g", "div_k", "div_g", "bas", "pfc")
+GT_KEYS: tuple[str, ...] = ("div_k", "div_g", "bas", "pfc")
+
+
+# --------------------------------------------------------------------------------------------
+# Per-motion scores and their aggregation (the in-memory twin of metrics.evaluate_folders)
+
+
+@dataclass(frozen=True)
+class MotionScores:
+    """What Table 1 needs from one motion; the set-level numbers are built from these.
+
+    Attributes
+    ----------
+    name : str
+    kinetic : np.ndarray [shape=(72,)] kinetic features of the root-zeroed FID window.
+    geometric : np.ndarray [shape=(32,)] geometric features of the same window.
+    bas : float
+        Beat alignment of the whole motion; NaN when it has no music or no music beat inside it.
+    pfc : float
+        Physical foot contact of the whole motion (x 10000).
+    frames : int
+        Length of the motion at 60 fps.
+    """
+
+    name: str
+    kinetic: np.ndarray
+    geometric: np.ndarray
+    bas: float
+    pfc: float
+    frames: int
+
+
+def motion_scores(name: str, joints: np.ndarray, *, music_beats: np.ndarray | None,
+                  max_seconds: float | None = DEFAULT_SECONDS) -> MotionScores:
+    """Score one motion by the protocol (see the module docstring).
+
+    Parameters
+    ----------
+    name : str
+        Used in error messages and the report.
+    joints : np.ndarray [shape=(T, 24, 3)]
+        The whole motion at 60 fps, metres, y-up, as stored (not root-zeroed).
+    music_beats : np.ndarray [shape=(nb,)] or None
+        Beat frames of its music at 60 fps (``metrics.music_beats_from_audio``); ``None``
+        leaves BAS undefined (NaN).
+    max_seconds : float or None
+        FID/diversity window from the start; ``None`` uses the whole motion.
+
+    Returns
+    -------
+    MotionScores
+    """
+    from .metrics import beat_alignment_score, pfc, protocol_features
+
+    try:
+        kin, geo = protocol_features(joints, fps=PROTOCOL_FPS, max_seconds=max_seconds)
+        bas = (float("nan") if music_beats is None
+               else beat_alignment_score(joints, music_beats, fps=PROTOCOL_FPS))
+        foot = pfc(joints, fps=PROTOCOL_FPS)
+    except MotionFormatError as exc:
+        raise MotionFormatError(f"motion {name}: {exc}") from None
+    return MotionScores(name=name, kinetic=kin, geometric=geo, bas=float(bas), pfc=float(foot),
+                        frames=int(np.shape(joints)[0]))
+
+
+def _mean_or_none(values: Iterable[float]) -> float | None:
+    kept = [v for v in values if not math.isnan(v)]
+    return float(np.mean(kept)) if kept else None
+
+
+def aggregate_scores(gt: Sequence[MotionScores], pred: Sequence[MotionScores]
+                     ) -> dict[str, dict[str, float | None]]:
+    """Table-1 numbers from per-motion scores, exactly as ``metrics.evaluate_folders`` forms them.
+
+    Both feature sets are z-normalised with the ground-truth statistics only; the GT row's
+    diversity uses the GT features normalised the same way. BAS is the mean over motions with a
+    defined score (``None`` if there is none); PFC the mean over motions.
+
+    Parameters
+    ----------
+    gt, pred : sequence of MotionScores, at least 2 each
+
+    Returns
+    -------
+    dict
+        ``{"pred": {fid_k, fid_g, div_k, div_g, bas, pfc}, "gt": {div_k, div_g, bas, pfc}}``.
+    """
+    from .metrics import diversity, fid, normalize
+
+    for label, scores in (("ground truth", gt), ("generated", pred)):
+        if len(scores) < 2:
+            raise DatasetError(
+                f"{label} set: {len(scores)} motion(s), FID and diversity need at least 2"
+            )
+    gt_k, pr_k = normalize(np.stack([s.kinetic for s in gt]), np.stack([s.kinetic for s in pred]))
+    gt_g, pr_g = normalize(np.stack([s.geometric for s in gt]), np.stack([s.geometric for s in pred]))
+    return {
+        "pred": {"fid_k": fid(gt_k, pr_k), "fid_g": fid(gt_g, pr_g),
+                 "div_k": diversity(pr_k), "div_g": diversity(pr_g),
+                 "bas": _mean_or_none(s.bas for s in pred),
+                 "pfc": float(np.mean([s.pfc for s in pred]))},
+        "gt": {"div_k": diversity(gt_k), "div_g": diversity(gt_g),
+               "bas": _mean_or_none(s.bas for s in gt),
+               "pfc": float(np.mean([s.pfc for s in gt]))},
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# Tables
+
+
+def _cell(value: Any, digits: int) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    if abs(value) >= 1e6:  # e.g. FID_g when a GT feature is constant (std 0 + 1e-10)
+        return f"{value:.3g}"
+    return f"{value:.{digits}f}"
+
+
+def markdown_table(rows: Sequence[tuple[str, Mapping[str, Any]]], *,
+                   gt: Mapping[str, Any] | None = None) -> str:
+    """Table 1 as markdown: an optional ground-truth row first, then one row per model.
+
+    Parameters
+    ----------
+    rows : sequence of (label, values)
+        ``values`` has the keys of a report's ``"pred"`` entry (missing or ``None`` -> "–").
+    gt : mapping, optional
+        A report's ``"gt"`` entry (no FID: it is the reference).
+
+    Returns
+    -------
+    str
+        Columns FID_k↓ FID_g↓ MD_k→ MD_g→ BAS↑ PFC↓ (→: closer to ground truth is better).
+    """
+    header = "| Method | " + " | ".join(f"{t} {a}" for t, _, a, _ in COLUMNS) + " |"
+    rule = "|---|" + "---:|" * len(COLUMNS)
+    body = []
+    all_rows = ([("Ground Truth", gt)] if gt is not None else []) + list(rows)
+    for label, values in all_rows:
+        cells = " | ".join(_cell(values.get(key), digits) for _, key, _, digits in COLUMNS)
+        body.append(f"| {label} | {cells} |")
+    return "\n".join([header, rule, *body])
+
+
+def report_markdown(report: Mapping[str, Any], *, label: str = "DanceAnyWay") -> str:
+    """``report.md``: the Table-1 rows of one report and the protocol it was measured under."""
+    proto = report["protocol"]
+    lines = [
+        f"# Evaluation: {label}", "",
+        markdown_table([(label, report["pred"])], gt=report["gt"]), "",
+        "↓ lower is better, ↑ higher is better, → closer to Ground Truth is better. "
+        "MD = multimodal diversity (mean pairwise distance of normalised features).", "",
+        "## Protocol", "",
+        f"- generated: {proto['n_sequences']} sequences of split {proto['split']}, the first "
+        f"{proto['seconds']:g} s of each song at {proto['fps']} fps, seeded with the first "
+        f"{proto['seed_seconds']:g} s of the ground truth (seed {proto['seed']})",
+        f"- reference: {proto['n_reference']} ground-truth motions ({proto['reference']})",
+        f"- FID / MD: first {proto['seconds']:g} s of every motion, root-zeroed, GT-only "
+        "normalisation; BAS: whole motion vs. its music beats; PFC: whole motion at 30 fps",
+        f"- checkpoint: `{proto['checkpoint']}` (sha256 `{proto['checkpoint_sha256']}`)",
+        f"- danceanyway {proto['package_version']}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------------
+# Protocol helpers
+
+
+def parse_splits(text: str) -> tuple[str, ...]:
+    """``"test+val"`` -> ``("test", "val")``; names from ``data.SPLITS``, duplicates dropped."""
+    from .data import SPLITS
+
+    names = [part.strip() for part in str(text).split("+")]
+    if not names or any(not n for n in names):
+        raise ConfigError(f"--split {text!r}: expected split names joined by '+', e.g. test+val")
+    unknown = [n for n in names if n not in SPLITS]
+    if unknown:
+        raise ConfigError(f"--split {text!r}: unknown split {unknown[0]!r}, expected names from {list(SPLITS)}")
+    return tuple(dict.fromkeys(names))
+
+
+def reference_sequences(dataset: Any) -> list[str]:
+    """The ground-truth reference set: every motion in ``motions/`` minus the ignore list.
+
+    That is every sequence of every split and those AIST++ lists in no crossmodal split
+    (REFERENCE §4: "all AIST++ sequences minus the ignore list"). Sorted by name.
+    """
+    from .data import parse_sequence_name
+
+    ignored = set(dataset.ignore_list)
+    names = []
+    for path in sorted(Path(dataset.motion_dir).glob("*.pkl")):
+        try:
+            parse_sequence_name(path.stem)
+        except DatasetError as exc:
+            raise DatasetError(f"{path}: not an AIST++ motion name ({exc})") from None
+        if path.stem not in ignored:
+            names.append(path.stem)
+    return names
+
+
+def sequence_seed(seed: int, seq: str) -> int:
+    """The generation seed of one sequence: a hash of (seed, name), independent of split order."""
+    digest = hashlib.sha256(f"{int(seed)}:{seq}".encode()).hexdigest()
+    return int(digest[:15], 16)
+
+
+def gt_joints(dataset: Any, seq: str) -> np.ndarray:
+    """Ground-truth joints of a sequence at 60 fps, SMPL-model pelvis (``add_j0=True``).
+
+    Returns
+    -------
+    np.ndarray [shape=(T, 24, 3)] float64
+    """
+    from .skeleton import forward_kinematics
+
+    motion = dataset.load_motion(seq)
+    return forward_kinematics(motion.poses, motion.trans, add_j0=True)
+
+
+def _song_seconds(path: Path) -> float:
+    import soundfile as sf
+
+    try:
+        return float(sf.info(str(path)).duration)
+    except Exception:  # soundfile cannot read mp3 on every system; librosa falls back to audioread
+        import librosa
+
+        try:
+            return float(librosa.get_duration(path=str(path)))
+        except Exception as exc:
+            raise AudioError(f"{path}: cannot read the song's duration ({type(exc).__name__}: {exc})") from None
+
+
+class _BeatCache:
+    """Music beats at 60 fps, computed once per song (AIST++ has 60 songs for 1,408 motions)."""
+
+    def __init__(self) -> None:
+        self._beats: dict[Path, np.ndarray] = {}
+
+    def __call__(self, path: Path) -> np.ndarray:
+        from .metrics import music_beats_from_audio
+
+        if path not in self._beats:
+            self._beats[path] = music_beats_from_audio(path, fps=PROTOCOL_FPS)
+        return self._beats[path]
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe: NaN/inf -> None, numpy scalars -> float."""
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _check_inputs(*, aist_dir: Any, music_dir: Any, checkpoint: Any, out_dir: Any,
+                  splits: Any, seconds: Any, seed: Any, overwrite: bool) -> tuple[Any, tuple[str, ...]]:
+    from .data import AistDataset
+
+    if checkpoint is None or not Path(checkpoint).is_file():
+        raise CheckpointError(f"{checkpoint}: checkpoint not found (--checkpoint expects a model file)")
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
+            or seconds <= 0:
+        raise ConfigError(f"--seconds {seconds!r}: expected a positive number of seconds")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise ConfigError(f"--seed {seed!r}: expected an integer in [0, 2**63)")
+    splits = parse_splits(splits) if isinstance(splits, str) else tuple(splits)
+    if not splits:
+        raise ConfigError("splits: expected at least one split name")
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutputExistsError(f"{out_dir}: exists and is not a folder (--out expects a report folder)")
+    check_writable(out_dir / REPORT_JSON, overwrite=overwrite)
+    return AistDataset(aist_dir, music_dir), splits
+
+
+def _generate_one(*, dataset: Any, seq: str, loaded: Any, seconds: float, seed: int, path: Path,
+                  tag: dict[str, Any], overwrite: bool) -> np.ndarray:
+    """Joints of the dance for ``seq``, generated or (resuming) read back from ``path``."""
+    from .export.npz import read_npz
+    from .pipeline import generate
+
+    if path.exists():
+        previous = None
+        try:
+            previous = read_npz(path)
+        except MotionFormatError:
+            pass
+        if previous is not None and previous["metadata"].get("evaluate") == tag and not overwrite:
+            return np.asarray(previous["joints"], dtype=np.float64)
+        if not overwrite:
+            raise OutputExistsError(
+                f"{path}: exists but was not generated with this checkpoint, seed and --seconds "
+                f"(pass --overwrite to regenerate every dance)"
+            )
+    music = dataset.music_path(seq)
+    # The song may be shorter than the window: then all of it (end=None) is danced.
+    end = float(seconds) if _song_seconds(music) > seconds else None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # beatless-audio fallback is in the metadata
+        dance = generate(music, model=loaded, seed_motion=dataset.motion_path(seq), end=end,
+                         fps=PROTOCOL_FPS, seed=seed)
+    dance.metadata["evaluate"] = tag
+    dance.save(path, overwrite=True)
+    return np.asarray(dance.joints, dtype=np.float64)
+
+
+# --------------------------------------------------------------------------------------------
+# The protocol
+
+
+def evaluate_checkpoint(*, aist_dir: str | os.PathLike, music_dir: str | os.PathLike,
+                        checkpoint: str | os.PathLike, out_dir: str | os.PathLike,
+                        splits: str | Sequence[str] = DEFAULT_SPLITS,
+                        seconds: float = DEFAULT_SECONDS, seed: int = 0, device: Any = "auto",
+                        overwrite: bool = False, progress: bool = False,
+                        label: str | None = None) -> dict[str, Any]:
+    """Generate for every sequence of ``splits``, score against the reference set, write a report.
+
+    Parameters
+    ----------
+    aist_dir : path
+        AIST++ folder (``motions/``, ``splits/``, ``ignore_list.txt``).
+    music_dir : path
+        Folder of the songs (``mBR0.wav``, ...).
+    checkpoint : path
+        Model file (``kind="model"``).
+    out_dir : path
+        Report folder: ``pred/<seq>.npz``, ``report.json``, ``report.md``,
+        ``beat_alignment.png``, ``reference.txt``.
+    splits : str or sequence of str
+        ``"test+val"`` or ``("test", "val")`` (the Bailando/EDGE 40-sequence test set).
+    seconds : float
+        Seconds generated per song, and the FID/diversity window of every motion.
+    seed : int
+        Base seed; each sequence uses :func:`sequence_seed` ``(seed, name)``.
+    device : "auto", "cpu", "cuda[:N]"
+    overwrite : bool
+        Replace an existing report and regenerate every dance. Without it, an existing
+        ``report.json`` is refused and dances left by an interrupted run with the same
+        checkpoint, seed and seconds are reused.
+    progress : bool
+        tqdm bars over sequences.
+    label : str, optional
+        Row name in ``report.md`` (default ``"DanceAnyWay"``, with the ablation if the model
+        file records one).
+
+    Returns
+    -------
+    dict
+        The content of ``report.json``: ``{"pred": {fid_k, fid_g, div_k, div_g, bas, pfc},
+        "gt": {div_k, div_g, bas, pfc}, "protocol": {...}, "per_sequence": {...}}``.
+
+    Raises
+    ------
+    DatasetError, CheckpointError, ConfigError, OutputExistsError, AudioError, MotionFormatError
+        Naming the folder, file or argument.
+    """
+    from tqdm import tqdm
+
+    from .pipeline import load_model
+
+    # 1. check inputs
+    dataset, splits = _check_inputs(aist_dir=aist_dir, music_dir=music_dir, checkpoint=checkpoint,
+                                    out_dir=out_dir, splits=splits, seconds=seconds, seed=seed,
+                                    overwrite=overwrite)
+    out_dir = Path(out_dir)
+    seconds = float(seconds)
+
+    # 2. sequences and the reference set; every music file is checked before any work
+    sequences = list(dict.fromkeys(s for split in splits for s in dataset.sequences(split)))
+    if not sequences:
+        raise DatasetError(f"{dataset.split_dir}: split {'+'.join(splits)} lists no sequences")
+    reference = reference_sequences(dataset)
+    for seq in dict.fromkeys(sequences + reference):
+        dataset.music_path(seq)
+    first_test = next(iter(dataset.sequences("test")), None) if "test" in splits else None
+    figure_seq = first_test if first_test is not None else sequences[0]
+
+    # 3. the model
+    loaded = load_model(checkpoint, device=device)
+    payload_info = _model_info(checkpoint)
+    if label is None:
+        ablation = payload_info.get("ablation")
+        label = "DanceAnyWay" if ablation in (None, "none") else f"DanceAnyWay ({ablation})"
+
+    # 4. generate
+    pred_dir = out_dir / PRED_DIR
+    beats = _BeatCache()
+    pred_scores: list[MotionScores] = []
+    figure_pred = None
+    for seq in tqdm(sequences, desc="generating", unit="seq", disable=not progress):
+        tag = {"sequence": seq, "seconds": seconds, "seed": sequence_seed(seed, seq),
+               "checkpoint_sha256": loaded.checkpoint_sha256}
+        joints = _generate_one(dataset=dataset, seq=seq, loaded=loaded, seconds=seconds,
+                               seed=tag["seed"], path=pred_dir / f"{seq}.npz", tag=tag,
+                               overwrite=overwrite)
+        # 5. score it while it is in memory
+        pred_scores.append(motion_scores(seq, joints, music_beats=beats(dataset.music_path(seq)),
+                                         max_seconds=seconds))
+        if seq == figure_seq:
+            figure_pred = joints
+
+    # 6. the reference set, one motion at a time
+    gt_scores: list[MotionScores] = []
+    figure_gt = None
+    for seq in tqdm(reference, desc="reference", unit="seq", disable=not progress):
+        joints = gt_joints(dataset, seq)
+        gt_scores.append(motion_scores(seq, joints, music_beats=beats(dataset.music_path(seq)),
+                                       max_seconds=seconds))
+        if seq == figure_seq:
+            figure_gt = joints
+    if figure_gt is None:  # the figure's sequence is on the ignore list
+        figure_gt = gt_joints(dataset, figure_seq)
+
+    # 7. numbers and files
+    table = aggregate_scores(gt_scores, pred_scores)
+    report: dict[str, Any] = {
+        "pred": {k: _clean(table["pred"][k]) for k in PRED_KEYS},
+        "gt": {k: _clean(table["gt"][k]) for k in GT_KEYS},
+        "protocol": {
+            "split": "+".join(splits), "seconds": seconds, "fps": PROTOCOL_FPS,
+            "seed_seconds": loaded.clip_config.seed_frames / loaded.audio_config.fps,
+            "n_sequences": len(sequences), "n_reference": len(reference),
+            "reference": "every motion in motions/ minus ignore_list.txt, full length",
+            "seed": int(seed), "checkpoint": str(Path(checkpoint)),
+            "checkpoint_sha256": loaded.checkpoint_sha256, "model_stages": payload_info.get("stages"),
+            "ablation": payload_info.get("ablation"), "device": str(loaded.device),
+            "package_version": __version__, "figure_sequence": figure_seq, "label": label,
+        },
+        "per_sequence": {s.name: {"bas": _clean(s.bas), "pfc": _clean(s.pfc), "frames": s.frames}
+                         for s in pred_scores},
+    }
+    from .metrics import plot_beat_alignment
+
+    plot_beat_alignment(out_dir / FIGURE, gt_joints=figure_gt[: figure_pred.shape[0]],
+                        pred_joints=figure_pred, music_beats=beats(dataset.music_path(figure_seq)),
+                        fps=PROTOCOL_FPS)
+    atomic_write_text(out_dir / REFERENCE_LIST, "\n".join(reference) + "\n")
+    atomic_write_text(out_dir / REPORT_MD, report_markdown(report, label=label))
+    # report.json last: its presence means the folder is complete
+    atomic_write_text(out_dir / REPORT_JSON, json.dumps(report, indent=2) + "\n")
+    return report
+
+
+def _model_info(checkpoint: str | os.PathLike) -> dict[str, Any]:
+    """``stages`` and ``ablation`` recorded in a model file (absent keys -> None)."""
+    from .checkpoint import load_checkpoint
+
+    payload = load_checkpoint(checkpoint)
+    stages = payload.get("stages")
+    return {"stages": list(stages) if stages is not None else None,
+            "ablation": payload.get("ablation")}
+
+
+def read_report(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a ``report.json`` (or the folder holding one); DatasetError naming the file if bad."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / REPORT_JSON
+    if not path.is_file():
+        raise DatasetError(f"{path}: report not found (run `danceanyway evaluate` first)")
+    try:
+        report = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{path}: not a readable report.json ({exc})") from None
+    if not isinstance(report, dict) or not all(k in report for k in ("pred", "gt", "protocol")):
+        raise DatasetError(f"{path}: expected a report with keys pred, gt and protocol")
+    return report
