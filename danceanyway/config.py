@@ -115,3 +115,113 @@ class ClipConfig(_Config):
             raise ConfigError(
                 f"ClipConfig.seed_beats ({self.seed_beats}) must be < max_beats ({self.max_beats})"
             )
+
+
+PRESETS: tuple[str, ...] = ("paper", "tiny")
+
+
+@dataclass(frozen=True)
+class ModelConfig(_Config):
+    """Sizes of every network; the defaults are the paper's (§ Implementation Details).
+
+    Transformer widths are the concatenated feature widths, so they must divide by the head
+    counts: Θ_B 32 + 4 + 16 = 52 (4 heads), Θ_R 32 + 6 + 16 + ε 10 = 64 (8 heads),
+    D_Z = 48 (Φ_Z and Φ_U, 3 heads), Θ_T / Φ_T on D_P = 16 (4 and 1 heads).
+    docs/notes/models.md gives the reason for each choice.
+    """
+
+    # inputs (AudioConfig: 3 * n_mfcc and n_chroma) and clip geometry (ClipConfig)
+    mfcc_channels: int = 60
+    chroma_channels: int = 12
+    clip_frames: int = 70
+    seed_frames: int = 20
+    max_beats: int = 20
+    seed_beats: int = 3
+    max_frames: int = 512  # longest window any forward accepts (inference may exceed T)
+    # feature encoders
+    d_mfcc: int = 32  # D_M
+    d_chroma_bps: int = 4  # D_C_B
+    d_chroma_rps: int = 6  # D_C_R
+    d_pose: int = 16  # D_P
+    audio_kernel: int = 5
+    audio_layers: int = 2
+    pose_hidden: int = 16  # channels per bone node (bone-graph stage)
+    part_hidden: int = 16  # channels per body part (part-graph stage)
+    pose_layers: int = 2  # graph-conv layers per stage
+    pose_temporal_kernel: int = 3  # over frames; BPS uses 1 (beat slots are irregular in time)
+    # BPS transformer encoder Θ_B
+    bps_heads: int = 4
+    bps_blocks: int = 6
+    # RPS generator: Θ_R, Φ_Z, Φ_U
+    rps_noise_dim: int = 10  # ε_RE channels
+    rps_heads: int = 8
+    rps_blocks: int = 6
+    d_z: int = 48  # D_Z
+    z_heads: int = 3
+    z_blocks: int = 8
+    u_heads: int = 3
+    u_blocks: int = 4
+    # discriminator
+    disc_hidden: int = 32  # H_D of the BiGRU
+    disc_fc: int = 32
+    # trajectory predictor Θ_T, Φ_T
+    traj_width: int = 16  # = D_P: Θ_T outputs the latent pose features Q_T
+    traj_enc_heads: int = 4
+    traj_enc_blocks: int = 6
+    traj_dec_heads: int = 1
+    traj_dec_blocks: int = 8
+    # shared
+    ff_mult: int = 4
+    dropout: float = 0.1
+
+    def __post_init__(self) -> None:
+        ints = [f.name for f in fields(self) if f.name != "dropout"]
+        for name in ints:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+                raise ConfigError(f"ModelConfig.{name} must be a positive int, got {value!r}")
+        if not (isinstance(self.dropout, (int, float)) and 0.0 <= self.dropout < 1.0):
+            raise ConfigError(f"ModelConfig.dropout must be in [0, 1), got {self.dropout!r}")
+        if self.seed_frames >= self.clip_frames or self.clip_frames > self.max_frames:
+            raise ConfigError(
+                f"ModelConfig: need seed_frames < clip_frames <= max_frames, got "
+                f"{self.seed_frames}, {self.clip_frames}, {self.max_frames}"
+            )
+        if self.seed_beats >= self.max_beats:
+            raise ConfigError(
+                f"ModelConfig.seed_beats ({self.seed_beats}) must be < max_beats ({self.max_beats})"
+            )
+        for name in ("audio_kernel", "pose_temporal_kernel"):
+            if getattr(self, name) % 2 == 0:
+                raise ConfigError(f"ModelConfig.{name} must be odd ('same' padding), got {getattr(self, name)}")
+        for width, heads in (("bps_width", "bps_heads"), ("rps_width", "rps_heads"),
+                             ("d_z", "z_heads"), ("d_z", "u_heads"),
+                             ("traj_width", "traj_enc_heads"), ("traj_width", "traj_dec_heads")):
+            w, h = getattr(self, width), getattr(self, heads)
+            if w % h:
+                raise ConfigError(f"ModelConfig: {width} = {w} is not divisible by {heads} = {h}")
+
+    @property
+    def bps_width(self) -> int:
+        """Width of Θ_B: D_M + D_C_B + D_P."""
+        return self.d_mfcc + self.d_chroma_bps + self.d_pose
+
+    @property
+    def rps_width(self) -> int:
+        """Width of Θ_R: D_M + D_C_R + D_P + noise channels."""
+        return self.d_mfcc + self.d_chroma_rps + self.d_pose + self.rps_noise_dim
+
+    @classmethod
+    def preset(cls, name: str) -> "ModelConfig":
+        """``"paper"`` (the paper's sizes, the defaults) or ``"tiny"`` (for tests and demos)."""
+        if name == "paper":
+            return cls()
+        if name == "tiny":
+            return cls(
+                d_mfcc=8, d_chroma_bps=2, d_chroma_rps=2, d_pose=6, pose_hidden=4, part_hidden=4,
+                pose_layers=1, audio_layers=1, bps_heads=2, bps_blocks=1, rps_noise_dim=4,
+                rps_heads=2, rps_blocks=1, d_z=8, z_heads=2, z_blocks=1, u_heads=2, u_blocks=1,
+                disc_hidden=8, disc_fc=8, traj_width=8, traj_enc_heads=2, traj_enc_blocks=1,
+                traj_dec_heads=1, traj_dec_blocks=2, ff_mult=2, dropout=0.0,
+            )
+        raise ConfigError(f"unknown model preset {name!r}; expected one of {list(PRESETS)}")
