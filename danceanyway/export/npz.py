@@ -1,0 +1,107 @@
+"""The dance ``.npz`` layout: everything needed to re-render, re-rig or re-score a dance.
+
+Keys (shape legend: m frames at the output rate, n frames at the model rate, nb beats):
+
+==============  ==================  =====================================================
+``joints``      (m, 24, 3) float32  joint positions at ``metadata["fps"]``, metres, y-up
+``bones``       (n, 23, 3) float32  unit bone directions at ``metadata["model_fps"]``
+``root``        (n, 3) float32      pelvis positions at the model rate, metres
+``beat_times``  (nb,) float64       music beats, seconds from the start of the dance
+``metadata``    () str              JSON: fps, model_fps, duration, checkpoint_sha256,
+                                    seed, package_version, music (+ optional extras)
+==============  ==================  =====================================================
+
+``bones`` are rigid (see ``skeleton.rigidify``), so ``bones_to_joints(bones, root)`` is the
+model-rate dance and its slerp upsampling is ``joints``. Arrays are stored without pickles:
+``np.load(path)`` works with the default ``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import MotionFormatError
+from ..io import atomic_path, check_writable
+
+REQUIRED_METADATA = ("fps", "model_fps", "duration", "checkpoint_sha256", "seed",
+                     "package_version", "music")
+
+
+def write_npz(path: str | os.PathLike, *, joints: np.ndarray, bones: np.ndarray, root: np.ndarray,
+              beat_times: np.ndarray, metadata: dict[str, Any], overwrite: bool = False) -> Path:
+    """Write a dance ``.npz`` atomically (layout in the module docstring).
+
+    Raises
+    ------
+    OutputExistsError
+        If ``path`` exists and ``overwrite`` is false.
+    MotionFormatError
+        If an array has the wrong shape or ``metadata`` lacks a required key.
+    """
+    path = check_writable(path, overwrite=overwrite)
+    arrays = _validate(
+        {
+            "joints": np.asarray(joints, dtype=np.float32),
+            "bones": np.asarray(bones, dtype=np.float32),
+            "root": np.asarray(root, dtype=np.float32),
+            "beat_times": np.asarray(beat_times, dtype=np.float64),
+        },
+        dict(metadata),
+        where=f"{path}",
+    )
+    text = json.dumps(metadata, sort_keys=True)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:  # a file object: np.savez would append '.npz' to a name
+            np.savez(fh, metadata=np.array(text), **arrays)
+    return path
+
+
+def read_npz(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a dance ``.npz``; ``metadata`` comes back as a dict.
+
+    Raises
+    ------
+    MotionFormatError
+        Naming the file if it is missing, not an npz, or lacks the layout's keys.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise MotionFormatError(f"{path}: dance file not found")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            contents = {key: data[key] for key in data.files}
+    except Exception as exc:  # zipfile / numpy raise many types for foreign files
+        raise MotionFormatError(f"{path}: not a readable .npz ({type(exc).__name__})") from None
+    missing = [k for k in ("joints", "bones", "root", "beat_times", "metadata") if k not in contents]
+    if missing:
+        raise MotionFormatError(f"{path}: not a danceanyway dance (missing keys {missing})")
+    try:
+        metadata = json.loads(str(contents["metadata"]))
+    except json.JSONDecodeError:
+        raise MotionFormatError(f"{path}: metadata is not valid JSON") from None
+    if not isinstance(metadata, dict):
+        raise MotionFormatError(f"{path}: metadata must be a JSON object")
+    arrays = {k: contents[k] for k in ("joints", "bones", "root", "beat_times")}
+    _validate(arrays, metadata, where=str(path))
+    return {**arrays, "metadata": metadata}
+
+
+def _validate(arrays: dict[str, np.ndarray], metadata: dict[str, Any], *, where: str) -> dict[str, np.ndarray]:
+    missing = [k for k in REQUIRED_METADATA if k not in metadata]
+    if missing:
+        raise MotionFormatError(f"{where}: metadata lacks {missing}")
+    joints, bones, root = arrays["joints"], arrays["bones"], arrays["root"]
+    if joints.ndim != 3 or joints.shape[1:] != (24, 3):
+        raise MotionFormatError(f"{where}: joints have shape {joints.shape}; expected (m, 24, 3)")
+    if bones.ndim != 3 or bones.shape[1:] != (23, 3):
+        raise MotionFormatError(f"{where}: bones have shape {bones.shape}; expected (n, 23, 3)")
+    if root.shape != (bones.shape[0], 3):
+        raise MotionFormatError(f"{where}: root has shape {root.shape}; expected ({bones.shape[0]}, 3)")
+    if arrays["beat_times"].ndim != 1:
+        raise MotionFormatError(f"{where}: beat_times has shape {arrays['beat_times'].shape}; expected (nb,)")
+    return arrays

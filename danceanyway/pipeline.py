@@ -1,0 +1,614 @@
+"""Music file -> dance, for songs of any length. Inference only.
+
+Shape legend: n song frames at the model rate (10 fps), m = n * factor frames at the output
+rate, W windows, T = 70 window frames, s = T_S = 20 seed frames, B = 20 beat slots,
+k = 23 bones, j = 24 joints.
+
+Long form. The networks see 7 s windows (T frames) whose first 2 s (s frames) are the seed.
+Window ``w`` starts at frame ``w * (T - s)`` and is seeded with the last ``s`` frames of the
+dance so far, so each window adds ``T - s`` = 50 new frames. The audio is padded with silence
+up to the end of the last window and the dance is cropped back to the song. The first window's
+seed (a seed-bank motion, a file or the idle pose) is the first 2 s of the dance.
+
+Stages of :func:`generate` (numbered in the code):
+1. check inputs   2. load the model   3. load audio + features   4. beats
+5. seed motion    6. per window: BPS (beat poses), then RPS (all poses)
+7. trajectory for all windows at once   8. rigidify, floor, upsample   9. Dance
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import numbers
+import os
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from . import __version__
+from .config import AudioConfig, ClipConfig
+from .errors import AudioError, CheckpointError, ConfigError, DanceAnyWayError, MotionFormatError
+
+ASSETS = Path(__file__).resolve().parent / "assets"
+BUNDLED_CHECKPOINT = ASSETS / "demo.pt"
+BUNDLED_SONG = ASSETS / "example.wav"
+FALLBACK_BPM = 120.0
+# New frames after a window boundary over which the window is bent onto the previous one:
+# 0.5 s, about one beat at typical dance tempi, short enough to keep the new window's motion.
+BLEND_FRAMES = 5
+FORMATS = (".npz", ".bvh", ".pkl", ".mp4")
+
+
+# --------------------------------------------------------------------------------------------
+# The result
+
+
+@dataclass
+class Dance:
+    """A generated dance.
+
+    Attributes
+    ----------
+    joints : np.ndarray [shape=(m, 24, 3)] joint positions at ``fps``, metres, y-up.
+    fps : int
+        Output frame rate.
+    bones : np.ndarray [shape=(n, 23, 3)] rigid unit bone directions at ``model_fps``.
+    root : np.ndarray [shape=(n, 3)] pelvis positions at ``model_fps``.
+    model_fps : int
+    beat_times : np.ndarray [shape=(nb,)] music beats in seconds from the dance's start.
+    rotations : np.ndarray [shape=(m, 24, 3)] local axis-angle rotations at ``fps``;
+        ``forward_kinematics(rotations, joints[:, 0]) == joints``.
+    metadata : dict
+        JSON-able provenance: fps, model_fps, duration, checkpoint(+sha256), seed, seed_motion,
+        package_version, music, start, end, beats ("detected" or "grid"), windows.
+    timings : dict
+        Seconds spent per stage (not saved; for benchmarks).
+    """
+
+    joints: np.ndarray
+    fps: int
+    bones: np.ndarray
+    root: np.ndarray
+    model_fps: int
+    beat_times: np.ndarray
+    rotations: np.ndarray
+    metadata: dict[str, Any]
+    timings: dict[str, float] = field(default_factory=dict, repr=False)
+
+    @property
+    def duration(self) -> float:
+        """Seconds of dance."""
+        return self.bones.shape[0] / self.model_fps
+
+    def save(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
+        """Write the dance; the format follows the suffix (.npz, .bvh, .pkl, .mp4).
+
+        Every writer goes through a temporary file and a rename, so ``path`` is never left
+        half-written. Raises :class:`OutputExistsError` if it exists and ``overwrite`` is false.
+        """
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in FORMATS:
+            raise ConfigError(f"{path}: unknown output format {path.suffix!r}; expected one of {', '.join(FORMATS)}")
+        if suffix == ".npz":
+            from .export.npz import write_npz
+
+            return write_npz(path, joints=self.joints, bones=self.bones, root=self.root,
+                             beat_times=self.beat_times, metadata=self.metadata, overwrite=overwrite)
+        if suffix == ".bvh":
+            from .export.bvh import write_bvh
+
+            write_bvh(path, rotations=self.rotations, root=self.joints[:, 0], fps=self.fps,
+                      overwrite=overwrite)
+            return path
+        if suffix == ".pkl":
+            from .export.smpl_pkl import write_aist_pkl
+
+            # AIST++ pickles carry no frame rate: the file is at self.fps (60 fps matches AIST++).
+            write_aist_pkl(path, rotations=self.rotations, root=self.joints[:, 0], overwrite=overwrite)
+            return path
+        from .export.video import render_video
+
+        music = self.metadata.get("music")
+        render_video(path, joints=self.joints, fps=self.fps,
+                     audio_path=None if music is None else Path(music),
+                     audio_start=float(self.metadata.get("start") or 0.0),
+                     title=None if music is None else Path(music).stem, overwrite=overwrite)
+        return path
+
+
+# --------------------------------------------------------------------------------------------
+# The model
+
+
+@dataclass
+class LoadedModel:
+    """A model file, loaded once and reusable across songs (``generate(..., model=loaded)``)."""
+
+    model: Any  # DanceAnyWayModel, in eval mode on ``device``
+    audio_config: AudioConfig
+    clip_config: ClipConfig
+    seed_bank: Mapping[str, Any] | None
+    device: Any  # torch.device
+    checkpoint: str | None = None
+    checkpoint_sha256: str | None = None
+    ablation: str = "none"  # "no-bps": the model was trained without BPS (paper's -BPS row)
+
+
+def resolve_device(device: Any = "auto") -> Any:
+    """``"auto"`` -> CUDA if available else CPU; a request for absent CUDA is a ConfigError."""
+    import torch
+
+    if isinstance(device, torch.device):
+        name = str(device)
+    elif isinstance(device, str):
+        name = device.strip().lower()
+    else:
+        raise ConfigError(f"device={device!r}: expected 'auto', 'cpu' or 'cuda[:N]'")
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cpu":
+        return torch.device("cpu")
+    if name == "cuda" or (name.startswith("cuda:") and name[5:].isdigit()):
+        if not torch.cuda.is_available():
+            raise ConfigError(f"device={device!r}: CUDA is not available on this machine (use 'cpu' or 'auto')")
+        index = int(name[5:]) if ":" in name else 0
+        if index >= torch.cuda.device_count():
+            raise ConfigError(f"device={device!r}: only {torch.cuda.device_count()} CUDA device(s) present")
+        return torch.device(name)
+    raise ConfigError(f"device={device!r}: expected 'auto', 'cpu' or 'cuda[:N]'")
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def load_model(checkpoint: str | os.PathLike | None = None, *, device: Any = "auto") -> LoadedModel:
+    """Load a model file (``kind="model"``); ``None`` is the bundled ``assets/demo.pt``.
+
+    Raises
+    ------
+    CheckpointError
+        Naming the file if it is missing, unreadable, a training checkpoint, or its weights do
+        not fit its config.
+    """
+    from .checkpoint import load_checkpoint
+
+    dev = resolve_device(device)
+    if checkpoint is None:
+        if not BUNDLED_CHECKPOINT.is_file():
+            raise CheckpointError(
+                f"{BUNDLED_CHECKPOINT}: the bundled model is missing from this installation; "
+                f"pass --checkpoint with a model file"
+            )
+        checkpoint = BUNDLED_CHECKPOINT
+    path = Path(checkpoint)
+    payload = load_checkpoint(path, require=("model_config", "state_dict"))
+    if payload.get("kind") != "model":
+        raise CheckpointError(
+            f"{path}: kind={payload.get('kind')!r}, expected a model file (kind='model'); "
+            f"training checkpoints are exported to model files by `danceanyway train`"
+        )
+    from .models import DanceAnyWayModel
+
+    try:
+        audio_config = AudioConfig.from_dict(dict(payload.get("audio_config", {})))
+        clip_config = ClipConfig.from_dict(dict(payload.get("clip_config", {})))
+        model = DanceAnyWayModel.from_payload(payload)
+    except DanceAnyWayError as exc:
+        raise CheckpointError(f"{path}: {exc}") from None
+    except (RuntimeError, KeyError, TypeError, ValueError) as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CheckpointError(f"{path}: weights do not match the model config ({reason[:200]})") from None
+    model.to(dev).eval()
+    bank = payload.get("seed_bank")
+    return LoadedModel(model=model, audio_config=audio_config, clip_config=clip_config,
+                       seed_bank=bank, device=dev, checkpoint=str(path),
+                       checkpoint_sha256=file_sha256(path),
+                       ablation=str(payload.get("ablation", "none")))
+
+
+def _as_loaded(model: Any, device: Any) -> LoadedModel:
+    """Wrap a bare DanceAnyWayModel: clip geometry from its config, default audio, no seed bank."""
+    if isinstance(model, LoadedModel):
+        return model
+    dev = resolve_device(device)
+    cfg = getattr(model, "cfg", None)
+    clip_config = ClipConfig()
+    if cfg is not None and hasattr(cfg, "clip_frames"):
+        clip_config = ClipConfig(clip_frames=cfg.clip_frames, seed_frames=cfg.seed_frames,
+                                 max_beats=cfg.max_beats, seed_beats=cfg.seed_beats)
+    model.to(dev).eval()
+    return LoadedModel(model=model, audio_config=AudioConfig(), clip_config=clip_config,
+                       seed_bank=None, device=dev)
+
+
+# --------------------------------------------------------------------------------------------
+# 1. Inputs
+
+
+def check_inputs(music: Any, *, checkpoint: Any, seed_motion: Any, start: Any, end: Any,
+                 fps: Any, seed: Any, device: Any, model: Any) -> None:
+    """Validate every argument of :func:`generate` before any work; errors name the argument."""
+    if not isinstance(music, (str, os.PathLike)):
+        raise AudioError(f"music={music!r}: expected a path to an audio file")
+    if not Path(music).is_file():
+        raise AudioError(f"{music}: music file not found")
+    check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
+                  fps=fps, seed=seed, device=device, model=model)
+
+
+def check_options(*, checkpoint: Any, seed_motion: Any, start: Any, end: Any, fps: Any,
+                  seed: Any, device: Any, model: Any) -> None:
+    """The checks of :func:`check_inputs` that do not depend on the music file."""
+    if checkpoint is not None:
+        if model is not None:
+            raise ConfigError("checkpoint and model: pass one of them, not both")
+        if not isinstance(checkpoint, (str, os.PathLike)):
+            raise CheckpointError(f"checkpoint={checkpoint!r}: expected a path to a model file")
+        if not Path(checkpoint).is_file():
+            raise CheckpointError(f"{checkpoint}: checkpoint not found")
+    if seed_motion is not None and not (isinstance(seed_motion, str) and seed_motion == "idle"):
+        if not isinstance(seed_motion, (str, os.PathLike)):
+            raise MotionFormatError(f"seed_motion={seed_motion!r}: expected None, 'idle' or a motion file path")
+        if not Path(seed_motion).is_file():
+            raise MotionFormatError(f"{seed_motion}: seed motion file not found")
+    for name, value in (("start", start), ("end", end)):
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+            raise ConfigError(f"{name}={value!r}: expected a number of seconds")
+        if value < 0:
+            raise ConfigError(f"{name}={value!r}: expected seconds >= 0")
+    if start is not None and end is not None and not start < end:
+        raise ConfigError(f"start={start!r}, end={end!r}: expected start < end")
+    if isinstance(fps, bool) or not isinstance(fps, numbers.Integral) or fps <= 0:
+        raise ConfigError(f"fps={fps!r}: expected a positive integer frame rate (10, 30 or 60)")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**63:
+        raise ConfigError(f"seed={seed!r}: expected an integer in [0, 2**63)")
+    resolve_device(device)
+
+
+def _song_span(n_samples: int, sample_rate: int, *, start: float | None, end: float | None,
+               music: Any) -> tuple[int, int]:
+    duration = n_samples / sample_rate
+    lo = 0.0 if start is None else float(start)
+    hi = duration if end is None else float(end)
+    if not (0.0 <= lo < hi <= duration + 1e-9):
+        raise ConfigError(
+            f"{music}: start={lo:g} s, end={hi:g} s do not select a part of the song; "
+            f"expected 0 <= start < end <= {duration:.3f} s (the song's duration)"
+        )
+    return int(round(lo * sample_rate)), min(n_samples, int(round(hi * sample_rate)))
+
+
+# --------------------------------------------------------------------------------------------
+# Window helpers
+
+
+def window_starts(n_frames: int, *, clip: ClipConfig) -> np.ndarray:
+    """Start frame of every window covering ``n_frames`` (at least one window)."""
+    step = clip.clip_frames - clip.seed_frames
+    if n_frames <= clip.clip_frames:
+        return np.zeros(1, dtype=np.int64)
+    count = 1 + math.ceil((n_frames - clip.clip_frames) / step)
+    return np.arange(count, dtype=np.int64) * step
+
+
+def _fade(count: int) -> np.ndarray:
+    """Weights from ~1 down to ~0 over ``count`` frames (raised cosine, never exactly 0 or 1)."""
+    x = np.arange(1, count + 1) / (count + 1)
+    return 0.5 * (1.0 + np.cos(np.pi * x))
+
+
+def blend_onto_seed(new: np.ndarray, *, seed: np.ndarray, frames: int = BLEND_FRAMES) -> np.ndarray:
+    """Bend the first new frames of a window so they continue the seed's motion.
+
+    The network's first new frame need not follow the seed it was given (exactly so with
+    untrained weights, approximately with trained ones). The frame the seed's own last step
+    predicts (that step repeated, per bone) is taken as the target of the first new frame; the
+    per-bone rotation from the network's frame to it is applied there in full and faded out
+    over ``frames`` frames. The boundary step is thus the seed's last step, and any gap to the
+    network's motion is spread over ``frames`` frames instead of one.
+
+    Parameters
+    ----------
+    new : np.ndarray [shape=(t, 23, 3)] the window's new frames (after its seed).
+    seed : np.ndarray [shape=(s, 23, 3)] the seed the window was given, s >= 1.
+
+    Returns
+    -------
+    np.ndarray [shape=(t, 23, 3)]
+    """
+    from .skeleton import rotation_between, slerp_directions
+
+    out = np.array(new, dtype=np.float64)
+    count = min(frames, out.shape[0])
+    if count == 0:
+        return out
+    last = np.asarray(seed[-1], dtype=np.float64)
+    if len(seed) >= 2:
+        step = rotation_between(np.asarray(seed[-2], dtype=np.float64), last)
+        expected = np.einsum("kij,kj->ki", step, last)
+    else:
+        expected = last
+    rot = rotation_between(out[0], expected)  # (23, 3, 3)
+    target = np.einsum("kij,tkj->tki", rot, out[:count])
+    weights = np.concatenate([[1.0], _fade(count - 1)]) if count > 1 else np.ones(1)
+    weights = np.broadcast_to(weights[:, None], (count, out.shape[1]))
+    out[:count] = slerp_directions(out[:count], target, np.ascontiguousarray(weights))
+    return out
+
+
+def standing_height(bones: np.ndarray) -> np.ndarray:
+    """Pelvis height that puts the lowest joint on the floor, per frame.
+
+    ``bones`` [shape=(..., 23, 3)] -> [shape=(...)].
+    """
+    from .skeleton import bones_to_joints
+
+    joints = bones_to_joints(bones, np.zeros(bones.shape[:-2] + (3,)))
+    return -joints[..., 1].min(axis=-1)
+
+
+def lift_above_floor(bones: np.ndarray, root: np.ndarray) -> np.ndarray:
+    """Raise every frame whose lowest joint is below y = 0 just enough to touch the floor.
+
+    A post-process: the trajectory predictor knows nothing about the floor and the rebuilt
+    skeleton can dip below it. Frames already above the floor are left alone (jumps stay jumps).
+    ``bones`` (n, 23, 3), ``root`` (n, 3) -> root (n, 3).
+    """
+    from .skeleton import bones_to_joints
+
+    lowest = bones_to_joints(bones, root)[..., 1].min(axis=-1)
+    out = np.array(root, dtype=np.float64)
+    out[:, 1] += np.maximum(0.0, -lowest)
+    return out
+
+
+def chain_trajectories(local: np.ndarray, *, starts: np.ndarray, clip: ClipConfig,
+                       total: int) -> np.ndarray:
+    """Join window-local root trajectories into one global trajectory.
+
+    Window 0 is global as is (its seed starts at x = z = 0). Window ``w`` is shifted in x and z
+    so its root at its last seed frame coincides with the dance so far at that frame (the
+    frames are the same song frames); the height difference there is faded out over
+    :data:`BLEND_FRAMES` frames, since heights are absolute and only the seed's guess differs.
+
+    Parameters
+    ----------
+    local : np.ndarray [shape=(W, T, 3)] window-local roots.
+    starts : np.ndarray [shape=(W,)] window start frames.
+    total : int
+        Frames covered, ``starts[-1] + T``.
+
+    Returns
+    -------
+    np.ndarray [shape=(total, 3)]
+    """
+    T, s = clip.clip_frames, clip.seed_frames
+    out = np.zeros((total, 3))
+    out[:T] = local[0]
+    fade = np.zeros(T - s)
+    count = min(BLEND_FRAMES, T - s)
+    fade[:count] = _fade(count)
+    for w in range(1, len(starts)):
+        a = int(starts[w])
+        anchor = out[a + s - 1]
+        offset = anchor - local[w, s - 1]
+        shifted = local[w, s:] + np.array([offset[0], 0.0, offset[2]])
+        shifted[:, 1] += offset[1] * fade
+        out[a + s:a + T] = shifted
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Generation
+
+
+def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None = None,
+             seed_motion: str | os.PathLike | None = None, start: float | None = None,
+             end: float | None = None, fps: int = 30, seed: int = 0, device: Any = "auto",
+             model: Any = None, progress: bool = False) -> Dance:
+    """Generate a beat-aligned dance for a music file of any length.
+
+    Parameters
+    ----------
+    music : path
+        Audio file (wav, flac, ogg, mp3; any rate, mono or stereo).
+    checkpoint : path, optional
+        Model file (``kind="model"``); default the bundled ``assets/demo.pt``.
+    seed_motion : None, "idle" or path
+        The first 2 s of the dance: ``None`` draws from the model file's seed bank (the idle
+        pose if it has none), ``"idle"`` a neutral standing pose, or an AIST++ motion ``.pkl``,
+        a danceanyway ``.npz`` or a ``.bvh`` file.
+    start, end : float, optional
+        Seconds: dance to ``[start, end)`` of the song only (``0 <= start < end <= duration``).
+    fps : int
+        Output frame rate, a multiple of the model's 10 fps (10, 30, 60).
+    seed : int
+        Seeds the noise and the seed-bank draw; the same seed gives the same dance.
+    device : "auto", "cpu", "cuda[:N]" or torch.device
+    model : LoadedModel or DanceAnyWayModel, optional
+        An already loaded model (reused across songs); exclusive with ``checkpoint``.
+    progress : bool
+        Show a progress bar over windows.
+
+    Returns
+    -------
+    Dance
+
+    Raises
+    ------
+    AudioError, CheckpointError, MotionFormatError, ConfigError
+        Each naming the argument or file and the value received.
+    """
+    import torch
+
+    from .audio import clip_beats, extract_features, grid_beats, load_audio
+    from .seeds import load_seed
+    from .upsample import upsample_bones, upsample_factor, upsample_root
+
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = timings.get(name, 0.0) + now - clock
+        clock = now
+
+    # 1. check inputs
+    check_inputs(music, checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
+                 fps=fps, seed=seed, device=device, model=model)
+
+    # 2. load the model
+    loaded = _as_loaded(model, device) if model is not None else load_model(checkpoint, device=device)
+    acfg, ccfg, dev = loaded.audio_config, loaded.clip_config, loaded.device
+    factor = upsample_factor(model_fps=acfg.fps, fps=int(fps))
+    T, S = ccfg.clip_frames, ccfg.seed_frames
+    lap("load")
+
+    # 3. load audio + features (the audio is padded with silence to whole windows)
+    y = load_audio(music, sample_rate=acfg.sample_rate)
+    lap("audio")
+    i0, i1 = _song_span(len(y), acfg.sample_rate, start=start, end=end, music=music)
+    y = y[i0:i1]
+    n = len(y) // acfg.hop_length
+    if n < 1:
+        raise AudioError(
+            f"{music}: the selected audio lasts {len(y) / acfg.sample_rate:.3f} s, shorter than "
+            f"one motion frame ({1 / acfg.fps:.3f} s)"
+        )
+    starts = window_starts(n, clip=ccfg)
+    total = int(starts[-1]) + T
+    padded = np.zeros(total * acfg.hop_length, dtype=np.float32)
+    padded[: n * acfg.hop_length] = y[: n * acfg.hop_length]
+    feats = extract_features(padded, config=acfg)
+    if feats.n_frames != total:
+        raise AudioError(f"{music}: features have {feats.n_frames} frames, expected {total}")
+    lap("features")
+
+    # 4. beats of the song (not of the padding); beatless audio dances on a tempo grid
+    beats = np.asarray(feats.beats, dtype=np.int64)
+    beats = beats[beats < n]
+    beat_source = "detected"
+    if len(beats) < 2:
+        warnings.warn(
+            f"{music}: no beats detected (silent or beatless audio); dancing on a "
+            f"{FALLBACK_BPM:g} BPM grid", UserWarning, stacklevel=2,
+        )
+        beats = np.asarray(grid_beats(n, fps=acfg.fps, bpm=FALLBACK_BPM), dtype=np.int64)
+        beat_source = "grid"
+
+    # 5. seed motion of the first window
+    seed_src = load_seed(seed_motion, seed_frames=S, model_fps=acfg.fps,
+                         seed_bank=loaded.seed_bank, seed=int(seed))
+    if seed_motion is None and loaded.seed_bank is None:
+        warnings.warn("the model has no seed bank; starting from the idle pose", UserWarning, stacklevel=2)
+
+    # 6. windows: BPS predicts the beat poses, RPS fills in every frame
+    net = loaded.model
+    no_bps = loaded.ablation == "no-bps"
+    gen = torch.Generator(device=dev).manual_seed(int(seed))
+    mfcc = torch.as_tensor(np.asarray(feats.mfcc, dtype=np.float32), device=dev)
+    chroma = torch.as_tensor(np.asarray(feats.chroma, dtype=np.float32), device=dev)
+    bones = np.zeros((total, 23, 3), dtype=np.float64)
+    bones[:S] = seed_src.bones
+    windows = range(len(starts))
+    if progress:
+        from tqdm import tqdm
+
+        windows = tqdm(windows, desc=Path(music).name, unit="window", leave=False)
+    with torch.inference_mode():
+        for w in windows:
+            a = int(starts[w])
+            seed_bones = bones[a:a + S]
+            slots = clip_beats(beats, start=a, clip=ccfg)
+            frames = np.asarray(slots["beat_frames"], dtype=np.int64)
+            seed_mask = np.asarray(slots["seed_beat_mask"], dtype=bool)
+            beat_bones = np.zeros((len(frames), 23, 3))
+            beat_bones[seed_mask] = seed_bones[frames[seed_mask]]
+            beat_mask = np.asarray(slots["beat_mask"], dtype=bool)
+            if no_bps:  # as the -BPS ablation was trained: RPS sees the seed beats only
+                beat_mask = beat_mask & seed_mask
+            inputs = dict(
+                mfcc=mfcc[a:a + T][None], chroma=chroma[a:a + T][None],
+                beat_frames=torch.as_tensor(frames, device=dev)[None],
+                beat_mask=torch.as_tensor(beat_mask, device=dev)[None],
+            )
+            seed_mask_t = torch.as_tensor(seed_mask, device=dev)[None]
+            beat_bones_t = torch.as_tensor(beat_bones, dtype=torch.float32, device=dev)[None]
+            t0 = time.perf_counter()
+            if no_bps:
+                pred = beat_bones_t
+            else:
+                pred = net.bps(**inputs, seed_beat_mask=seed_mask_t, beat_bones=beat_bones_t)
+                # Seed slots keep the real seed poses; BPS predicts only the others.
+                pred = torch.where(seed_mask_t[..., None, None], beat_bones_t, pred)
+            t1 = time.perf_counter()
+            out, _ = net.rps(**inputs, seed_bones=torch.as_tensor(seed_bones, dtype=torch.float32, device=dev)[None],
+                             beat_bones=pred, generator=gen)
+            out = out[0].double().cpu().numpy()
+            t2 = time.perf_counter()
+            timings["bps"] = timings.get("bps", 0.0) + t1 - t0
+            timings["rps"] = timings.get("rps", 0.0) + t2 - t1
+            bones[a + S:a + T] = blend_onto_seed(out[S:], seed=seed_bones)
+    norms = np.linalg.norm(bones, axis=-1, keepdims=True)
+    bones /= np.maximum(norms, 1e-12)
+    lap("windows")
+    timings["windows"] -= timings["bps"] + timings["rps"]  # what is left: slicing and blending
+
+    # 7. trajectory of every window in one batch; windows after the first get a standing seed
+    #    root (their true root is only known once the previous window is chained)
+    win_bones = np.stack([bones[int(a):int(a) + T] for a in starts])
+    seed_root = np.zeros((len(starts), S, 3))
+    seed_root[:, :, 1] = standing_height(win_bones[:, :S])
+    seed_root[0] = seed_src.root
+    with torch.inference_mode():
+        local = net.traj.generate(
+            bones=torch.as_tensor(win_bones, dtype=torch.float32, device=dev),
+            seed_root=torch.as_tensor(seed_root, dtype=torch.float32, device=dev),
+        ).double().cpu().numpy()
+    local[:, :S] = seed_root
+    root = chain_trajectories(local, starts=starts, clip=ccfg, total=total)
+    lap("trajectory")
+
+    # 8. rigidify (every export reproduces the same joints), floor, crop, upsample
+    from .skeleton import bones_to_joints, bones_to_rotations, rigidify
+
+    bones = rigidify(bones[:n])
+    root = lift_above_floor(bones, root[:n])
+    if factor == 1:
+        bones_out, root_out = bones, root
+    else:
+        bones_out = rigidify(upsample_bones(bones, factor=factor))
+        root_out = lift_above_floor(bones_out, upsample_root(root, factor=factor))
+    joints = bones_to_joints(bones_out, root_out)
+    rotations = bones_to_rotations(bones_out)
+    lap("upsample")
+
+    # 9. the Dance
+    metadata = {
+        "fps": int(fps), "model_fps": int(acfg.fps), "duration": n / acfg.fps,
+        "frames": int(joints.shape[0]), "model_frames": int(n),
+        "checkpoint": loaded.checkpoint, "checkpoint_sha256": loaded.checkpoint_sha256,
+        "seed": int(seed), "seed_motion": seed_src.source, "package_version": __version__,
+        "music": str(Path(music).resolve()), "start": i0 / acfg.sample_rate,
+        "end": (i0 + n * acfg.hop_length) / acfg.sample_rate, "beats": beat_source,
+        "tempo": float(getattr(feats, "tempo", 0.0) or 0.0), "windows": int(len(starts)),
+        "ablation": loaded.ablation,
+    }
+    return Dance(joints=joints.astype(np.float32), fps=int(fps), bones=bones.astype(np.float32),
+                 root=root.astype(np.float32), model_fps=int(acfg.fps),
+                 beat_times=beats.astype(np.float64) / acfg.fps,
+                 rotations=rotations.astype(np.float32), metadata=metadata, timings=timings)

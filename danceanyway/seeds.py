@@ -1,0 +1,234 @@
+"""Seed motions: the 2 s of dance every generated dance starts from.
+
+Shape legend: s seed frames (``ClipConfig.seed_frames`` = 20 at the model rate), k = 23 bones.
+
+A seed is window-local, exactly like the clips the networks were trained on: unit bone
+directions plus a pelvis trajectory whose *first-frame* x and z are subtracted (y is kept, the
+height above the floor). Sources, in the order :func:`load_seed` tries them:
+
+- ``None``: one entry of the model file's ``seed_bank`` (motions from the training split),
+  picked from the generation seed so that a seed number reproduces a dance;
+- ``"idle"``: a neutral standing pose (arms lowered), held still;
+- a path: an AIST++ motion ``.pkl`` (60 fps SMPL poses), this package's ``.npz`` dance, or a
+  ``.bvh`` file (SMPL-24 joint names, as written by :mod:`danceanyway.export.bvh`).
+
+A file motion contributes its *first* ``s`` model frames. A motion shorter than that is padded
+at the front with its first frame, so its last frame still leads straight into the dance.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import CheckpointError, MotionFormatError
+
+IDLE = "idle"
+# Arms lowered from the T-pose of REST_OFFSETS by this much: a relaxed A-pose, not a scarecrow.
+IDLE_ARM_DROP_DEG = 70.0
+
+
+@dataclass(frozen=True)
+class SeedMotion:
+    """A window-local seed at the model rate.
+
+    Attributes
+    ----------
+    bones : np.ndarray [shape=(s, 23, 3)] float32 unit directions
+    root : np.ndarray [shape=(s, 3)] float32, pelvis; ``root[0, [0, 2]] == 0``
+    source : str
+        Human-readable origin (``"seed_bank[3]"``, ``"idle"``, a file path) for the metadata.
+    """
+
+    bones: np.ndarray
+    root: np.ndarray
+    source: str
+
+
+def idle_seed(*, seed_frames: int) -> SeedMotion:
+    """Neutral standing pose, feet on the floor (lowest joint at y = 0), held for ``seed_frames``."""
+    from .skeleton import JOINT_INDEX, REST_OFFSETS, bones_to_joints
+
+    bones = REST_OFFSETS[1:] / np.linalg.norm(REST_OFFSETS[1:], axis=-1, keepdims=True)
+    theta = np.deg2rad(IDLE_ARM_DROP_DEG)
+    c, s = np.cos(theta), np.sin(theta)
+    # Rotations about z (forward): the left arm points +x and turns down, the right mirrors it.
+    rot_left = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    rot_right = rot_left.T
+    for side, rot in (("left", rot_left), ("right", rot_right)):
+        for joint in ("shoulder", "elbow", "wrist", "hand"):
+            k = JOINT_INDEX[f"{side}_{joint}"] - 1
+            bones[k] = rot @ bones[k]
+    joints = bones_to_joints(bones[None], np.zeros((1, 3)))[0]
+    root = np.array([0.0, -joints[:, 1].min(), 0.0])
+    return SeedMotion(
+        bones=np.repeat(bones[None], seed_frames, axis=0).astype(np.float32),
+        root=np.repeat(root[None], seed_frames, axis=0).astype(np.float32),
+        source=IDLE,
+    )
+
+
+def bank_seed(seed_bank: Mapping[str, Any], *, seed: int, seed_frames: int,
+              origin: str = "model file") -> SeedMotion:
+    """Pick one entry of a model file's ``seed_bank`` deterministically from ``seed``."""
+    try:
+        bones = _to_numpy(seed_bank["bones"])
+        root = _to_numpy(seed_bank["root"])
+    except (KeyError, TypeError):
+        raise CheckpointError(f"{origin}: seed_bank must be a dict with 'bones' and 'root'") from None
+    n = bones.shape[0] if bones.ndim == 4 else 0
+    if (n == 0 or bones.shape[1:] != (seed_frames, 23, 3) or root.shape != (n, seed_frames, 3)):
+        raise CheckpointError(
+            f"{origin}: seed_bank has bones {tuple(bones.shape)} and root {tuple(root.shape)}; "
+            f"expected (S, {seed_frames}, 23, 3) and (S, {seed_frames}, 3) with S >= 1"
+        )
+    index = int(np.random.default_rng(seed).integers(n))
+    return _finish(bones[index], root[index], source=f"seed_bank[{index}]", where=origin)
+
+
+def load_seed(source: str | os.PathLike | None, *, seed_frames: int, model_fps: int,
+              seed_bank: Mapping[str, Any] | None = None, seed: int = 0) -> SeedMotion:
+    """Resolve any seed source (see the module docstring) to a window-local :class:`SeedMotion`.
+
+    Parameters
+    ----------
+    source : None, "idle" or path
+        ``None`` uses ``seed_bank`` (the idle pose when there is none).
+    seed_frames : int
+        ``s``, frames of the seed at the model rate.
+    model_fps : int
+        Model frame rate; file motions are resampled to it.
+    seed_bank : mapping, optional
+        ``{"bones": (S, s, 23, 3), "root": (S, s, 3)}`` from the model file.
+    seed : int
+        Picks the seed-bank entry.
+
+    Raises
+    ------
+    MotionFormatError
+        Naming the file, if it is missing, of an unknown kind, or malformed.
+    """
+    if source is None:
+        if seed_bank is None:
+            return idle_seed(seed_frames=seed_frames)
+        return bank_seed(seed_bank, seed=seed, seed_frames=seed_frames)
+    if isinstance(source, str) and source == IDLE:
+        return idle_seed(seed_frames=seed_frames)
+    path = Path(source)
+    if not path.is_file():
+        raise MotionFormatError(f"{path}: seed motion file not found")
+    suffix = path.suffix.lower()
+    if suffix == ".pkl":
+        joints, fps = _read_aist_pkl(path)
+    elif suffix == ".npz":
+        joints, fps = _read_dance_npz(path)
+    elif suffix == ".bvh":
+        joints, fps = _read_bvh(path)
+    else:
+        raise MotionFormatError(
+            f"{path}: unknown seed motion format {path.suffix!r}; expected an AIST++ motion .pkl, "
+            f"a danceanyway .npz or a .bvh file, or 'idle'"
+        )
+    return seed_from_joints(joints, fps=fps, seed_frames=seed_frames, model_fps=model_fps,
+                            source=str(path))
+
+
+def seed_from_joints(joints: np.ndarray, *, fps: float, seed_frames: int, model_fps: int,
+                     source: str) -> SeedMotion:
+    """First ``seed_frames`` model frames of a joint-position motion, as a window-local seed.
+
+    Parameters
+    ----------
+    joints : np.ndarray [shape=(n, 24, 3)]
+        Joint positions at ``fps``, metres, y-up.
+    """
+    from .skeleton import joints_to_bones
+
+    joints = np.asarray(joints, dtype=np.float64)
+    if joints.ndim != 3 or joints.shape[1:] != (24, 3) or joints.shape[0] == 0:
+        raise MotionFormatError(f"{source}: joints have shape {joints.shape}; expected (n>0, 24, 3)")
+    if not np.isfinite(joints).all():
+        raise MotionFormatError(f"{source}: motion contains NaN or infinite values")
+    if not (np.isfinite(fps) and fps > 0):
+        raise MotionFormatError(f"{source}: frame rate {fps!r} is not positive")
+    # Model frame i is at source position i * fps / model_fps; positions past the motion's end
+    # are shifted so the motion ends on the seed's last frame (padding at the front).
+    pos = np.arange(seed_frames) * (fps / model_fps)
+    overflow = pos[-1] - (joints.shape[0] - 1)
+    if overflow > 0:
+        pos = np.maximum(pos - overflow, 0.0)
+    lo = np.floor(pos).astype(np.int64)
+    hi = np.minimum(lo + 1, joints.shape[0] - 1)
+    w = (pos - lo)[:, None, None]
+    sampled = joints[lo] * (1.0 - w) + joints[hi] * w
+    bones, root = joints_to_bones(sampled)
+    return _finish(bones, root, source=source, where=source)
+
+
+def _finish(bones: np.ndarray, root: np.ndarray, *, source: str, where: str) -> SeedMotion:
+    bones = np.asarray(bones, dtype=np.float64)
+    root = np.asarray(root, dtype=np.float64).copy()
+    if not (np.isfinite(bones).all() and np.isfinite(root).all()):
+        raise MotionFormatError(f"{where}: seed motion contains NaN or infinite values")
+    norms = np.linalg.norm(bones, axis=-1, keepdims=True)
+    if (norms < 1e-8).any():
+        raise MotionFormatError(f"{where}: seed motion has zero-length bones")
+    root[:, [0, 2]] -= root[0, [0, 2]]  # window-local: first frame at x = z = 0
+    return SeedMotion(bones=(bones / norms).astype(np.float32), root=root.astype(np.float32),
+                      source=source)
+
+
+def _to_numpy(value: Any) -> np.ndarray:
+    if hasattr(value, "detach"):
+        value = value.detach().cpu().numpy()
+    return np.asarray(value, dtype=np.float64)
+
+
+def _read_aist_pkl(path: Path) -> tuple[np.ndarray, float]:
+    """AIST++ ``motions/<seq>.pkl`` -> SMPL-model joints (pelvis at trans + J0), as in training."""
+    from .data.aist import load_motion
+    from .skeleton import forward_kinematics
+
+    motion = load_motion(path)
+    return forward_kinematics(motion.poses, motion.trans, add_j0=True), float(motion.fps)
+
+
+def _read_dance_npz(path: Path) -> tuple[np.ndarray, float]:
+    """This package's dance ``.npz``: joints from the model-rate bones and root."""
+    from .export.npz import read_npz
+    from .skeleton import bones_to_joints
+
+    dance = read_npz(path)
+    joints = bones_to_joints(dance["bones"].astype(np.float64), dance["root"].astype(np.float64))
+    return joints, float(dance["metadata"]["model_fps"])
+
+
+def _read_bvh(path: Path) -> tuple[np.ndarray, float]:
+    """A BVH with the SMPL-24 joint names -> joint positions in metres at its frame rate.
+
+    The file's unit is inferred from its OFFSETs against the SMPL rest offsets (centimetres
+    in the files this package writes, but metres and inches exist in the wild).
+    """
+    from .export.bvh import bvh_forward_kinematics, read_bvh
+    from .skeleton import JOINT_NAMES, REST_OFFSETS
+
+    bvh = read_bvh(path)
+    missing = [name for name in JOINT_NAMES if name not in bvh.names]
+    if missing:
+        raise MotionFormatError(
+            f"{path}: BVH lacks SMPL-24 joints {missing[:5]}{'...' if len(missing) > 5 else ''}; "
+            f"a seed BVH must use the joint names written by danceanyway's BVH export"
+        )
+    order = [bvh.names.index(name) for name in JOINT_NAMES]
+    file_len = np.linalg.norm(np.asarray(bvh.offsets, dtype=np.float64)[order[1:]], axis=-1).sum()
+    unit = file_len / np.linalg.norm(REST_OFFSETS[1:], axis=-1).sum()
+    if not (np.isfinite(unit) and unit > 0) or bvh.frames.shape[0] == 0:
+        raise MotionFormatError(f"{path}: BVH has no frames or zero-length OFFSETs")
+    if not (np.isfinite(bvh.frame_time) and bvh.frame_time > 0):
+        raise MotionFormatError(f"{path}: BVH Frame Time {bvh.frame_time!r} is not positive")
+    joints = bvh_forward_kinematics(bvh)[:, order] / unit
+    return joints, 1.0 / float(bvh.frame_time)

@@ -1,0 +1,102 @@
+"""Frame-rate conversion of dances from the model rate (10 fps) to 30 or 60 fps.
+
+Shape legend: n frames at the model rate, m = n * factor frames at the output rate, k = 23 bones.
+
+Joint positions are never interpolated: a straight line between two positions of a hand
+shortens the forearm mid-swing. Instead each bone *direction* is slerped on the unit sphere
+and the skeleton is rebuilt with its fixed bone lengths, so every output frame has exactly
+the rest bone lengths. The root (pelvis) is a free point and is interpolated on its own.
+
+Output frame ``i`` is at time ``i / factor`` in model frames, so output frame ``factor * t``
+is model frame ``t`` unchanged. ``m = n * factor`` keeps the duration (``n / model_fps``
+seconds); the ``factor - 1`` frames after the last model frame hold that last frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+def upsample_factor(*, model_fps: int, fps: int) -> int:
+    """Integer ratio ``fps / model_fps``; :class:`ConfigError` if ``fps`` is not a multiple."""
+    if not isinstance(fps, (int, np.integer)) or isinstance(fps, bool) or fps <= 0 or fps % model_fps:
+        raise ConfigError(
+            f"fps={fps!r}: expected a positive multiple of the model rate {model_fps} fps "
+            f"(e.g. {model_fps}, {3 * model_fps}, {6 * model_fps})"
+        )
+    return int(fps // model_fps)
+
+
+def _positions(n: int, factor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Left frame, right frame and weight of every output frame (held past the last frame)."""
+    t = np.minimum(np.arange(n * factor) / factor, n - 1)
+    lo = np.floor(t).astype(np.int64)
+    hi = np.minimum(lo + 1, n - 1)
+    return lo, hi, t - lo
+
+
+def upsample_bones(bones: np.ndarray, *, factor: int) -> np.ndarray:
+    """Slerp unit bone directions to ``factor`` times the frame rate.
+
+    Parameters
+    ----------
+    bones : np.ndarray [shape=(n, k, 3)]
+        Unit bone directions at the model rate.
+    factor : int
+        Output frames per model frame (1, 3, 6 ...).
+
+    Returns
+    -------
+    np.ndarray [shape=(n * factor, k, 3)]
+        Unit directions; frame ``factor * t`` equals ``bones[t]``.
+    """
+    from .skeleton import slerp_directions
+
+    bones = np.asarray(bones, dtype=np.float64)
+    if factor == 1:
+        return bones.copy()
+    n = bones.shape[0]
+    lo, hi, w = _positions(n, factor)
+    weights = np.broadcast_to(w[:, None], (len(w), bones.shape[1]))
+    out = slerp_directions(bones[lo], bones[hi], np.ascontiguousarray(weights))
+    exact = w == 0  # pass model frames through bit-exactly, not via slerp round-off
+    out[exact] = bones[lo[exact]]
+    return out
+
+
+def upsample_root(root: np.ndarray, *, factor: int, method: str = "cubic") -> np.ndarray:
+    """Interpolate the root trajectory to ``factor`` times the frame rate.
+
+    Parameters
+    ----------
+    root : np.ndarray [shape=(n, 3)]
+        Pelvis positions at the model rate, metres.
+    factor : int
+        Output frames per model frame.
+    method : {"cubic", "linear"}
+        ``"cubic"`` is a C2 cubic spline through the model frames (smooth velocity, no kinks at
+        the model frames); ``"linear"`` is piecewise linear. Both pass through the model frames.
+
+    Returns
+    -------
+    np.ndarray [shape=(n * factor, 3)]
+    """
+    if method not in ("cubic", "linear"):
+        raise ConfigError(f"method={method!r}: expected 'cubic' or 'linear'")
+    root = np.asarray(root, dtype=np.float64)
+    if factor == 1:
+        return root.copy()
+    n = root.shape[0]
+    lo, hi, w = _positions(n, factor)
+    if method == "linear" or n < 3:
+        out = root[lo] * (1.0 - w[:, None]) + root[hi] * w[:, None]
+    else:
+        from scipy.interpolate import CubicSpline
+
+        t = np.minimum(np.arange(n * factor) / factor, n - 1)
+        out = CubicSpline(np.arange(n), root, axis=0)(t)
+    exact = w == 0
+    out[exact] = root[lo[exact]]
+    return out

@@ -1,0 +1,156 @@
+"""``danceanyway generate`` / ``demo``: outputs, one-line errors, no partial output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from danceanyway.cli import main
+from test_pipeline import click_track, make_model_file
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli")
+    return {
+        "model": make_model_file(root / "tiny.pt"),
+        "a": click_track(root / "a.wav", seconds=2.5),
+        "b": click_track(root / "b.wav", seconds=3.0, bpm=100),
+    }
+
+
+def run_cli(capsys, *argv) -> tuple[int, str, str]:
+    rc = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def error_lines(err: str) -> list[str]:
+    return [line for line in err.splitlines() if ": warning: " not in line]
+
+
+def test_generate_writes_the_requested_formats(env, tmp_path, capsys):
+    out = tmp_path / "out"
+    rc, stdout, err = run_cli(capsys, "generate", env["a"], "-o", out, "--checkpoint", env["model"],
+                              "--format", "npz,bvh,pkl", "--fps", "60", "--quiet")
+    assert rc == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["a.bvh", "a.npz", "a.pkl"]  # no temp files left
+    with np.load(out / "a.npz") as data:
+        assert data["joints"].shape == (150, 24, 3) and data["bones"].shape == (25, 23, 3)
+    assert stdout == ""
+
+
+def test_generate_seed_and_overwrite(env, tmp_path, capsys):
+    args = ["generate", env["a"], "-o", tmp_path, "--checkpoint", env["model"], "--format", "npz",
+            "--seed", "4", "--seed-pose", "idle", "--quiet"]
+    assert run_cli(capsys, *args)[0] == 0
+    first = np.load(tmp_path / "a.npz")["joints"]
+    rc, _, err = run_cli(capsys, *args)
+    assert rc == 1 and error_lines(err) == [
+        f"danceanyway generate: error: {tmp_path / 'a.npz'}: already exists (pass --overwrite to replace it)"
+    ]
+    np.testing.assert_array_equal(np.load(tmp_path / "a.npz")["joints"], first)  # untouched
+    assert run_cli(capsys, *args, "--overwrite", "--seed", "5")[0] == 0
+    assert np.abs(np.load(tmp_path / "a.npz")["joints"] - first).max() > 1e-4
+
+
+def _bad_inputs(tmp_path: Path, env: dict) -> list[tuple[list, str]]:
+    text = tmp_path / "notes.wav"
+    text.write_text("this is not audio")
+    empty = tmp_path / "empty.wav"
+    empty.write_bytes(b"")
+    bad_seed = tmp_path / "seed.pkl"
+    bad_seed.write_bytes(b"\x80\x04garbage")
+    bad_ckpt = tmp_path / "broken.pt"
+    bad_ckpt.write_bytes(b"nope")
+    ck = ["--checkpoint", env["model"]]
+    return [
+        ([tmp_path / "missing.wav", *ck], "missing.wav: music file not found"),
+        ([text, *ck], "notes.wav"),
+        ([empty, *ck], "empty.wav"),
+        ([env["a"], *ck, "--seed-motion", bad_seed], "seed.pkl"),
+        ([env["a"], *ck, "--start", "2", "--end", "1"], "start=2.0, end=1.0: expected start < end"),
+        ([env["a"], *ck, "--start", "9"], "a.wav: start=9 s, end=2.5 s do not select"),
+        ([env["a"], "--checkpoint", bad_ckpt], "broken.pt: not a readable checkpoint"),
+        ([env["a"], *ck, "--format", "npz,fbx"], "--format 'npz,fbx'"),
+        ([env["a"], *ck], "a.npz: already exists"),  # the out folder below holds a.npz
+    ]
+
+
+def test_each_bad_input_is_one_line_and_no_files(env, tmp_path, capsys):
+    cases = _bad_inputs(tmp_path, env)
+    for i, (args, expected) in enumerate(cases):
+        out = tmp_path / f"out{i}"
+        out.mkdir()
+        existing = i == len(cases) - 1
+        if existing:
+            (out / "a.npz").write_bytes(b"old")
+        rc, _, err = run_cli(capsys, "generate", "-o", out, "--format", "npz,bvh", "--quiet", *args)
+        lines = error_lines(err)
+        assert rc == 1, (args, err)
+        assert len(lines) == 1 and lines[0].startswith("danceanyway generate: error: "), (args, err)
+        assert expected in lines[0], (expected, lines[0])
+        assert sorted(p.name for p in out.iterdir()) == (["a.npz"] if existing else []), args
+    assert (tmp_path / f"out{len(cases) - 1}" / "a.npz").read_bytes() == b"old"
+
+
+def test_several_songs_one_bad(env, tmp_path, capsys):
+    bad = tmp_path / "c.wav"
+    bad.write_text("not audio")
+    rc, _, err = run_cli(capsys, "generate", env["a"], bad, env["b"], "-o", tmp_path / "o",
+                         "--checkpoint", env["model"], "--format", "npz", "--quiet")
+    assert rc == 1
+    lines = error_lines(err)
+    assert len(lines) == 2 and "c.wav" in lines[0]
+    assert lines[1].startswith("2 of 3 songs danced; failed: c.wav (")
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["a.npz", "b.npz"]
+
+
+def test_a_failing_format_leaves_no_output_for_that_song(env, tmp_path, capsys, monkeypatch):
+    from danceanyway import pipeline
+    from danceanyway.errors import MotionFormatError
+
+    real_save = pipeline.Dance.save
+
+    def flaky_save(self, path, *, overwrite=False):
+        if str(path).endswith(".bvh"):
+            raise MotionFormatError(f"{path}: simulated writer failure")
+        return real_save(self, path, overwrite=overwrite)
+
+    monkeypatch.setattr(pipeline.Dance, "save", flaky_save)
+    rc, _, err = run_cli(capsys, "generate", env["a"], "-o", tmp_path, "--checkpoint", env["model"],
+                         "--format", "npz,bvh", "--quiet")
+    assert rc == 1 and "simulated writer failure" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_demo_reports_missing_assets(tmp_path, capsys, monkeypatch):
+    from danceanyway import pipeline
+
+    monkeypatch.setattr(pipeline, "BUNDLED_CHECKPOINT", tmp_path / "demo.pt")
+    rc, _, err = run_cli(capsys, "demo", "-o", tmp_path)
+    assert rc == 1 and error_lines(err) == [
+        f"danceanyway demo: error: {tmp_path / 'demo.pt'}: the bundled model is missing from this "
+        f"installation (reinstall danceanyway, or use `danceanyway generate --checkpoint MODEL.pt SONG`)"
+    ]
+
+
+def test_demo_dances_to_the_bundled_song(env, tmp_path, capsys, monkeypatch):
+    from danceanyway import pipeline
+
+    monkeypatch.setattr(pipeline, "BUNDLED_CHECKPOINT", env["model"])
+    monkeypatch.setattr(pipeline, "BUNDLED_SONG", env["b"])
+    rc, stdout, err = run_cli(capsys, "demo", "-o", tmp_path, "--format", "npz")
+    assert rc == 0, err
+    assert (tmp_path / "b.npz").is_file() and "b.npz" in stdout
+
+
+@pytest.mark.slow
+def test_generate_mp4(env, tmp_path, capsys):
+    rc, _, err = run_cli(capsys, "generate", env["a"], "-o", tmp_path, "--checkpoint", env["model"],
+                         "--format", "mp4", "--quiet")
+    assert rc == 0, err
+    video = tmp_path / "a.mp4"
+    assert video.is_file() and video.stat().st_size > 1000
