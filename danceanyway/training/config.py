@@ -1,0 +1,107 @@
+"""Training hyper-parameters: one frozen config, the paper's values by default (§4.2 / App. A).
+
+BPS and RPS (generator and discriminator) use Adam with β = (0.5, 0.99), lr 1e-4, batch 8, for
+500 and 250 epochs; the trajectory predictor Adam with β = (0.8, 0.99), lr 1e-5, batch 8, for
+700 epochs. The learning rate is constant: the paper names no schedule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from ..config import _Config
+from ..errors import ConfigError
+
+STAGES: tuple[str, ...] = ("bps", "rps", "traj")
+ABLATIONS: tuple[str, ...] = ("none", "no-bps", "no-rtc", "fixed-ref")
+
+
+class StageHyper(NamedTuple):
+    """Optimiser settings of one stage, as read by the trainer."""
+
+    epochs: int
+    lr: float
+    betas: tuple[float, float]
+    batch_size: int
+
+
+@dataclass(frozen=True)
+class TrainConfig(_Config):
+    """Everything that steers training but not the network shapes (those are ``ModelConfig``).
+
+    ``ablation`` selects the paper's Table 1 ablations: ``"no-bps"`` trains RPS on audio and
+    seed beats only, ``"no-rtc"`` drops the RTC term, ``"fixed-ref"`` takes the first segment as
+    the RTC reference instead of a random one.
+    """
+
+    bps_epochs: int = 500
+    bps_lr: float = 1e-4
+    bps_betas: tuple[float, float] = (0.5, 0.99)
+    bps_batch_size: int = 8
+
+    rps_epochs: int = 250
+    rps_lr: float = 1e-4  # generator
+    rps_disc_lr: float = 1e-4
+    rps_betas: tuple[float, float] = (0.5, 0.99)
+    rps_batch_size: int = 8
+
+    traj_epochs: int = 700
+    traj_lr: float = 1e-5
+    traj_betas: tuple[float, float] = (0.8, 0.99)
+    traj_batch_size: int = 8
+
+    seed: int = 0
+    num_workers: int = 0
+    log_every: int = 10
+    ablation: str = "none"
+    seed_bank_size: int = 64  # seed windows stored in the model file for `generate`
+
+    def __post_init__(self) -> None:
+        for name in ("bps_epochs", "rps_epochs", "traj_epochs", "bps_batch_size",
+                     "rps_batch_size", "traj_batch_size", "log_every", "seed_bank_size"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and value > 0):
+                raise ConfigError(f"TrainConfig.{name} must be a positive integer, got {value!r}")
+        for name in ("bps_lr", "rps_lr", "rps_disc_lr", "traj_lr"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise ConfigError(f"TrainConfig.{name} must be > 0, got {value!r}")
+        for name in ("bps_betas", "rps_betas", "traj_betas"):
+            value = getattr(self, name)
+            if (not isinstance(value, tuple) or len(value) != 2
+                    or not all(isinstance(b, (int, float)) and 0 <= b < 1 for b in value)):
+                raise ConfigError(
+                    f"TrainConfig.{name} must be two numbers in [0, 1), got {value!r}")
+        if not (isinstance(self.num_workers, int) and self.num_workers >= 0):
+            raise ConfigError(f"TrainConfig.num_workers must be an integer >= 0, got {self.num_workers!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ConfigError(f"TrainConfig.seed must be an integer >= 0, got {self.seed!r}")
+        if self.ablation not in ABLATIONS:
+            raise ConfigError(f"TrainConfig.ablation must be one of {list(ABLATIONS)}, got {self.ablation!r}")
+
+    def stage(self, name: str) -> StageHyper:
+        """Optimiser settings of stage ``name`` (``"bps"``, ``"rps"`` or ``"traj"``)."""
+        if name not in STAGES:
+            raise ConfigError(f"unknown training stage {name!r}; expected one of {list(STAGES)}")
+        return StageHyper(
+            epochs=getattr(self, f"{name}_epochs"),
+            lr=float(getattr(self, f"{name}_lr")),
+            betas=tuple(float(b) for b in getattr(self, f"{name}_betas")),  # type: ignore[arg-type]
+            batch_size=getattr(self, f"{name}_batch_size"),
+        )
+
+    def with_overrides(self, *, epochs: int | None = None, batch_size: int | None = None,
+                       lr: float | None = None) -> "TrainConfig":
+        """Apply one value to every stage (the CLI's ``--epochs``/``--batch-size``/``--lr``)."""
+        changes: dict[str, object] = {}
+        for name in STAGES:
+            if epochs is not None:
+                changes[f"{name}_epochs"] = epochs
+            if batch_size is not None:
+                changes[f"{name}_batch_size"] = batch_size
+            if lr is not None:
+                changes[f"{name}_lr"] = lr
+        if lr is not None:
+            changes["rps_disc_lr"] = lr
+        return self.replace(**changes)
