@@ -42,6 +42,7 @@ FALLBACK_BPM = 120.0
 # 0.5 s, about one beat at typical dance tempi, short enough to keep the new window's motion.
 BLEND_FRAMES = 5
 FORMATS = (".npz", ".bvh", ".pkl", ".mp4")
+AIST_FPS = 60  # the frame rate of AIST++ motion pickles
 
 
 # --------------------------------------------------------------------------------------------
@@ -109,8 +110,16 @@ class Dance:
         if suffix == ".pkl":
             from .export.smpl_pkl import write_aist_pkl
 
-            # AIST++ pickles carry no frame rate: the file is at self.fps (60 fps matches AIST++).
-            write_aist_pkl(path, rotations=self.rotations, root=self.joints[:, 0], overwrite=overwrite)
+            # AIST++ pickles carry no frame rate and every SMPL tool reads them as 60 fps, so
+            # the pkl is always written at 60 fps, whatever the dance's output rate.
+            rotations, root = self.rotations, self.joints[:, 0]
+            if self.fps != AIST_FPS:
+                if AIST_FPS % self.model_fps:
+                    raise ConfigError(f"{path}: model rate {self.model_fps} fps does not divide {AIST_FPS} fps")
+                joints, rotations = output_motion(self.bones.astype(np.float64), self.root.astype(np.float64),
+                                                  factor=AIST_FPS // self.model_fps)
+                root = joints[:, 0]
+            write_aist_pkl(path, rotations=rotations, root=root, overwrite=overwrite)
             return path
         from .export.video import render_video
 
@@ -415,6 +424,35 @@ def chain_trajectories(local: np.ndarray, *, starts: np.ndarray, clip: ClipConfi
 # Generation
 
 
+def output_motion(bones: np.ndarray, root: np.ndarray, *, factor: int) -> tuple[np.ndarray, np.ndarray]:
+    """Model-rate rigid bones + root -> (joints, local rotations) at ``factor`` x the rate.
+
+    Directions are slerped and the root spline-interpolated (bone lengths stay exact), then the
+    result is rigidified and lifted above the floor again, so every export agrees.
+
+    Parameters
+    ----------
+    bones : np.ndarray [shape=(n, 23, 3)] rigid unit bone directions at the model rate.
+    root : np.ndarray [shape=(n, 3)] pelvis positions at the model rate, metres.
+    factor : int
+        Output frames per model frame.
+
+    Returns
+    -------
+    joints : np.ndarray [shape=(n * factor, 24, 3)]
+    rotations : np.ndarray [shape=(n * factor, 24, 3)] local axis-angle.
+    """
+    from .skeleton import bones_to_joints, bones_to_rotations, rigidify
+    from .upsample import upsample_bones, upsample_root
+
+    if factor == 1:
+        bones_out, root_out = bones, root
+    else:
+        bones_out = rigidify(upsample_bones(bones, factor=factor))
+        root_out = lift_above_floor(bones_out, upsample_root(root, factor=factor))
+    return bones_to_joints(bones_out, root_out), bones_to_rotations(bones_out)
+
+
 def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None = None,
              seed_motion: str | os.PathLike | None = None, start: float | None = None,
              end: float | None = None, fps: int = 30, seed: int = 0, device: Any = "auto",
@@ -456,7 +494,7 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
 
     from .audio import clip_beats, extract_features, grid_beats, load_audio
     from .seeds import load_seed
-    from .upsample import upsample_bones, upsample_factor, upsample_root
+    from .upsample import upsample_factor
 
     timings: dict[str, float] = {}
     clock = time.perf_counter()
@@ -584,17 +622,11 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     lap("trajectory")
 
     # 8. rigidify (every export reproduces the same joints), floor, crop, upsample
-    from .skeleton import bones_to_joints, bones_to_rotations, rigidify
+    from .skeleton import rigidify
 
     bones = rigidify(bones[:n])
     root = lift_above_floor(bones, root[:n])
-    if factor == 1:
-        bones_out, root_out = bones, root
-    else:
-        bones_out = rigidify(upsample_bones(bones, factor=factor))
-        root_out = lift_above_floor(bones_out, upsample_root(root, factor=factor))
-    joints = bones_to_joints(bones_out, root_out)
-    rotations = bones_to_rotations(bones_out)
+    joints, rotations = output_motion(bones, root, factor=factor)
     lap("upsample")
 
     # 9. the Dance

@@ -416,7 +416,10 @@ def test_saved_files_reproduce_the_joints(tmp_path, short30):
         smpl = pickle.load(fh)
     poses = np.asarray(smpl["smpl_poses"]).reshape(-1, 24, 3)
     trans = np.asarray(smpl["smpl_trans"]) / np.asarray(smpl["smpl_scaling"]).reshape(-1)[0]
-    assert np.abs(forward_kinematics(poses, trans, add_j0=True) - short30.joints).max() < 1e-2  # 1 cm
+    pkl_joints = forward_kinematics(poses, trans, add_j0=True)
+    # AIST++ pickles are 60 fps whatever the dance's rate: every other frame is a 30 fps frame
+    assert pkl_joints.shape[0] == 2 * short30.joints.shape[0]
+    assert np.abs(pkl_joints[::2] - short30.joints).max() < 1e-2  # 1 cm
 
     with pytest.raises(OutputExistsError, match="d.npz: already exists"):
         short30.save(tmp_path / "d.npz")
