@@ -28,6 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _machine import cpu_name  # benchmarks/_machine.py
+
 
 def make_model(path: Path) -> Path:
     import numpy as np
@@ -108,7 +110,7 @@ def main() -> None:
     main_len = 30.0 if args.quick else 180.0
     lengths = [10.0, 30.0, 60.0] if args.quick else [10.0, 60.0, 180.0, 600.0]
 
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+    print(f"machine: {cpu_name()}, {os.cpu_count()} CPUs, "
           f"torch {torch.__version__}, {args.threads} threads, device {args.device}")
     print("weights: random initialisation at the paper preset (inference cost is weight-independent)")
     run_once(make_song(work / "warmup.wav", 10.0), model_path, work, device=args.device)  # JIT/caches

@@ -19,16 +19,7 @@ from danceanyway.metrics import (
 )
 from danceanyway.skeleton import PARENTS, REST_OFFSETS
 
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+from _machine import cpu_name  # benchmarks/_machine.py
 
 
 def synthetic_motions(n: int, frames: int, seed: int = 0) -> list[np.ndarray]:

@@ -15,16 +15,7 @@ import platform
 import statistics
 import time
 
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+from _machine import cpu_name  # benchmarks/_machine.py
 
 
 def main() -> None:
@@ -59,7 +50,7 @@ def main() -> None:
                     runs.append(time.perf_counter() - t0)
             times[name, batch] = statistics.median(runs) / batch
 
-    print(f"machine: {cpu_model()}, {os.cpu_count()} logical cores, torch {torch.__version__}, "
+    print(f"machine: {cpu_name()}, {os.cpu_count()} logical cores, torch {torch.__version__}, "
           f"{torch.get_num_threads()} threads, python {platform.python_version()}")
     print(f"preset {args.preset}: clip of {cfg.clip_frames} frames (7 s at 10 fps), "
           f"median of {args.repeats} runs\n")

@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _machine import cpu_name  # benchmarks/_machine.py
+
 
 def machine() -> str:
     import torch
@@ -26,7 +28,7 @@ def machine() -> str:
     if torch.cuda.is_available():
         dev = f"CUDA {torch.cuda.get_device_name(0)}"
     else:
-        dev = f"CPU {platform.processor() or platform.machine()}, {os.cpu_count()} cores, " \
+        dev = f"CPU {cpu_name()}, {os.cpu_count()} cores, " \
               f"torch threads {torch.get_num_threads()}"
     return f"{dev}; torch {torch.__version__}; Python {platform.python_version()}; {platform.system()}"
 
