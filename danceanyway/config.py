@@ -127,7 +127,7 @@ class ModelConfig(_Config):
     Transformer widths are the concatenated feature widths, so they must divide by the head
     counts: Θ_B 32 + 4 + 16 = 52 (4 heads), Θ_R 32 + 6 + 16 + ε 10 = 64 (8 heads),
     D_Z = 48 (Φ_Z and Φ_U, 3 heads), Θ_T / Φ_T on D_P = 16 (4 and 1 heads).
-    docs/notes/models.md gives the reason for each choice.
+    docs/design.md ("Sizes", "Models") gives the reason for each choice.
     """
 
     # inputs (AudioConfig: 3 * n_mfcc and n_chroma) and clip geometry (ClipConfig)

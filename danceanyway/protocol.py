@@ -280,13 +280,11 @@ def _song_seconds(path: Path) -> float:
 
     try:
         return float(sf.info(str(path)).duration)
-    except Exception:  # soundfile cannot read mp3 on every system; librosa falls back to audioread
-        import librosa
+    except Exception:  # formats soundfile cannot read: decode with the package's loader
+        from .audio import load_audio
 
-        try:
-            return float(librosa.get_duration(path=str(path)))
-        except Exception as exc:
-            raise AudioError(f"{path}: cannot read the song's duration ({type(exc).__name__}: {exc})") from None
+        rate = 8000  # only the length is needed
+        return float(load_audio(path, sample_rate=rate).shape[0]) / rate
 
 
 class _BeatCache:

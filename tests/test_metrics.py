@@ -408,7 +408,7 @@ def test_music_beats_errors(tmp_path):
         music_beats_from_audio(tmp_path / "missing.wav")
     bad = tmp_path / "bad.wav"
     bad.write_bytes(b"not audio at all")
-    with pytest.raises(AudioError, match="bad.wav: cannot read audio"):
+    with pytest.raises(AudioError, match="bad.wav: not a readable audio file"):
         music_beats_from_audio(bad)
     short = tmp_path / "short.wav"
     sf.write(short, np.zeros(10, dtype=np.float32), 22050)
@@ -416,7 +416,7 @@ def test_music_beats_errors(tmp_path):
         music_beats_from_audio(short)
     nan = tmp_path / "nan.wav"
     sf.write(nan, np.full(30720, np.nan, dtype=np.float32), 30720, subtype="FLOAT")
-    with pytest.raises(AudioError, match="nan.wav: cannot read audio .*not finite"):
+    with pytest.raises(AudioError, match="nan.wav: audio contains .* non-finite"):
         music_beats_from_audio(nan)
 
 

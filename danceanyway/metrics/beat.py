@@ -119,15 +119,15 @@ def music_beats_from_audio(path: str | os.PathLike, *, fps: float = 60.0) -> np.
     """
     import librosa  # heavy import, only needed when music is scored
 
+    from ..audio import load_audio
+
     path = Path(path)
     fps = check_fps(fps)
     sr = int(round(fps * HOP_LENGTH))
     if not path.is_file():
         raise AudioError(f"{path}: no such audio file")
-    try:
-        y, _ = librosa.load(path, sr=sr, mono=True)
-    except Exception as exc:  # soundfile/audioread raise many unrelated types
-        raise AudioError(f"{path}: cannot read audio ({type(exc).__name__}: {exc})") from exc
+    # the package's one loader: same formats as `generate` (incl. the bundled-ffmpeg fallback)
+    y = load_audio(path, sample_rate=sr)
     if y.size < HOP_LENGTH:
         raise AudioError(f"{path}: audio has {y.size} samples at {sr} Hz, expected at least {HOP_LENGTH}")
     _, percussive = librosa.effects.hpss(y)
