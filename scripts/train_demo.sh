@@ -27,6 +27,9 @@ PRESET=${PRESET:-paper}
 BPS_EPOCHS=${BPS_EPOCHS:-30}
 RPS_EPOCHS=${RPS_EPOCHS:-20}
 TRAJ_EPOCHS=${TRAJ_EPOCHS:-12}
+# The paper trains the trajectory predictor for 700 epochs at lr 1e-5; with a 12-epoch budget that
+# lr barely moves it, so the demo uses 3e-4 for this stage (every other setting is the paper's).
+TRAJ_LR=${TRAJ_LR:-3e-4}
 SEED=${SEED:-0}
 INSTALL=${INSTALL:-1}          # 1: copy the model file to danceanyway/assets/demo.pt
 MAX_MB=25
@@ -42,7 +45,7 @@ dance prepare --aist "$WORK/data" --music "$WORK/data/wav" --out "$WORK/cache" -
 # --resume: a finished stage is skipped, an interrupted one continues from its last.pt.
 dance train --data "$WORK/cache" --out "$WORK/run" --stage bps  --preset "$PRESET" --epochs "$BPS_EPOCHS"  --seed "$SEED" --device cpu --resume
 dance train --data "$WORK/cache" --out "$WORK/run" --stage rps  --preset "$PRESET" --epochs "$RPS_EPOCHS"  --seed "$SEED" --device cpu --resume
-dance train --data "$WORK/cache" --out "$WORK/run" --stage traj --preset "$PRESET" --epochs "$TRAJ_EPOCHS" --seed "$SEED" --device cpu --resume
+dance train --data "$WORK/cache" --out "$WORK/run" --stage traj --preset "$PRESET" --epochs "$TRAJ_EPOCHS" --lr "$TRAJ_LR" --seed "$SEED" --device cpu --resume
 
 size=$(stat -c %s "$WORK/run/model.pt")
 if [ "$size" -gt $((MAX_MB * 1024 * 1024)) ]; then
