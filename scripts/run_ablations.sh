@@ -24,6 +24,9 @@ SEQUENCES=${SEQUENCES:-40}      # procedural dataset: sequences (10% val, 10% te
 SEQ_SECONDS=${SEQ_SECONDS:-20}  # ... and seconds per sequence
 EVAL_SECONDS=${EVAL_SECONDS:-20}  # seconds generated per test song, and the FID window
 SEED=${SEED:-0}
+# The paper's trajectory lr (1e-5) is sized for 700 epochs; at EPOCHS it leaves the predictor
+# untrained (dances drift away), so the trajectory stage of every variant uses TRAJ_LR.
+TRAJ_LR=${TRAJ_LR:-3e-4}
 DEVICE=${DEVICE:-auto}
 MAX_STEPS=${MAX_STEPS:-}        # optional cap on optimiser steps per stage (smoke tests only)
 PYTHON=${PYTHON:-python}
@@ -50,9 +53,10 @@ for variant in full no-rtc fixed-ref; do
     cp "$RUNS/full/bps/best.pt" "$RUNS/full/bps/last.pt" "$RUNS/$variant/bps/"
   fi
   da train "${TRAIN[@]}" --out "$RUNS/$variant" --stage rps --ablation "$ablation"
-  da train "${TRAIN[@]}" --out "$RUNS/$variant" --stage traj --ablation "$ablation"
+  da train "${TRAIN[@]}" --out "$RUNS/$variant" --stage traj --ablation "$ablation" --lr "$TRAJ_LR"
 done
-da train "${TRAIN[@]}" --out "$RUNS/no-bps" --stage all --ablation no-bps
+da train "${TRAIN[@]}" --out "$RUNS/no-bps" --stage rps --ablation no-bps
+da train "${TRAIN[@]}" --out "$RUNS/no-bps" --stage traj --ablation no-bps --lr "$TRAJ_LR"
 
 # 4. the Table-1 protocol for each (test+val, first EVAL_SECONDS of each song, 60 fps)
 declare -A LABEL=([full]="DanceAnyWay" [no-bps]="− BPS" [no-rtc]="− RTC" [fixed-ref]="− rand (fixed RTC reference)")
