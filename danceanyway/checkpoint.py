@@ -53,7 +53,9 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: Any = "cpu",
         payload = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # torch raises many types for corrupt files
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise CheckpointError(f"{path}: not a readable checkpoint ({reason[:160]})") from None
+        raise CheckpointError(
+            f"{path}: not a readable checkpoint: corrupt, truncated or not a PyTorch file ({reason[:120]})"
+        ) from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a danceanyway checkpoint")
     version = payload.get("format_version")

@@ -293,9 +293,12 @@ def bps_loss(pred: torch.Tensor, target: torch.Tensor, *, mask: torch.Tensor | N
 
 def rps_generator_loss(pred: torch.Tensor, target: torch.Tensor, *, z: torch.Tensor,
                        fake_logits: torch.Tensor | None = None, rtc_mode: str | None = "random",
-                       generator: torch.Generator | None = None,
+                       generator: torch.Generator | None = None, rtc_start: int = 0,
                        weights: LossWeights = LossWeights()) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """L_RPSGen = 5 L_pm (smooth L1) + 3e-3 L_lm + 5e-2 L_gen + λ_rtc L_RTC, over all T frames.
+    """L_RPSGen = 5 L_pm (smooth L1) + 3e-3 L_lm + 5e-2 L_gen + λ_rtc L_RTC.
+
+    The pose, leg and GAN terms cover all T frames; the RTC segments cover the repletion span
+    ``rtc_start..T`` (the frames after the seed, ``rtc_start = T_S``), as the paper defines them.
 
     Parameters
     ----------
@@ -307,6 +310,8 @@ def rps_generator_loss(pred: torch.Tensor, target: torch.Tensor, *, z: torch.Ten
         None leaves out L_RTC (the "-RTC" ablation, validation).
     generator : torch.Generator, optional
         CPU generator of the RTC anchor.
+    rtc_start : int
+        First frame of the RTC span (the seed length T_S in training).
 
     Returns
     -------
@@ -321,8 +326,10 @@ def rps_generator_loss(pred: torch.Tensor, target: torch.Tensor, *, z: torch.Ten
         total = total + weights.gen * gen
         parts["gen"] = gen.detach()
     if rtc_mode is not None:
-        rtc = rtc_loss(z, target, segment=weights.rtc_segment, stride=weights.rtc_stride,
-                       generator=generator, mode=rtc_mode)
+        if not 0 <= rtc_start < z.shape[1]:
+            raise ConfigError(f"rps_generator_loss: rtc_start={rtc_start} must lie in [0, {z.shape[1]})")
+        rtc = rtc_loss(z[:, rtc_start:], target[:, rtc_start:], segment=weights.rtc_segment,
+                       stride=weights.rtc_stride, generator=generator, mode=rtc_mode)
         total = total + weights.rtc * rtc
         parts["rtc"] = rtc.detach()
     return total, parts

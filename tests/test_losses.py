@@ -243,3 +243,30 @@ def test_loss_weights_config():
         LossWeights(rtc_segment=0)
     with pytest.raises(ConfigError, match="unknown keys \\['beta'\\]"):
         LossWeights.from_dict({"beta": 1.0})
+
+
+def test_rps_generator_rtc_covers_only_the_repletion_frames():
+    import torch
+
+    from danceanyway.errors import ConfigError
+    from danceanyway.losses import rps_generator_loss
+
+    g = torch.Generator().manual_seed(0)
+    target = torch.nn.functional.normalize(torch.randn(2, 70, 23, 3, generator=g), dim=-1)
+    pred = torch.nn.functional.normalize(torch.randn(2, 70, 23, 3, generator=g), dim=-1)
+    z = torch.randn(2, 70, 48, generator=g)
+
+    def rtc(zz):
+        _, parts = rps_generator_loss(pred, target, z=zz, rtc_start=20,
+                                      generator=torch.Generator().manual_seed(1))
+        return parts["rtc"]
+
+    base = rtc(z)
+    seed_changed = z.clone()
+    seed_changed[:, :20] = torch.randn(2, 20, 48, generator=g)
+    assert torch.equal(rtc(seed_changed), base)  # the seed frames are not in any segment
+    rep_changed = z.clone()
+    rep_changed[:, 20:] = torch.randn(2, 50, 48, generator=g)
+    assert not torch.equal(rtc(rep_changed), base)
+    with pytest.raises(ConfigError, match="rtc_start=70 must lie in"):
+        rps_generator_loss(pred, target, z=z, rtc_start=70)

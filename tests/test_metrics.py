@@ -686,3 +686,13 @@ def test_fid_retries_with_jitter_when_sqrtm_is_not_finite(monkeypatch):
     assert len(calls) == 2
     jittered = s + 1e-6 * np.eye(3)
     np.testing.assert_allclose(calls[1], jittered @ jittered, rtol=1e-12)
+
+
+def test_format_table_keeps_large_values_apart():
+    result = {"gt": {"div_k": 10.5, "div_g": 7.0, "pfc": 0.3, "bas": 0.24},
+              "pred": {"fid_k": 1925.6342946068439, "fid_g": 768334336.0, "div_k": 1.5, "div_g": 2.1,
+                       "bas": 0.25, "pfc": float("inf")}}
+    header, gt_row, pred_row = format_table(result).splitlines()
+    assert pred_row.split() == ["Prediction", "1925.63", "768334336.00", "1.50", "2.10", "0.2500", "inf"]
+    assert gt_row.split() == ["Ground", "truth", "-", "-", "10.50", "7.00", "0.2400", "0.3000"]
+    assert header.split() == ["FID_k", "FID_g", "Div_k", "Div_g", "BAS", "PFC"]

@@ -42,3 +42,16 @@ def test_every_cli_subcommand_has_help():
         assert exc.value.code == 0, name
         assert "usage: danceanyway" in buf.getvalue() and name in buf.getvalue()
         assert "--" in buf.getvalue(), f"{name} --help lists no options"
+
+
+def test_usage_mistakes_are_one_line_with_exit_2(capsys):
+    import pytest
+
+    from danceanyway.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["generate", "song.wav", "--end", "abc"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("danceanyway generate: error: argument --end: invalid float value: 'abc'")

@@ -23,7 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _finite_or_none(value: float | None) -> float | None:
-    return None if value is None or math.isnan(value) else value
+    # JSON has no NaN or Infinity: a metric that cannot be computed is null
+    return None if value is None or not math.isfinite(value) else value
 
 
 def run(args: argparse.Namespace) -> int:

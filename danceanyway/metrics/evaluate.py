@@ -225,11 +225,13 @@ def format_table(result: dict[str, dict[str, float | None]]) -> str:
     columns = (("FID_k", "fid_k", 2), ("FID_g", "fid_g", 2), ("Div_k", "div_k", 2),
                ("Div_g", "div_g", 2), ("BAS", "bas", 4), ("PFC", "pfc", 4))
     rows = [("Ground truth", result.get("gt", {})), ("Prediction", result.get("pred", {}))]
-    width = max(len(name) for name, _ in rows)
-    lines = [" " * width + "".join(f"{title:>10}" for title, _, _ in columns)]
-    for name, values in rows:
-        cells = "".join(f"{_cell(values.get(key), digits):>10}" for _, key, digits in columns)
-        lines.append(f"{name:<{width}}{cells}")
+    cells = [[_cell(values.get(key), digits) for _, key, digits in columns] for _, values in rows]
+    # columns as wide as their widest cell, two spaces apart, so large values never merge
+    widths = [max(len(title), *(len(row[i]) for row in cells)) for i, (title, _, _) in enumerate(columns)]
+    name_width = max(len(name) for name, _ in rows)
+    lines = [" " * name_width + "".join(f"  {t:>{w}}" for (t, _, _), w in zip(columns, widths))]
+    for (name, _), row in zip(rows, cells):
+        lines.append(f"{name:<{name_width}}" + "".join(f"  {c:>{w}}" for c, w in zip(row, widths)))
     return "\n".join(lines)
 
 

@@ -19,12 +19,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import MotionFormatError
+from ..skeleton import JOINT_INDEX
 from .motion_io import check_fps, check_joints, resample_joints, up_axis
 
 PFC_FPS = 30.0
 PFC_SCALE = 10000.0
-LEFT_FOOT = (7, 10)  # left ankle, left toes
-RIGHT_FOOT = (8, 11)  # right ankle, right toes
+LEFT_FOOT = (JOINT_INDEX["left_ankle"], JOINT_INDEX["left_foot"])  # ankle, toes (EDGE's 7, 10)
+RIGHT_FOOT = (JOINT_INDEX["right_ankle"], JOINT_INDEX["right_foot"])  # (EDGE's 8, 11)
 
 
 def to_pfc_rate(joints: np.ndarray, *, fps: float) -> np.ndarray:

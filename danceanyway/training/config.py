@@ -53,7 +53,7 @@ class TrainConfig(_Config):
 
     seed: int = 0
     num_workers: int = 0
-    log_every: int = 10
+    log_every: int = 1  # every optimiser step goes to log.jsonl
     ablation: str = "none"
     seed_bank_size: int = 64  # seed windows stored in the model file for `generate`
 

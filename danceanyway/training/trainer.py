@@ -541,7 +541,7 @@ class RPSTrainer(_UsesRPSInputs):
 
         return _total(rps_generator_loss(
             fake.float(), real, z=z.float(), fake_logits=fake_logits, rtc_mode=self.rtc_mode,
-            generator=self.cpu_gen))
+            generator=self.cpu_gen, rtc_start=self.clip_config.seed_frames))
 
     def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
         from ..losses import discriminator_loss

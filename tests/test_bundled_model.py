@@ -1,0 +1,44 @@
+"""The bundled demo model and song: what `danceanyway demo` and a plain `generate` rely on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from danceanyway.checkpoint import load_checkpoint
+from danceanyway.pipeline import BUNDLED_CHECKPOINT, BUNDLED_SONG, generate
+
+MAX_BYTES = 25 * 1024 * 1024
+
+
+def test_bundled_model_is_a_complete_paper_preset_model_file():
+    assert BUNDLED_CHECKPOINT.is_file() and BUNDLED_SONG.is_file()
+    assert BUNDLED_CHECKPOINT.stat().st_size <= MAX_BYTES
+    # plain tensors and dicts only: loadable without unpickling arbitrary objects
+    payload = torch.load(BUNDLED_CHECKPOINT, map_location="cpu", weights_only=True)
+    assert payload["kind"] == "model"
+    assert list(payload["stages"]) == ["bps", "rps", "traj"]
+    assert payload.get("ablation", "none") == "none"
+    from danceanyway.config import ModelConfig
+
+    assert ModelConfig.from_dict(payload["model_config"]) == ModelConfig.preset("paper")
+    bank = payload["seed_bank"]
+    assert bank["bones"].ndim == 4 and bank["bones"].shape[1:] == (20, 23, 3)
+    load_checkpoint(BUNDLED_CHECKPOINT, require=("state_dict", "seed_bank"))
+
+
+def test_bundled_model_dances_to_the_bundled_song():
+    dance = generate(BUNDLED_SONG, end=8.0, fps=30, seed=0)
+    joints = dance.joints
+    assert joints.shape == (240, 24, 3) and np.isfinite(joints).all()
+    # on the floor and upright: feet never below it, head above the pelvis, a human height
+    assert joints[..., 1].min() >= -1e-4
+    head, pelvis = joints[:, 15, 1], joints[:, 0, 1]
+    assert (head > pelvis).mean() > 0.95
+    assert 1.2 < np.median(head - joints[..., 1].min(axis=1)) < 1.9
+    # it dances: the body moves, and stays near where it started
+    speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1).mean(axis=1) * dance.fps
+    assert speed.mean() > 0.1  # m/s, averaged over joints
+    assert np.abs(joints[:, 0, [0, 2]] - joints[0, 0, [0, 2]]).max() < 3.0
+    assert dance.beat_times.size >= 8  # the example song is 110 BPM: ~14 beats in 8 s
