@@ -261,3 +261,30 @@ def test_cli(tmp_path, capsys):
     assert "wrote 3 sequences" in capsys.readouterr().out and len(_names(out)) == 3
     assert main(["synth-data", str(out), "--sequences", "1", "--quiet"]) == 1
     assert "sequences must be" in capsys.readouterr().err
+
+
+def test_the_aist_reader_loads_the_synthetic_dataset_unchanged(dataset):
+    from danceanyway.data.aist import AistDataset, downsample_motion, motion_to_bones
+    from danceanyway.skeleton import REST_BONE_LENGTHS, bones_to_joints
+
+    reader = AistDataset(dataset, dataset / "wav")
+    listed = []
+    for split in ("train", "val", "test"):
+        names = (dataset / "splits" / f"crossmodal_{split}.txt").read_text().split()
+        seqs = reader.sequences(split, drop_ignored=False)
+        assert seqs == names and seqs  # every split non-empty, in file order
+        listed += seqs
+    assert sorted(listed) == _names(dataset)
+    for seq in listed:
+        raw = _load(dataset, seq)
+        motion = reader.load_motion(seq)
+        assert motion.fps == 60 and motion.n_frames == SECONDS * 60
+        np.testing.assert_allclose(motion.poses.reshape(-1, 72), raw["smpl_poses"], atol=1e-6)
+        np.testing.assert_allclose(motion.trans, raw["smpl_trans"] / raw["smpl_scaling"][0], rtol=1e-6)
+        assert reader.music_path(seq).is_file()
+        # model-rate bones rebuild the SMPL-model joints exactly (rest lengths, floor at y = 0)
+        low = downsample_motion(motion, fps=10)
+        bones, root = motion_to_bones(low)
+        assert bones.shape == (SECONDS * 10, 23, 3)
+        np.testing.assert_allclose(bones_to_joints(bones, root, lengths=REST_BONE_LENGTHS),
+                                   _joints(raw)[::6], atol=1e-5)
