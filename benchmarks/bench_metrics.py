@@ -45,7 +45,11 @@ def main() -> None:
     parser.add_argument("--motions", type=int, default=40)
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--songs", type=int, default=10,
+                        help="distinct songs in the end-to-end run, at most 10 (AIST++ test+val has 10)")
     args = parser.parse_args()
+    if not 1 <= args.songs <= 10:
+        parser.error(f"--songs must be 1..10 (one AIST++ music digit each), got {args.songs}")
     fps = 60
     frames = int(args.seconds * fps)
     motions = [root_zeroed(m) for m in synthetic_motions(args.motions, frames)]
@@ -80,6 +84,43 @@ def main() -> None:
     print(f"|{'-' * 26}|{'-' * 10}:|{'-' * 16}:|")
     for name, t in results + [("all", total)]:
         print(f"| {name:<24} | {t:>9.3f} | {1000 * t / args.motions:>15.2f} |")
+    end_to_end(motions, gt, fps=fps, songs=args.songs, seconds=args.seconds)
+
+
+def end_to_end(motions: list[np.ndarray], gt: list[np.ndarray], *, fps: int, songs: int,
+               seconds: float) -> None:
+    """`danceanyway metrics --gt --pred --music --json` as a user runs it: files, music beats."""
+    import contextlib
+    import io
+    import tempfile
+    from pathlib import Path
+
+    import soundfile as sf
+
+    from danceanyway.cli import main as cli
+
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        for name in ("gt", "pred", "music"):
+            (root / name).mkdir()
+        sr = 22050
+        t = np.arange(int(seconds * sr)) / sr
+        for k in range(songs):  # a click track per song, tempo 80..125 BPM
+            period = 60.0 / (80 + 5 * k)
+            y = 0.5 * np.sin(2 * np.pi * 1000 * t) * (np.mod(t, period) < 0.02)
+            sf.write(root / "music" / f"mBR{k}.wav", y.astype(np.float32), sr)
+        for i, (p, g) in enumerate(zip(motions, gt)):
+            stem = f"gBR_sBM_cAll_d04_mBR{i % songs}_ch{i:02d}"  # AIST++ names: music = 5th field
+            np.savez(root / "pred" / f"{stem}.npz", joints=p, fps=np.array(float(fps)))
+            np.savez(root / "gt" / f"{stem}.npz", joints=g, fps=np.array(float(fps)))
+        t0 = time.perf_counter()
+        with contextlib.redirect_stdout(io.StringIO()):
+            rc = cli(["metrics", "--gt", str(root / "gt"), "--pred", str(root / "pred"),
+                      "--music", str(root / "music"), "--json"])
+        elapsed = time.perf_counter() - t0
+    print(f"\nend to end: `danceanyway metrics --gt --pred --music --json`, {len(motions)} + "
+          f"{len(gt)} npz files, {songs} songs of {seconds:g} s (beats extracted from audio, "
+          f"librosa's first import included): {elapsed:.1f} s (exit {rc})")
 
 
 if __name__ == "__main__":

@@ -6,9 +6,11 @@
 #   3. BPS, RPS and the trajectory predictor, one stage after the other (danceanyway train)
 #   4. RUN/model.pt -> danceanyway/assets/demo.pt (refused if over 25 MB)
 #
-# Sized to finish in under 60 minutes on 2 CPU cores. Measured (2 shared cores, paper preset,
-# 2209 training clips, batch 8, validation included): data ~0.5 min, one epoch of BPS ~15 s,
-# RPS ~95 s, trajectory ~40 s -> 30 / 20 / 12 epochs ~ 7.5 + 32 + 8 min ~ 48 min in all.
+# Sized to finish in under 60 minutes on 2 CPU cores. Measured with the stage running alone on
+# one core (paper preset, 2209 training clips, batch 8, validation included): data ~1 min, one
+# epoch of BPS ~15-20 s, RPS ~100-140 s, trajectory ~40 s -> 30 / 12 / 12 epochs
+# ~ 9 + 24 + 8 min ~ 42 min in all (docs/benchmarks.md has the measured times of the run that
+# made the bundled model).
 # benchmarks/bench_train.py measures the per-stage throughput on another machine. The model
 # file is ~5.3 MB. Every step resumes: rerunning the
 # script after an interruption continues where it stopped. Override any setting from the
@@ -25,7 +27,7 @@ SEQUENCES=${SEQUENCES:-60}
 SECONDS_PER_SEQ=${SECONDS_PER_SEQ:-30}
 PRESET=${PRESET:-paper}
 BPS_EPOCHS=${BPS_EPOCHS:-30}
-RPS_EPOCHS=${RPS_EPOCHS:-20}
+RPS_EPOCHS=${RPS_EPOCHS:-12}
 TRAJ_EPOCHS=${TRAJ_EPOCHS:-12}
 # The paper trains the trajectory predictor for 700 epochs at lr 1e-5; with a 12-epoch budget that
 # lr barely moves it, so the demo uses 3e-4 for this stage (every other setting is the paper's).
