@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, MotionFormatError
+from ._checks import check_motion, check_positive
 from ..io import atomic_write_text, check_writable
 from ..skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_matrix
 
@@ -63,33 +64,6 @@ def matrix_to_euler_zxy(R: np.ndarray) -> np.ndarray:
     z = np.where(locked, np.arctan2(R[..., 1, 0], R[..., 0, 0]), np.arctan2(-R[..., 0, 1], R[..., 1, 1]))
     y = np.where(locked, 0.0, np.arctan2(-R[..., 2, 0], R[..., 2, 2]))
     return np.stack([z, x, y], axis=-1)
-
-
-def _check_number(value: float, *, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}: expected a positive number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise ConfigError(f"{name}: expected a positive finite number, got {value!r}")
-    return v
-
-
-def _check_motion(rotations: np.ndarray, root: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    rotations = np.asarray(rotations, dtype=np.float64)
-    root = np.asarray(root, dtype=np.float64)
-    if rotations.ndim != 3 or rotations.shape[1:] != (NUM_JOINTS, 3):
-        raise MotionFormatError(f"rotations: expected shape (n, 24, 3), got {tuple(rotations.shape)}")
-    if root.shape != (rotations.shape[0], 3):
-        raise MotionFormatError(
-            f"root: expected shape ({rotations.shape[0]}, 3) to match rotations, got {tuple(root.shape)}"
-        )
-    if rotations.shape[0] == 0:
-        raise MotionFormatError("rotations: expected at least one frame, got 0")
-    for name, arr in (("rotations", rotations), ("root", root)):
-        if not np.all(np.isfinite(arr)):
-            raise MotionFormatError(f"{name}: contains NaN or infinite values")
-    return rotations, root
 
 
 def _dfs_order() -> list[int]:
@@ -140,9 +114,9 @@ def write_bvh(
     path : Path
     """
     path = check_writable(path, overwrite=overwrite)
-    rotations, root = _check_motion(rotations, root)
-    fps = _check_number(fps, name="fps")
-    scale = _check_number(scale, name="scale")
+    rotations, root = check_motion(rotations, root)
+    fps = check_positive(fps, name="fps")
+    scale = check_positive(scale, name="scale")
     offsets = np.asarray(offsets, dtype=np.float64)
     if offsets.shape != (NUM_JOINTS, 3) or not np.all(np.isfinite(offsets)):
         raise MotionFormatError(f"offsets: expected finite shape (24, 3), got {tuple(offsets.shape)}")

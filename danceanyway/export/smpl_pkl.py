@@ -16,14 +16,13 @@ for pelvis positions ``root`` in metres. Reading back with
 
 from __future__ import annotations
 
-import math
 import os
 import pickle
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, MotionFormatError
+from ._checks import check_motion, check_positive
 from ..io import atomic_write_bytes, check_writable
 from ..skeleton import NUM_JOINTS, SMPL_J0
 
@@ -59,23 +58,8 @@ def write_aist_pkl(
     path : Path
     """
     path = check_writable(path, overwrite=overwrite)
-    rotations = np.asarray(rotations, dtype=np.float64)
-    root = np.asarray(root, dtype=np.float64)
-    if rotations.ndim != 3 or rotations.shape[1:] != (NUM_JOINTS, 3):
-        raise MotionFormatError(f"rotations: expected shape (n, 24, 3), got {tuple(rotations.shape)}")
-    if root.shape != (rotations.shape[0], 3):
-        raise MotionFormatError(
-            f"root: expected shape ({rotations.shape[0]}, 3) to match rotations, got {tuple(root.shape)}"
-        )
-    for name, arr in (("rotations", rotations), ("root", root)):
-        if not np.all(np.isfinite(arr)):
-            raise MotionFormatError(f"{name}: contains NaN or infinite values")
-    try:
-        scaling = float(scaling)
-    except (TypeError, ValueError):
-        raise ConfigError(f"scaling: expected a positive number, got {scaling!r}") from None
-    if not math.isfinite(scaling) or scaling <= 0:
-        raise ConfigError(f"scaling: expected a positive finite number, got {scaling!r}")
+    rotations, root = check_motion(rotations, root)
+    scaling = check_positive(scaling, name="scaling")
 
     payload = {
         "smpl_poses": rotations.reshape(len(rotations), NUM_JOINTS * 3).astype(np.float32),
