@@ -269,7 +269,7 @@ def check_options(*, checkpoint: Any, seed_motion: Any, start: Any, end: Any, fp
     if seed_motion is not None and not (isinstance(seed_motion, str) and seed_motion == "idle"):
         if not isinstance(seed_motion, (str, os.PathLike)):
             raise MotionFormatError(f"seed_motion={seed_motion!r}: expected None, 'idle' or a motion file path")
-        if not Path(seed_motion).is_file():
+        if not Path(seed_motion).exists():  # a file, or a Dance-with-Melody folder
             raise MotionFormatError(f"{seed_motion}: seed motion file not found")
     for name, value in (("start", start), ("end", end)):
         if value is None:
@@ -451,6 +451,35 @@ def output_motion(bones: np.ndarray, root: np.ndarray, *, factor: int) -> tuple[
         bones_out = rigidify(upsample_bones(bones, factor=factor))
         root_out = lift_above_floor(bones_out, upsample_root(root, factor=factor))
     return bones_to_joints(bones_out, root_out), bones_to_rotations(bones_out)
+
+
+def dance_from_source(source: str | os.PathLike, *, fps: int = 30) -> Dance:
+    """Any motion source (``sources.read_source``) as a :class:`Dance` at ``fps``, for export.
+
+    The motion is resampled from its own rate (``floor(n * fps / rate)`` frames), made rigid
+    on the SMPL rest skeleton and given its rotations, so every export format reproduces the
+    same joints. ``bones``/``root`` are kept at ``fps`` (``model_fps = fps``). A
+    Dance-with-Melody folder brings its song (``metadata["music"]``, ``"start"``), so the mp4
+    plays it.
+    """
+    from .skeleton import bones_to_joints, bones_to_rotations, rigidify
+    from .sources import read_source, source_bones
+
+    if not isinstance(fps, int) or isinstance(fps, bool) or fps not in (10, 30, 60):
+        raise ConfigError(f"fps={fps!r}: expected 10, 30 or 60")
+    motion = read_source(source)
+    bones, root = source_bones(motion, fps=fps)
+    bones = rigidify(bones)
+    joints = bones_to_joints(bones, root)
+    metadata: dict[str, Any] = {
+        "fps": fps, "model_fps": fps, "duration": bones.shape[0] / fps, "checkpoint_sha256": None,
+        "seed": None, "package_version": __version__, "source": str(source),
+        "source_fps": motion.fps, "frames": int(bones.shape[0]),
+        "music": None if motion.music is None else str(motion.music),
+        "start": motion.music_start if motion.music is not None else None,
+    }
+    return Dance(joints=joints, fps=fps, bones=bones, root=root, model_fps=fps,
+                 beat_times=np.zeros(0), rotations=bones_to_rotations(bones), metadata=metadata)
 
 
 def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None = None,

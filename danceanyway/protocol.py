@@ -240,9 +240,14 @@ def reference_sequences(dataset: Any) -> list[str]:
     """The ground-truth reference set: every motion in ``motions/`` minus the ignore list.
 
     That is every sequence of every split and those AIST++ lists in no crossmodal split
-    (REFERENCE §4: "all AIST++ sequences minus the ignore list"). Sorted by name.
+    (REFERENCE §4: "all AIST++ sequences minus the ignore list"). Sorted by name. For Dance with
+    Melody it is every sequence of the folder.
     """
     from .data import parse_sequence_name
+    from .data.dwm import DwmDataset
+
+    if isinstance(dataset, DwmDataset):
+        return list(dataset.names)
 
     ignored = set(dataset.ignore_list)
     names = []
@@ -265,11 +270,18 @@ def sequence_seed(seed: int, seq: str) -> int:
 def gt_joints(dataset: Any, seq: str) -> np.ndarray:
     """Ground-truth joints of a sequence at 60 fps, SMPL-model pelvis (``add_j0=True``).
 
+    Dance with Melody: the rigid SMPL-24 skeleton of the cache, resampled from 25 fps.
+
     Returns
     -------
     np.ndarray [shape=(T, 24, 3)] float64
     """
-    from .skeleton import forward_kinematics
+    from .data.dwm import DwmDataset
+    from .skeleton import bones_to_joints, forward_kinematics
+
+    if isinstance(dataset, DwmDataset):
+        bones, root, _ = dataset.motion(seq, fps=PROTOCOL_FPS)
+        return bones_to_joints(bones, root)
 
     motion = dataset.load_motion(seq)
     return forward_kinematics(motion.poses, motion.trans, add_j0=True)
@@ -288,17 +300,22 @@ def _song_seconds(path: Path) -> float:
 
 
 class _BeatCache:
-    """Music beats at 60 fps, computed once per song (AIST++ has 60 songs for 1,408 motions)."""
+    """Music beats at 60 fps, computed once per song (AIST++ has 60 songs for 1,408 motions).
+
+    ``start`` (seconds) is the song time of the motion's first frame (Dance with Melody); the
+    beats come back relative to it, those before it dropped.
+    """
 
     def __init__(self) -> None:
         self._beats: dict[Path, np.ndarray] = {}
 
-    def __call__(self, path: Path) -> np.ndarray:
+    def __call__(self, path: Path, start: float = 0.0) -> np.ndarray:
         from .metrics import music_beats_from_audio
 
         if path not in self._beats:
             self._beats[path] = music_beats_from_audio(path, fps=PROTOCOL_FPS)
-        return self._beats[path]
+        beats = self._beats[path] - int(round(start * PROTOCOL_FPS))
+        return beats[beats >= 0]
 
 
 def _clean(value: Any) -> Any:
@@ -309,9 +326,15 @@ def _clean(value: Any) -> Any:
     return value if math.isfinite(value) else None
 
 
-def _check_inputs(*, aist_dir: Any, music_dir: Any, checkpoint: Any, out_dir: Any,
+def _check_inputs(*, aist_dir: Any, music_dir: Any, dwm_dir: Any, checkpoint: Any, out_dir: Any,
                   splits: Any, seconds: Any, seed: Any, overwrite: bool) -> tuple[Any, tuple[str, ...]]:
     from .data import AistDataset
+    from .data.dwm import DwmDataset
+
+    if (aist_dir is None) == (dwm_dir is None):
+        raise ConfigError("give one dataset: --aist DIR with --music DIR, or --dwm DIR")
+    if aist_dir is not None and music_dir is None:
+        raise ConfigError(f"--aist {aist_dir}: needs --music, the folder of its songs")
 
     if checkpoint is None or not Path(checkpoint).is_file():
         raise CheckpointError(f"{checkpoint}: checkpoint not found (--checkpoint expects a model file)")
@@ -327,6 +350,8 @@ def _check_inputs(*, aist_dir: Any, music_dir: Any, checkpoint: Any, out_dir: An
     if out_dir.exists() and not out_dir.is_dir():
         raise OutputExistsError(f"{out_dir}: exists and is not a folder (--out expects a report folder)")
     check_writable(out_dir / REPORT_JSON, overwrite=overwrite)
+    if dwm_dir is not None:
+        return DwmDataset(dwm_dir), splits
     return AistDataset(aist_dir, music_dir), splits
 
 
@@ -350,12 +375,13 @@ def _generate_one(*, dataset: Any, seq: str, loaded: Any, seconds: float, seed: 
                 f"(pass --overwrite to regenerate every dance)"
             )
     music = dataset.music_path(seq)
+    start = dataset.music_start(seq)
     # The song may be shorter than the window: then all of it (end=None) is danced.
-    end = float(seconds) if _song_seconds(music) > seconds else None
+    end = start + float(seconds) if _song_seconds(music) > start + seconds else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # beatless-audio fallback is in the metadata
-        dance = generate(music, model=loaded, seed_motion=dataset.motion_path(seq), end=end,
-                         fps=PROTOCOL_FPS, seed=seed)
+        dance = generate(music, model=loaded, seed_motion=dataset.seed_source(seq),
+                         start=start or None, end=end, fps=PROTOCOL_FPS, seed=seed)
     dance.metadata["evaluate"] = tag
     dance.save(path, overwrite=True)
     return np.asarray(dance.joints, dtype=np.float64)
@@ -365,8 +391,10 @@ def _generate_one(*, dataset: Any, seq: str, loaded: Any, seconds: float, seed: 
 # The protocol
 
 
-def evaluate_checkpoint(*, aist_dir: str | os.PathLike, music_dir: str | os.PathLike,
+def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
+                        music_dir: str | os.PathLike | None = None,
                         checkpoint: str | os.PathLike, out_dir: str | os.PathLike,
+                        dwm_dir: str | os.PathLike | None = None,
                         splits: str | Sequence[str] = DEFAULT_SPLITS,
                         seconds: float = DEFAULT_SECONDS, seed: int = 0, device: Any = "auto",
                         overwrite: bool = False, progress: bool = False,
@@ -379,6 +407,9 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike, music_dir: str | os.Path
         AIST++ folder (``motions/``, ``splits/``, ``ignore_list.txt``).
     music_dir : path
         Folder of the songs (``mBR0.wav``, ...).
+    dwm_dir : path
+        Instead of AIST++: a Dance-with-Melody folder (its genre-stratified split; every
+        sequence is the reference set; each dance starts where its capture starts in the song).
     checkpoint : path
         Model file (``kind="model"``).
     out_dir : path
@@ -417,7 +448,8 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike, music_dir: str | os.Path
     from .pipeline import load_model
 
     # 1. check inputs
-    dataset, splits = _check_inputs(aist_dir=aist_dir, music_dir=music_dir, checkpoint=checkpoint,
+    dataset, splits = _check_inputs(aist_dir=aist_dir, music_dir=music_dir, dwm_dir=dwm_dir,
+                                    checkpoint=checkpoint,
                                     out_dir=out_dir, splits=splits, seconds=seconds, seed=seed,
                                     overwrite=overwrite)
     out_dir = Path(out_dir)
@@ -426,7 +458,7 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike, music_dir: str | os.Path
     # 2. sequences and the reference set; every music file is checked before any work
     sequences = list(dict.fromkeys(s for split in splits for s in dataset.sequences(split)))
     if not sequences:
-        raise DatasetError(f"{dataset.split_dir}: split {'+'.join(splits)} lists no sequences")
+        raise DatasetError(f"{dataset.root}: split {'+'.join(splits)} lists no sequences")
     reference = reference_sequences(dataset)
     for seq in dict.fromkeys(sequences + reference):
         dataset.music_path(seq)
@@ -452,7 +484,8 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike, music_dir: str | os.Path
                                seed=tag["seed"], path=pred_dir / f"{seq}.npz", tag=tag,
                                overwrite=overwrite)
         # 5. score it while it is in memory
-        pred_scores.append(motion_scores(seq, joints, music_beats=beats(dataset.music_path(seq)),
+        pred_scores.append(motion_scores(seq, joints, music_beats=beats(dataset.music_path(seq),
+                                                                        dataset.music_start(seq)),
                                          max_seconds=seconds))
         if seq == figure_seq:
             figure_pred = joints
@@ -462,7 +495,8 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike, music_dir: str | os.Path
     figure_gt = None
     for seq in tqdm(reference, desc="reference", unit="seq", disable=not progress):
         joints = gt_joints(dataset, seq)
-        gt_scores.append(motion_scores(seq, joints, music_beats=beats(dataset.music_path(seq)),
+        gt_scores.append(motion_scores(seq, joints, music_beats=beats(dataset.music_path(seq),
+                                                                      dataset.music_start(seq)),
                                        max_seconds=seconds))
         if seq == figure_seq:
             figure_gt = joints
@@ -478,7 +512,9 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike, music_dir: str | os.Path
             "split": "+".join(splits), "seconds": seconds, "fps": PROTOCOL_FPS,
             "seed_seconds": loaded.clip_config.seed_frames / loaded.audio_config.fps,
             "n_sequences": len(sequences), "n_reference": len(reference),
-            "reference": "every motion in motions/ minus ignore_list.txt, full length",
+            "reference": ("every Dance-with-Melody sequence, full length" if dwm_dir is not None
+                          else "every motion in motions/ minus ignore_list.txt, full length"),
+            "dataset": "dance-with-melody" if dwm_dir is not None else "aist++",
             "seed": int(seed), "checkpoint": str(Path(checkpoint)),
             "checkpoint_sha256": loaded.checkpoint_sha256, "model_stages": payload_info.get("stages"),
             "ablation": payload_info.get("ablation"), "device": str(loaded.device),
@@ -490,7 +526,8 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike, music_dir: str | os.Path
     from .metrics import plot_beat_alignment
 
     plot_beat_alignment(out_dir / FIGURE, gt_joints=figure_gt[: figure_pred.shape[0]],
-                        pred_joints=figure_pred, music_beats=beats(dataset.music_path(figure_seq)),
+                        pred_joints=figure_pred,
+                        music_beats=beats(dataset.music_path(figure_seq), dataset.music_start(figure_seq)),
                         fps=PROTOCOL_FPS)
     atomic_write_text(out_dir / REFERENCE_LIST, "\n".join(reference) + "\n")
     atomic_write_text(out_dir / REPORT_MD, report_markdown(report, label=label))

@@ -118,23 +118,25 @@ def load_seed(source: str | os.PathLike | None, *, seed_frames: int, model_fps: 
         return bank_seed(seed_bank, seed=seed, seed_frames=seed_frames)
     if isinstance(source, str) and source == IDLE:
         return idle_seed(seed_frames=seed_frames)
+    from .sources import SOURCE_KINDS, read_source, source_bones
+
     path = Path(source)
-    if not path.is_file():
+    if not path.exists():
         raise MotionFormatError(f"{path}: seed motion file not found")
-    suffix = path.suffix.lower()
-    if suffix == ".pkl":
-        joints, fps = _read_aist_pkl(path)
-    elif suffix == ".npz":
-        joints, fps = _read_dance_npz(path)
-    elif suffix == ".bvh":
-        joints, fps = _read_bvh(path)
-    else:
+    if path.is_file() and path.suffix.lower() not in (".pkl", ".npz", ".bvh"):
         raise MotionFormatError(
-            f"{path}: unknown seed motion format {path.suffix!r}; expected an AIST++ motion .pkl, "
-            f"a danceanyway .npz or a .bvh file, or 'idle'"
+            f"{path}: unknown seed motion format {path.suffix!r}; expected {SOURCE_KINDS}, or 'idle'"
         )
-    return seed_from_joints(joints, fps=fps, seed_frames=seed_frames, model_fps=model_fps,
-                            source=str(path))
+    motion = read_source(path)
+    if motion.dwm is not None:  # the dataset's own rigid skeleton and floor, as in training
+        bones, root = source_bones(motion, fps=model_fps, floor="track")
+        if bones.shape[0] < seed_frames:
+            pad = seed_frames - bones.shape[0]
+            bones = np.concatenate([np.repeat(bones[:1], pad, 0), bones])
+            root = np.concatenate([np.repeat(root[:1], pad, 0), root])
+        return _finish(bones[:seed_frames], root[:seed_frames], source=str(path), where=str(path))
+    return seed_from_joints(motion.joints, fps=motion.fps, seed_frames=seed_frames,
+                            model_fps=model_fps, source=str(path))
 
 
 def seed_from_joints(joints: np.ndarray, *, fps: float, seed_frames: int, model_fps: int,
@@ -186,49 +188,3 @@ def _to_numpy(value: Any) -> np.ndarray:
     if hasattr(value, "detach"):
         value = value.detach().cpu().numpy()
     return np.asarray(value, dtype=np.float64)
-
-
-def _read_aist_pkl(path: Path) -> tuple[np.ndarray, float]:
-    """AIST++ ``motions/<seq>.pkl`` -> SMPL-model joints (pelvis at trans + J0), as in training."""
-    from .data.aist import load_motion
-    from .skeleton import forward_kinematics
-
-    motion = load_motion(path)
-    return forward_kinematics(motion.poses, motion.trans, add_j0=True), float(motion.fps)
-
-
-def _read_dance_npz(path: Path) -> tuple[np.ndarray, float]:
-    """This package's dance ``.npz``: joints from the model-rate bones and root."""
-    from .export.npz import read_npz
-    from .skeleton import bones_to_joints
-
-    dance = read_npz(path)
-    joints = bones_to_joints(dance["bones"].astype(np.float64), dance["root"].astype(np.float64))
-    return joints, float(dance["metadata"]["model_fps"])
-
-
-def _read_bvh(path: Path) -> tuple[np.ndarray, float]:
-    """A BVH with the SMPL-24 joint names -> joint positions in metres at its frame rate.
-
-    The file's unit is inferred from its OFFSETs against the SMPL rest offsets (centimetres
-    in the files this package writes, but metres and inches exist in the wild).
-    """
-    from .export.bvh import bvh_forward_kinematics, read_bvh
-    from .skeleton import JOINT_NAMES, REST_OFFSETS
-
-    bvh = read_bvh(path)
-    missing = [name for name in JOINT_NAMES if name not in bvh.names]
-    if missing:
-        raise MotionFormatError(
-            f"{path}: BVH lacks SMPL-24 joints {missing[:5]}{'...' if len(missing) > 5 else ''}; "
-            f"a seed BVH must use the joint names written by danceanyway's BVH export"
-        )
-    order = [bvh.names.index(name) for name in JOINT_NAMES]
-    file_len = np.linalg.norm(np.asarray(bvh.offsets, dtype=np.float64)[order[1:]], axis=-1).sum()
-    unit = file_len / np.linalg.norm(REST_OFFSETS[1:], axis=-1).sum()
-    if not (np.isfinite(unit) and unit > 0) or bvh.frames.shape[0] == 0:
-        raise MotionFormatError(f"{path}: BVH has no frames or zero-length OFFSETs")
-    if not (np.isfinite(bvh.frame_time) and bvh.frame_time > 0):
-        raise MotionFormatError(f"{path}: BVH Frame Time {bvh.frame_time!r} is not positive")
-    joints = bvh_forward_kinematics(bvh)[:, order] / unit
-    return joints, 1.0 / float(bvh.frame_time)

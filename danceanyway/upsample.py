@@ -100,3 +100,33 @@ def upsample_root(root: np.ndarray, *, factor: int, method: str = "cubic") -> np
     exact = w == 0
     out[exact] = root[lo[exact]]
     return out
+
+
+def resample_motion(bones: np.ndarray, root: np.ndarray, *, src_fps: float, dst_fps: float,
+                    frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a motion between any two rates (e.g. a 25 fps capture to the 10 fps model rate).
+
+    Output frame ``i`` is at time ``i / dst_fps``: bone directions are slerped between the two
+    source frames around it and the root is interpolated linearly (positions of a free point;
+    a spline would overshoot on capture noise). Times past the last source frame hold it.
+
+    Returns
+    -------
+    bones : np.ndarray [shape=(frames, k, 3)] unit directions
+    root : np.ndarray [shape=(frames, 3)]
+    """
+    from .skeleton import slerp_directions
+
+    bones = np.asarray(bones, dtype=np.float64)
+    root = np.asarray(root, dtype=np.float64)
+    n = bones.shape[0]
+    t = np.minimum(np.arange(int(frames)) * (float(src_fps) / float(dst_fps)), n - 1)
+    lo = np.floor(t + 1e-9).astype(np.int64)
+    hi = np.minimum(lo + 1, n - 1)
+    w = np.clip(t - lo, 0.0, 1.0)
+    weights = np.ascontiguousarray(np.broadcast_to(w[:, None], (len(w), bones.shape[1])))
+    out_bones = slerp_directions(bones[lo], bones[hi], weights)
+    exact = w < 1e-9
+    out_bones[exact] = bones[lo[exact]]
+    out_root = root[lo] * (1.0 - w[:, None]) + root[hi] * w[:, None]
+    return out_bones, out_root

@@ -17,13 +17,17 @@ import sys
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--aist", required=True, metavar="DIR",
-                        help="AIST++ folder (motions/, splits/, ignore_list.txt)")
-    parser.add_argument("--music", required=True, metavar="DIR", help="folder of the songs (mBR0.wav, ...)")
+    parser.add_argument("--aist", metavar="DIR",
+                        help="AIST++ folder (motions/, splits/, ignore_list.txt); with --music")
+    parser.add_argument("--music", metavar="DIR", help="folder of the AIST++ songs (mBR0.wav, ...)")
+    parser.add_argument("--dwm", metavar="DIR",
+                        help="instead of AIST++: a Dance-with-Melody folder (its test split is "
+                             "stratified by genre; use --split test)")
     parser.add_argument("--checkpoint", required=True, metavar="CKPT", help="model file (RUN/model.pt)")
     parser.add_argument("--out", required=True, metavar="REPORT_DIR", help="report folder")
-    parser.add_argument("--split", default="test+val",
-                        help="splits to generate for, joined by '+' (default: test+val, 40 sequences on AIST++)")
+    parser.add_argument("--split", default=None,
+                        help="splits to generate for, joined by '+' (default: test+val on AIST++, "
+                             "40 sequences; test on Dance with Melody, 6 sequences)")
     parser.add_argument("--seconds", type=float, default=20.0,
                         help="seconds generated per song, also the FID/diversity window (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="base seed of the generation noise (default 0)")
@@ -38,8 +42,9 @@ def run(args: argparse.Namespace) -> int:
     from ..protocol import REPORT_JSON, evaluate_checkpoint, markdown_table
 
     report = evaluate_checkpoint(
-        aist_dir=args.aist, music_dir=args.music, checkpoint=args.checkpoint, out_dir=args.out,
-        splits=args.split, seconds=args.seconds, seed=args.seed, device=args.device,
+        aist_dir=args.aist, music_dir=args.music, dwm_dir=args.dwm, checkpoint=args.checkpoint,
+        out_dir=args.out,
+        splits=args.split or ("test" if args.dwm else "test+val"), seconds=args.seconds, seed=args.seed, device=args.device,
         overwrite=args.overwrite, progress=not args.quiet, label=args.label,
     )
     if not args.quiet:

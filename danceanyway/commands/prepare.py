@@ -1,4 +1,4 @@
-"""``danceanyway prepare``: an AIST++-layout folder + music folder -> a training cache."""
+"""``danceanyway prepare``: AIST++ and/or Dance-with-Melody folders -> one training cache."""
 
 from __future__ import annotations
 
@@ -8,10 +8,13 @@ from ..config import ClipConfig
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--aist", required=True, metavar="DIR",
+    parser.add_argument("--aist", metavar="DIR",
                         help="AIST++ folder with motions/, splits/ and ignore_list.txt")
-    parser.add_argument("--music", required=True, metavar="DIR",
-                        help="folder of the AIST Dance DB songs (<music id>.wav)")
+    parser.add_argument("--music", metavar="DIR",
+                        help="folder of the AIST Dance DB songs (<music id>.wav); with --aist")
+    parser.add_argument("--dwm", metavar="DIR",
+                        help="Dance-with-Melody folder of DANCE_<G>_<N>/ sequences (audio.mp3, "
+                             "config.json, skeletons.json); split stratified by genre")
     parser.add_argument("--out", required=True, metavar="CACHE",
                         help="cache folder to create or resume")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -21,7 +24,8 @@ def run(args: argparse.Namespace) -> int:
     from ..data.cache import prepare_cache
     from ..data.dataset import count_clips, split_sequences
 
-    report = prepare_cache(args.aist, args.music, args.out, progress=not args.quiet)
+    report = prepare_cache(args.aist, args.music, args.out, dwm_dir=args.dwm,
+                           progress=not args.quiet)
     index = report.index
     fps = index["audio_config"]["fps"]
     clip = ClipConfig()

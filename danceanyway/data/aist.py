@@ -362,6 +362,24 @@ class AistDataset:
     def music_id(self, seq: str) -> str:
         return parse_sequence_name(seq).music_id
 
+    def check(self, seq: str) -> None:
+        """Its music exists (the motion file was checked when the split was read)."""
+        self.music_path(seq)
+
+    def seed_source(self, seq: str) -> Path:
+        """What ``generate(seed_motion=...)`` reads to start from this sequence's first 2 s."""
+        return self.motion_path(seq)
+
+    def music_start(self, seq: str) -> float:
+        """AIST++ music and motion start together."""
+        return 0.0
+
+    def motion(self, seq: str, *, fps: int) -> tuple[np.ndarray, np.ndarray, int]:
+        """``(bones, root, motion_frames)`` at ``fps``: every ``60 // fps``-th frame, SMPL FK."""
+        motion = downsample_motion(self.load_motion(seq), fps=fps)
+        bones, root = motion_to_bones(motion)
+        return bones, root, motion.n_frames
+
     def music_path(self, seq: str) -> Path:
         """The music file of a sequence (its 5th name field); DatasetError naming it if absent."""
         music_id = self.music_id(seq)

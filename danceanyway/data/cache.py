@@ -14,7 +14,6 @@ and index.json last, so an interrupted run leaves only complete entries and a re
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import zipfile
@@ -27,7 +26,7 @@ import numpy as np
 from ..config import AudioConfig
 from ..errors import DatasetError
 from ..io import atomic_path, atomic_write_text
-from .aist import SPLITS, AistDataset, downsample_motion, load_motion, motion_to_bones
+from .aist import SPLITS, AistDataset
 
 CACHE_FORMAT = "danceanyway-cache"
 CACHE_VERSION = 1
@@ -177,37 +176,56 @@ def _remove_stale_temps(seq_dir: Path) -> None:
             tmp.unlink(missing_ok=True)
 
 
-def build_entry(motion_path: Path, features: Any, *,
-                audio_config: AudioConfig) -> dict[str, np.ndarray]:
-    """Arrays of one cache entry from an AIST++ motion file and its song's features.
+def build_entry(bones: np.ndarray, root: np.ndarray, motion_frames: int, features: Any, *,
+                audio_config: AudioConfig, where: str) -> dict[str, np.ndarray]:
+    """Arrays of one cache entry from a motion at the model rate and its song's features.
 
     Parameters
     ----------
-    motion_path : Path
-        ``motions/<seq>.pkl``.
+    bones, root : np.ndarray [shape=(n, 23, 3) / (n, 3)]
+        The motion at ``audio_config.fps``, frame 0 at the song's frame 0.
+    motion_frames : int
+        Frames of the motion at that rate, before cropping to the song.
     features : AudioFeatures
-        The whole song at ``audio_config.fps`` (``mfcc``, ``chroma``, ``onset``, ``beats``,
-        ``n_frames``).
+        The song from the motion's first frame at ``audio_config.fps`` (``mfcc``, ``chroma``,
+        ``onset``, ``beats``, ``n_frames``).
+    where : str
+        What to name in an error (the motion file or sequence).
     """
-    motion = downsample_motion(load_motion(motion_path), fps=audio_config.fps)
     n_audio = int(features.n_frames)
-    n = min(motion.n_frames, n_audio)
+    n = min(int(bones.shape[0]), n_audio)
     if n == 0:
-        raise DatasetError(f"{motion_path}: its music has no audio frames; nothing to cache")
-    cropped = dataclasses.replace(motion, poses=motion.poses[:n], trans=motion.trans[:n])
-    bones, root = motion_to_bones(cropped)
+        raise DatasetError(f"{where}: its music has no audio frames; nothing to cache")
     beats = np.asarray(features.beats, dtype=np.int64)
     return {
-        "bones": bones.astype(np.float32),
-        "root": root.astype(np.float32),
+        "bones": np.asarray(bones[:n], dtype=np.float32),
+        "root": np.asarray(root[:n], dtype=np.float32),
         "mfcc": np.asarray(features.mfcc[:n], dtype=np.float32),
         "chroma": np.asarray(features.chroma[:n], dtype=np.float32),
         "onset": np.asarray(features.onset[:n], dtype=np.float32),
         "beats": beats[(beats >= 0) & (beats < n)],
         "audio_config": np.array(_config_json(audio_config)),
-        "motion_frames": np.array(motion.n_frames, dtype=np.int64),
+        "motion_frames": np.array(motion_frames, dtype=np.int64),
         "audio_frames": np.array(n_audio, dtype=np.int64),
     }
+
+
+def _datasets(aist_dir: Any, music_dir: Any, dwm_dir: Any) -> list[Any]:
+    """The dataset readers asked for; each has ``sequences``, ``ignore_list``, ``music_id``,
+    ``music_path``, ``music_start`` and ``motion``."""
+    from .dwm import DwmDataset
+
+    if aist_dir is None and dwm_dir is None:
+        raise DatasetError("no dataset given: pass an AIST++ folder (--aist with --music) "
+                           "and/or a Dance-with-Melody folder (--dwm)")
+    datasets: list[Any] = []
+    if aist_dir is not None:
+        if music_dir is None:
+            raise DatasetError(f"{aist_dir}: an AIST++ folder needs its music folder (--music)")
+        datasets.append(AistDataset(aist_dir, music_dir))
+    if dwm_dir is not None:
+        datasets.append(DwmDataset(dwm_dir))
+    return datasets
 
 
 def _write_entry(path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -216,23 +234,27 @@ def _write_entry(path: Path, arrays: dict[str, np.ndarray]) -> None:
             np.savez(fh, **arrays)
 
 
-def prepare_cache(aist_dir: str | os.PathLike, music_dir: str | os.PathLike,
-                  out_dir: str | os.PathLike, *, audio_config: AudioConfig = AudioConfig(),
-                  progress: bool = True) -> PrepareReport:
-    """Preprocess every sequence of the AIST++ crossmodal splits into ``out_dir``.
+def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLike | None,
+                  out_dir: str | os.PathLike, *, dwm_dir: str | os.PathLike | None = None,
+                  audio_config: AudioConfig = AudioConfig(), progress: bool = True) -> PrepareReport:
+    """Preprocess every sequence of the given datasets' splits into one cache ``out_dir``.
 
     1. check inputs: splits, motion and music files, an existing cache's audio config;
-    2. for each sequence without a valid entry: load the motion, take every
-       ``60 // fps``-th frame, FK with SMPL's J0, bones + root; music features once per song;
+    2. for each sequence without a valid entry: its motion at the model rate (AIST++: every
+       ``60 // fps``-th frame, FK with SMPL's J0; Dance with Melody: markers -> SMPL joints,
+       resampled from 25 fps); music features once per song (from the motion's first frame);
        crop both to the shorter; write ``seqs/<seq>.npz`` atomically;
-    3. write ``index.json`` last.
+    3. write ``index.json`` last, the splits of all datasets merged.
 
     Parameters
     ----------
-    aist_dir : str or PathLike
+    aist_dir : str or PathLike or None
         AIST++ folder (``motions/``, ``splits/``, ``ignore_list.txt``).
-    music_dir : str or PathLike
-        Folder of ``<music id>.wav``.
+    music_dir : str or PathLike or None
+        Folder of ``<music id>.wav``; required with ``aist_dir``.
+    dwm_dir : str or PathLike or None
+        Dance-with-Melody folder (``DANCE_<G>_<N>/``); its split is stratified by genre
+        (``data.dwm.split_for_genre``).
     out_dir : str or PathLike
         Cache folder, created if needed. Rerunning resumes: valid entries are kept.
     audio_config : AudioConfig
@@ -257,11 +279,20 @@ def prepare_cache(aist_dir: str | os.PathLike, music_dir: str | os.PathLike,
     from ..audio import load_features
 
     # 1. check inputs
-    dataset = AistDataset(aist_dir, music_dir)
+    datasets = _datasets(aist_dir, music_dir, dwm_dir)
     out_dir = Path(out_dir)
-    splits = {s: dataset.sequences(s, drop_ignored=False) for s in SPLITS}
+    splits: dict[str, list[str]] = {s: [] for s in SPLITS}
+    owner: dict[str, Any] = {}
+    for dataset in datasets:
+        for s in SPLITS:
+            for seq in dataset.sequences(s, drop_ignored=False):
+                if owner.setdefault(seq, dataset) is not dataset:
+                    raise DatasetError(f"sequence {seq}: in two datasets; cache them separately")
+                splits[s].append(seq)
     ordered = list(dict.fromkeys(seq for s in SPLITS for seq in splits[s]))
-    music = {seq: dataset.music_path(seq) for seq in ordered}
+    for seq in ordered:  # every sequence's files, before anything is written
+        owner[seq].check(seq)
+    music = {seq: owner[seq].music_path(seq) for seq in ordered}
     _check_out_dir(out_dir, audio_config)
     seq_dir = out_dir / SEQ_DIR
     _remove_stale_temps(seq_dir)
@@ -289,16 +320,18 @@ def prepare_cache(aist_dir: str | os.PathLike, music_dir: str | os.PathLike,
             else:
                 entry = None
         if entry is None:
-            song = music[seq]
+            dataset = owner[seq]
+            song = (music[seq], dataset.music_start(seq))
             if song not in song_features:
-                song_features[song] = load_features(song, config=audio_config)
-            entry = build_entry(dataset.motion_path(seq), song_features[song],
-                                audio_config=audio_config)
+                song_features[song] = load_features(song[0], config=audio_config, start=song[1])
+            bones, root, motion_frames = dataset.motion(seq, fps=audio_config.fps)
+            entry = build_entry(bones, root, motion_frames, song_features[song],
+                                audio_config=audio_config, where=seq)
             _write_entry(path, entry)
             report.written.append(seq)
         sequences[seq] = {
             "frames": int(entry["bones"].shape[0]),
-            "music": dataset.music_id(seq),
+            "music": owner[seq].music_id(seq),
             "motion_frames": int(entry["motion_frames"]),
             "audio_frames": int(entry["audio_frames"]),
         }
@@ -310,7 +343,7 @@ def prepare_cache(aist_dir: str | os.PathLike, music_dir: str | os.PathLike,
         "version": CACHE_VERSION,
         "audio_config": audio_config.to_dict(),
         "splits": splits,
-        "ignore": dataset.ignore_list,
+        "ignore": sorted(name for d in datasets for name in d.ignore_list),
         "sequences": sequences,
     }
     atomic_write_text(out_dir / INDEX_NAME, json.dumps(index, indent=1, sort_keys=True))

@@ -195,3 +195,43 @@ def render_video(path: str | os.PathLike, *, joints: np.ndarray, fps: float,
                 raise AudioError(f"{audio_path}: ffmpeg could not encode {path} with this audio: {detail}")
             raise RuntimeError(f"ffmpeg failed to encode {path}: {detail}")
     return path
+
+
+def render_filmstrip(path: str | os.PathLike, rows: list[tuple[str, np.ndarray]], *, fps: float,
+                     times: list[float], size: tuple[int, int] = (220, 240),
+                     overwrite: bool = False) -> Path:
+    """A PNG grid of stick-figure frames: one row per motion, one column per time.
+
+    Parameters
+    ----------
+    rows : list of (label, joints (n, 24, 3))
+        Motions at ``fps``, metres, y up; each frame is centred on its own pelvis.
+    times : list of float
+        Seconds of the columns; a time past a motion's end shows its last frame.
+    """
+    from matplotlib.image import imsave
+
+    path = check_writable(Path(path), overwrite=overwrite)
+    scene = _StickFigure(size=size, title=None)
+    w, h = size
+    label_w = 150
+    grid = np.full((h * len(rows), label_w + w * len(times), 3), 255, dtype=np.uint8)
+    for r, (label, joints) in enumerate(rows):
+        joints = np.asarray(joints, dtype=np.float64)
+        for c, t in enumerate(times):
+            i = min(int(round(t * fps)), joints.shape[0] - 1)
+            rgb = np.frombuffer(scene.frame(joints[i], joints[i, 0, [0, 2]], t), dtype=np.uint8)
+            grid[r * h:(r + 1) * h, label_w + c * w:label_w + (c + 1) * w] = rgb.reshape(h, w, 3)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    # Row labels, drawn once as a strip of text.
+    fig = Figure(figsize=(label_w / 100, h * len(rows) / 100), dpi=100)
+    FigureCanvasAgg(fig)
+    for r, (label, _) in enumerate(rows):
+        fig.text(0.05, 1 - (r + 0.5) / len(rows), label, fontsize=9, va="center", wrap=True)
+    fig.canvas.draw()
+    grid[:, :label_w] = np.asarray(fig.canvas.buffer_rgba())[: h * len(rows), :label_w, :3]
+    with atomic_path(path) as tmp:
+        imsave(tmp, grid, format="png")
+    return path
