@@ -38,9 +38,11 @@ class LossWeights(_Config):
     rtc: float = 0.1
     rtc_segment: int = 25  # m
     rtc_stride: int = 5  # d
+    # Not in the paper (0 = the paper's losses): motion statistics, see motion_statistics_loss.
+    ms: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("pm", "lm", "gen", "rtc"):
+        for name in ("pm", "lm", "gen", "rtc", "ms"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or value < 0:
                 raise ConfigError(f"LossWeights.{name} must be a number >= 0, got {value!r}")
@@ -269,9 +271,52 @@ def rtc_loss(z: torch.Tensor, u: torch.Tensor, *, segment: int = 25, stride: int
 # totals
 
 
+def _mean_step(x: torch.Tensor, mask: torch.Tensor | None, order: int) -> torch.Tensor:
+    """Per (batch, bone) mean norm of the ``order``-th forward difference: (b, t, k, 3) -> (b, k)."""
+    d = x
+    m = mask
+    for _ in range(order):
+        d = d.diff(dim=1)
+        m = _velocity_mask(m)
+    norms = d.norm(dim=-1)  # (b, t', k)
+    if m is None:
+        return norms.mean(dim=1)
+    w = m.to(norms.dtype)[..., None]
+    return (norms * w).sum(dim=1) / w.sum(dim=1).clamp_min(1.0)
+
+
+def motion_statistics_loss(pred: torch.Tensor, target: torch.Tensor, *,
+                           mask: torch.Tensor | None = None, orders: tuple[int, ...] = (1, 2)
+                           ) -> torch.Tensor:
+    """L_ms: how fast each bone moves, not where it is (not in the paper; docs/design.md).
+
+    For every clip and bone, the mean norm of the frame-to-frame change (speed) and of the
+    second difference (acceleration) of ``pred`` must match ``target``'s (L1). Unlike L_pm it
+    does not depend on the phase of the motion, so it is not minimised by the mean pose: a
+    generator that cannot tell *when* a limb swings is still asked to swing it as much as the
+    dancer, and the acceleration term keeps that from being jitter.
+
+    Parameters
+    ----------
+    pred, target : torch.Tensor [shape=(b, t, k, 3)]
+    mask : torch.Tensor [shape=(b, t), bool], optional
+        Frames (or beat slots) that count; a difference counts when all its frames do.
+    orders : tuple of int
+        Difference orders to match (1 speed, 2 acceleration).
+    """
+    _check_pair(pred, target, mask, "motion_statistics_loss")
+    total = pred.new_zeros(())
+    for order in orders:
+        if pred.shape[1] <= order:
+            continue
+        total = total + (_mean_step(pred, mask, order) - _mean_step(target, mask, order)).abs().mean()
+    return total
+
+
 def bps_loss(pred: torch.Tensor, target: torch.Tensor, *, mask: torch.Tensor | None = None,
-             weights: LossWeights = LossWeights()) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """L_BPS = 5 L_pm (MSE) + 3e-3 L_lm over beat slots.
+             weights: LossWeights = LossWeights(), stats_mask: torch.Tensor | None = None
+             ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """L_BPS = 5 L_pm (MSE) + 3e-3 L_lm over beat slots (+ w_ms L_ms on beat speed when ``weights.ms``).
 
     Parameters
     ----------
@@ -288,14 +333,22 @@ def bps_loss(pred: torch.Tensor, target: torch.Tensor, *, mask: torch.Tensor | N
     pm = pose_motion_loss(pred, target, kind="mse", mask=mask)
     lm = leg_motion_loss(pred, target, mask=mask)
     total = weights.pm * pm + weights.lm * lm
-    return total, {"pm": pm.detach(), "lm": lm.detach()}
+    parts = {"pm": pm.detach(), "lm": lm.detach()}
+    if weights.ms > 0:
+        # Speed between consecutive beats, from the last seed beat on: ``stats_mask`` is
+        # beat_mask (seed slots of pred are the given poses), see the trainer.
+        ms = motion_statistics_loss(pred, target, mask=mask if stats_mask is None else stats_mask,
+                                    orders=(1,))
+        total = total + weights.ms * ms
+        parts["ms"] = ms.detach()
+    return total, parts
 
 
 def rps_generator_loss(pred: torch.Tensor, target: torch.Tensor, *, z: torch.Tensor,
                        fake_logits: torch.Tensor | None = None, rtc_mode: str | None = "random",
                        generator: torch.Generator | None = None, rtc_start: int = 0,
                        weights: LossWeights = LossWeights()) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """L_RPSGen = 5 L_pm (smooth L1) + 3e-3 L_lm + 5e-2 L_gen + λ_rtc L_RTC.
+    """L_RPSGen = 5 L_pm (smooth L1) + 3e-3 L_lm + 5e-2 L_gen + λ_rtc L_RTC (+ w_ms L_ms).
 
     The pose, leg and GAN terms cover all T frames; the RTC segments cover the repletion span
     ``rtc_start..T`` (the frames after the seed, ``rtc_start = T_S``), as the paper defines them.
@@ -321,6 +374,12 @@ def rps_generator_loss(pred: torch.Tensor, target: torch.Tensor, *, z: torch.Ten
     lm = leg_motion_loss(pred, target)
     total = weights.pm * pm + weights.lm * lm
     parts = {"pm": pm.detach(), "lm": lm.detach()}
+    if weights.ms > 0:
+        # The invented frames, from the last seed frame on (so the first step counts too).
+        span = slice(max(rtc_start - 1, 0), None)
+        ms = motion_statistics_loss(pred[:, span], target[:, span])
+        total = total + weights.ms * ms
+        parts["ms"] = ms.detach()
     if fake_logits is not None:
         gen = generator_loss(fake_logits)
         total = total + weights.gen * gen

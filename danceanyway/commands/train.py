@@ -33,6 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="retrain stages that already have checkpoints in RUN, from scratch")
     parser.add_argument("--ablation", default="none", choices=["none", "no-bps", "no-rtc", "fixed-ref"],
                         help="the paper's Table 1 ablations")
+    parser.add_argument("--recipe", default="dance", choices=["dance", "paper"],
+                        help="losses: 'dance' (default) adds motion statistics to BPS and RPS so "
+                             "the model does not settle on the mean pose; 'paper' is exactly the "
+                             "paper's recipe")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--num-workers", type=int, default=0, help="DataLoader worker processes")
     parser.add_argument("--max-steps", type=int, default=None,
@@ -53,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value}")
     if args.lr is not None and not args.lr > 0:
         raise ConfigError(f"--lr must be > 0, got {args.lr}")
-    config = TrainConfig(seed=args.seed, num_workers=args.num_workers, ablation=args.ablation)
+    config = TrainConfig(seed=args.seed, num_workers=args.num_workers, ablation=args.ablation,
+                         recipe=args.recipe)
     config = config.with_overrides(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr)
     results = train(cache_dir=args.data, run_dir=args.out, stage=args.stage,
                     model_config=ModelConfig.preset(args.preset), train_config=config,

@@ -8,13 +8,24 @@ BPS and RPS (generator and discriminator) use Adam with β = (0.5, 0.99), lr 1e-
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
+
+if TYPE_CHECKING:
+    from ..losses import LossWeights
 
 from ..config import _Config
 from ..errors import ConfigError
 
 STAGES: tuple[str, ...] = ("bps", "rps", "traj")
 ABLATIONS: tuple[str, ...] = ("none", "no-bps", "no-rtc", "fixed-ref")
+# "dance": the paper's losses plus motion statistics (L_ms, weight 10) in BPS and RPS, which
+# keeps the generator off the mean pose (docs/design.md, "Why the paper's recipe ends at the
+# mean pose"). "paper": exactly the paper's losses.
+RECIPES: tuple[str, ...] = ("dance", "paper")
+DANCE_MS_WEIGHT = 10.0
+# "dance": the share of RPS training clips that get the ground-truth beat poses instead of the
+# frozen BPS's, so RPS learns to pass through the beat poses it is given (docs/design.md).
+DANCE_GT_BEATS = 0.5
 
 
 class StageHyper(NamedTuple):
@@ -32,7 +43,10 @@ class TrainConfig(_Config):
 
     ``ablation`` selects the paper's Table 1 ablations: ``"no-bps"`` trains RPS on audio and
     seed beats only, ``"no-rtc"`` drops the RTC term, ``"fixed-ref"`` takes the first segment as
-    the RTC reference instead of a random one.
+    the RTC reference instead of a random one. ``recipe`` picks the losses and inputs:
+    ``"dance"`` (default) adds the motion-statistics term L_ms to BPS and RPS and feeds RPS the
+    ground-truth beat poses on half of its training clips; ``"paper"`` is exactly the paper's.
+    Epochs, learning rates and batch sizes are the paper's either way.
     """
 
     bps_epochs: int = 500
@@ -56,6 +70,7 @@ class TrainConfig(_Config):
     log_every: int = 1  # every optimiser step goes to log.jsonl
     ablation: str = "none"
     seed_bank_size: int = 64  # seed windows stored in the model file for `generate`
+    recipe: str = "dance"
 
     def __post_init__(self) -> None:
         for name in ("bps_epochs", "rps_epochs", "traj_epochs", "bps_batch_size",
@@ -77,8 +92,22 @@ class TrainConfig(_Config):
             raise ConfigError(f"TrainConfig.num_workers must be an integer >= 0, got {self.num_workers!r}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise ConfigError(f"TrainConfig.seed must be an integer >= 0, got {self.seed!r}")
+        if self.recipe not in RECIPES:
+            raise ConfigError(f"TrainConfig.recipe must be one of {list(RECIPES)}, got {self.recipe!r}")
         if self.ablation not in ABLATIONS:
             raise ConfigError(f"TrainConfig.ablation must be one of {list(ABLATIONS)}, got {self.ablation!r}")
+
+    @property
+    def loss_weights(self) -> "LossWeights":
+        """The loss weights of the recipe: the paper's, plus L_ms for ``"dance"``."""
+        from ..losses import LossWeights
+
+        return LossWeights(ms=DANCE_MS_WEIGHT if self.recipe == "dance" else 0.0)
+
+    @property
+    def rps_gt_beats(self) -> float:
+        """Share of RPS training clips fed ground-truth beat poses (0 for the paper's recipe)."""
+        return DANCE_GT_BEATS if self.recipe == "dance" else 0.0
 
     def stage(self, name: str) -> StageHyper:
         """Optimiser settings of stage ``name`` (``"bps"``, ``"rps"`` or ``"traj"``)."""

@@ -455,7 +455,9 @@ class BPSTrainer(StageTrainer):
                        beat_bones=beats)
         # Seed slots are inputs and padded slots are not beats: neither is a target.
         target_mask = batch["beat_mask"] & ~batch["seed_beat_mask"]
-        return _total(bps_loss(pred.float(), beats, mask=target_mask))
+        return _total(bps_loss(pred.float(), beats, mask=target_mask,
+                               weights=self.train_config.loss_weights,
+                               stats_mask=batch["beat_mask"]))
 
     def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
         opt = self.optimizers["bps"]
@@ -541,7 +543,8 @@ class RPSTrainer(_UsesRPSInputs):
 
         return _total(rps_generator_loss(
             fake.float(), real, z=z.float(), fake_logits=fake_logits, rtc_mode=self.rtc_mode,
-            generator=self.cpu_gen, rtc_start=self.clip_config.seed_frames))
+            generator=self.cpu_gen, rtc_start=self.clip_config.seed_frames,
+            weights=self.train_config.loss_weights))
 
     def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
         from ..losses import discriminator_loss
@@ -549,6 +552,13 @@ class RPSTrainer(_UsesRPSInputs):
         g, d = self.nets["rps"], self.nets["disc"]
         real = batch["bones"]
         inputs = self.rps_inputs(batch)
+        if self.train_config.rps_gt_beats > 0 and self.frozen_bps is not None:
+            # Teach RPS to follow the beat poses it gets: on a share of the clips they are the
+            # ground truth's (the frozen BPS's are never exact, so RPS learns to ignore them).
+            pick = torch.rand(real.shape[0], generator=self.noise_gen, device=self.noise_gen.device)
+            pick = (pick < self.train_config.rps_gt_beats).to(real.device)[:, None, None, None]
+            gt_beats = gather_beats(real, batch["beat_frames"])
+            inputs["beat_bones"] = torch.where(pick, gt_beats, inputs["beat_bones"])
         with self.autocast():
             fake, z = g(**inputs, generator=self.noise_gen)
         # D step. Real and fake go through D in one call: a DDP module must see exactly one
@@ -573,6 +583,10 @@ class RPSTrainer(_UsesRPSInputs):
         finally:
             d_bare.requires_grad_(True)
         parts["disc"] = float(d_loss.detach())
+        # What D tells apart: its mean probability of "real" on real and on generated clips.
+        probs = torch.sigmoid(logits.detach())
+        parts["d_real"] = float(probs[:n].mean())
+        parts["d_fake"] = float(probs[n:].mean())
         return parts
 
     def val_loss(self, batch: dict[str, Any]) -> torch.Tensor:
@@ -582,8 +596,12 @@ class RPSTrainer(_UsesRPSInputs):
             fake, z = self.bare["rps"](**inputs, generator=self.noise_gen)
         from ..losses import rps_generator_loss
 
+        # Reconstruction + motion statistics under the "dance" recipe: reconstruction alone is
+        # lowest for the mean pose, so "best" would pick the stillest epoch.
         total, _ = _total(rps_generator_loss(fake.float(), batch["bones"], z=z.float(),
-                                             fake_logits=None, rtc_mode=None, generator=self.cpu_gen))
+                                             fake_logits=None, rtc_mode=None, generator=self.cpu_gen,
+                                             rtc_start=self.clip_config.seed_frames,
+                                             weights=self.train_config.loss_weights))
         return total
 
 

@@ -1,0 +1,99 @@
+"""The "dance" recipe: motion statistics (L_ms), ground-truth beat poses for RPS, and the flag
+that gives back the paper's exact recipe."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from danceanyway.errors import ConfigError
+from danceanyway.losses import LossWeights, bps_loss, motion_statistics_loss, pose_motion_loss
+from danceanyway.training import TrainConfig
+from _training_fixtures import cli, tiny_cache
+
+
+def waves(b: int, t: int, *, amplitude: float, seed: int) -> torch.Tensor:
+    """(b, t, 1, 3) unit-ish directions swinging with a random phase per clip."""
+    g = torch.Generator().manual_seed(seed)
+    phase = torch.rand(b, 1, generator=g) * 2 * torch.pi
+    time = torch.arange(t, dtype=torch.float32)[None] * 0.6
+    x = amplitude * torch.sin(time + phase)
+    return torch.stack([x, torch.ones_like(x), torch.zeros_like(x)], dim=-1)[:, :, None]
+
+
+def test_motion_statistics_is_zero_on_the_target_and_the_speed_of_a_still_pose():
+    target = waves(4, 30, amplitude=0.4, seed=0)
+    assert float(motion_statistics_loss(target, target)) == 0.0
+    still = target.mean(dim=1, keepdim=True).expand_as(target).contiguous()
+    speed = target.diff(dim=1).norm(dim=-1).mean(dim=1).mean()
+    accel = target.diff(dim=1).diff(dim=1).norm(dim=-1).mean(dim=1).mean()
+    assert torch.isclose(motion_statistics_loss(still, target), speed + accel, atol=1e-6)
+    only_speed = motion_statistics_loss(still, target, orders=(1,))
+    assert torch.isclose(only_speed, speed, atol=1e-6)
+
+
+def test_masked_frames_do_not_count():
+    target = waves(2, 20, amplitude=0.4, seed=1)
+    pred = target.clone()
+    pred[:, 10:] = 0.0  # garbage where the mask is off
+    mask = torch.zeros(2, 20, dtype=torch.bool)
+    mask[:, :10] = True
+    assert float(motion_statistics_loss(pred, target, mask=mask)) == 0.0
+
+
+def _fit(loss_fn, steps: int = 300) -> float:
+    """Fit one free sequence per clip to phase-random waves; return its amplitude / the target's."""
+    target = waves(512, 40, amplitude=0.5, seed=2)
+    # The generator cannot know the phase: one shared prediction for all clips.
+    pred = torch.zeros(1, 40, 1, 3, requires_grad=True)
+    with torch.no_grad():
+        pred[..., 1] = 1.0
+        pred[..., 0] = 0.01 * torch.randn(1, 40, 1, generator=torch.Generator().manual_seed(0))
+    opt = torch.optim.Adam([pred], lr=0.02)
+    for _ in range(steps):
+        loss = loss_fn(pred.expand_as(target), target)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return float(pred.detach()[..., 0].std() / target[..., 0].std())
+
+
+def test_pose_loss_alone_collapses_to_the_mean_and_motion_statistics_keep_it_moving():
+    """The mechanism of docs/design.md: L_pm of a phase-uncertain target is lowest for the mean
+    pose; adding L_ms brings the motion back."""
+    paper = _fit(lambda p, t: 5 * pose_motion_loss(p, t, kind="smooth_l1"))
+    dance = _fit(lambda p, t: 5 * pose_motion_loss(p, t, kind="smooth_l1")
+                 + 10 * motion_statistics_loss(p, t))
+    assert paper < 0.2
+    assert dance > 0.6
+
+
+def test_recipes_and_the_paper_flag():
+    assert TrainConfig().recipe == "dance"
+    assert TrainConfig().loss_weights.ms > 0 and TrainConfig().rps_gt_beats > 0
+    paper = TrainConfig(recipe="paper")
+    assert paper.loss_weights == LossWeights() and paper.rps_gt_beats == 0.0
+    assert TrainConfig.from_json(paper.to_json()) == paper
+    with pytest.raises(ConfigError, match="recipe must be one of"):
+        TrainConfig(recipe="fast")
+    pred = waves(2, 20, amplitude=0.3, seed=3).expand(-1, -1, 23, -1)
+    target = waves(2, 20, amplitude=0.3, seed=4).expand(-1, -1, 23, -1)
+    mask = torch.ones(2, 20, dtype=torch.bool)
+    assert "ms" not in bps_loss(pred, target, mask=mask)[1]
+    assert "ms" in bps_loss(pred, target, mask=mask, weights=TrainConfig().loss_weights)[1]
+
+
+@pytest.mark.parametrize("recipe", ["paper", "dance"])
+def test_train_cli_recipe_flag(tmp_path_factory, tmp_path, recipe):
+    cache = tiny_cache(tmp_path_factory)
+    out = tmp_path / "run"
+    proc = cli("train", "--data", str(cache), "--out", str(out), "--stage", "bps", "--preset", "tiny",
+               "--max-steps", "2", "--batch-size", "4", "--recipe", recipe, "--device", "cpu", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    steps = [json.loads(line) for line in (out / "bps" / "log.jsonl").read_text().splitlines()]
+    assert all(("ms" in s) == (recipe == "dance") for s in steps if s["type"] == "step")
+    state = torch.load(out / "bps" / "last.pt", map_location="cpu", weights_only=True)
+    assert json.loads(state["train_config"])["recipe"] == recipe if isinstance(state["train_config"], str) \
+        else state["train_config"]["recipe"] == recipe
