@@ -34,13 +34,14 @@ def main() -> int:
     parser.add_argument("--recipe", default="dance")
     parser.add_argument("--which", default="best.pt", choices=["best.pt", "last.pt"],
                         help="which checkpoint of each stage (last.pt: the latest epoch)")
-    parser.add_argument("stages", nargs="+", metavar="STAGE=RUN")
+    parser.add_argument("stages", nargs="+", metavar="STAGE=RUN[:best.pt|last.pt]")
     args = parser.parse_args()
     out = Path(args.out)
     for item in args.stages:
         stage, _, run = item.partition("=")
+        run, _, which = run.partition(":")
         (out / stage).mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(Path(run) / stage / args.which, out / stage / "best.pt")
+        shutil.copyfile(Path(run) / stage / (which or args.which), out / stage / "best.pt")
     path = write_model_file(out, cache_dir=args.data, model_config=ModelConfig.preset(args.preset),
                             train_config=TrainConfig(ablation=args.ablation, recipe=args.recipe),
                             clip_config=ClipConfig())

@@ -7,10 +7,9 @@ For the clips of one split of a prepared cache, with each model file given:
 - ``rps(bps)``: mean bone speed of the repletion frames (after the 2 s seed), RPS fed BPS's
   beat poses, over ground truth: what ``generate`` does in one window;
 - ``rps(gt)``: the same with the ground-truth beat poses: RPS alone;
+- ``rps(train mode)``: ``rps(bps)`` with dropout active, as the training losses see it;
 - ``noise``: mean distance between two RPS outputs that differ only in the noise input, over
-  the ground truth's mean bone speed (0: the noise is ignored);
-- ``still``: the fraction of the ground truth's speed that a model would have if it output
-  the clip's mean pose (0 by construction; printed as a sanity row of the table).
+  the ground truth's mean bone speed (0: the noise is ignored).
 
 Usage::
 
@@ -76,6 +75,9 @@ def measure(model_path: str, data: str, split: str, max_clips: int, seed: int) -
     out["rps(bps)"] = float(speed(a[:, ts - 1:])) / gt_speed
     if not no_bps:
         out["rps(gt)"] = float(speed(rps(gt_beats, beat_mask, 1)[:, ts - 1:])) / gt_speed
+    model.rps.train()
+    out["rps(train mode)"] = float(speed(rps(pred_beats, rps_mask, 1)[:, ts - 1:])) / gt_speed
+    model.rps.eval()
     b = rps(pred_beats, rps_mask, 2)
     out["noise"] = float((a[:, ts:] - b[:, ts:]).norm(dim=-1).mean()) / gt_speed
     out["gt speed"] = gt_speed
@@ -95,7 +97,7 @@ def main() -> int:
     for item in args.models:
         name, _, path = item.partition("=")
         rows.append((name, measure(path or name, args.data, args.split, args.clips, args.seed)))
-    keys = ["bps", "rps(bps)", "rps(gt)", "noise", "gt speed"]
+    keys = ["bps", "rps(bps)", "rps(gt)", "rps(train mode)", "noise", "gt speed"]
     print("| model | " + " | ".join(keys) + " |")
     print("|---|" + "---:|" * len(keys))
     for name, r in rows:

@@ -12,8 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError, DanceAnyWayError, OutputExistsError
-from .generate import _strip_path, _write_outputs, parse_formats
+from ..errors import ConfigError, DanceAnyWayError
+from .generate import _strip_path, _write_outputs, check_targets, parse_formats
 
 DEFAULT_FORMATS = "npz,bvh,pkl"
 
@@ -47,11 +47,7 @@ def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: 
         name = Path(item).name if Path(item).is_dir() else Path(item).stem
         outputs = {ext: out / f"{name}.{ext}" for ext in formats}
         try:
-            for target in outputs.values():
-                if target in claimed:
-                    raise ConfigError(f"{item}: its output {target} is also the output of {claimed[target]}")
-                if target.exists() and not overwrite:
-                    raise OutputExistsError(f"{target}: already exists (pass --overwrite to replace it)")
+            check_targets(item, outputs, claimed, overwrite=overwrite)
         except DanceAnyWayError as exc:
             failures.append((item, str(exc)))
             continue

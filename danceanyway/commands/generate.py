@@ -103,6 +103,17 @@ def _write_outputs(dance: Any, outputs: dict[str, Path], *, overwrite: bool) -> 
             tmp.unlink(missing_ok=True)
 
 
+def check_targets(source: Any, outputs: dict[str, Path], claimed: dict[Path, Any], *,
+                  overwrite: bool) -> None:
+    """One input's outputs are free: no other input of this run writes them, and none exists
+    (unless ``overwrite``)."""
+    for target in outputs.values():
+        if target in claimed:
+            raise ConfigError(f"{source}: its output {target} is also the output of {claimed[target]}")
+        if target.exists() and not overwrite:
+            raise OutputExistsError(f"{target}: already exists (pass --overwrite to replace it)")
+
+
 def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLike,
                 formats: Sequence[str], checkpoint: str | os.PathLike | None,
                 seed_motion: str | os.PathLike | None, start: float | None, end: float | None,
@@ -153,11 +164,7 @@ def _dance_all(music: Sequence[str | os.PathLike], *, loaded: Any, out: Path, fo
         try:
             if not path.is_file():
                 raise AudioError(f"{path}: music file not found")
-            for target in outputs.values():
-                if target in claimed:
-                    raise ConfigError(f"{path}: its output {target} is also the output of {claimed[target]}")
-                if target.exists() and not overwrite:
-                    raise OutputExistsError(f"{target}: already exists (pass --overwrite to replace it)")
+            check_targets(path, outputs, claimed, overwrite=overwrite)
         except DanceAnyWayError as exc:
             failures.append((str(path), str(exc)))
             if len(music) > 1:

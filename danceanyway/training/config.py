@@ -44,8 +44,9 @@ class TrainConfig(_Config):
     ``ablation`` selects the paper's Table 1 ablations: ``"no-bps"`` trains RPS on audio and
     seed beats only, ``"no-rtc"`` drops the RTC term, ``"fixed-ref"`` takes the first segment as
     the RTC reference instead of a random one. ``recipe`` picks the losses and inputs:
-    ``"dance"`` (default) adds the motion-statistics term L_ms to BPS and RPS and feeds RPS the
-    ground-truth beat poses on half of its training clips; ``"paper"`` is exactly the paper's.
+    ``"dance"`` (default) adds the motion-statistics term L_ms to BPS and RPS, feeds RPS the
+    ground-truth beat poses on half of its training clips and trains RPS without dropout;
+    ``"paper"`` is exactly the paper's.
     Epochs, learning rates and batch sizes are the paper's either way.
     """
 
@@ -103,6 +104,13 @@ class TrainConfig(_Config):
         from ..losses import LossWeights
 
         return LossWeights(ms=DANCE_MS_WEIGHT if self.recipe == "dance" else 0.0)
+
+    @property
+    def rps_dropout(self) -> float | None:
+        """Dropout of the RPS generator and discriminator while training: 0 for ``"dance"``
+        (dropout jitter passes for motion in training mode, docs/design.md), None = the model
+        config's for ``"paper"``."""
+        return 0.0 if self.recipe == "dance" else None
 
     @property
     def rps_gt_beats(self) -> float:

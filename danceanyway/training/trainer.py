@@ -522,8 +522,11 @@ class RPSTrainer(_UsesRPSInputs):
     def build(self) -> None:
         from ..models import Discriminator, RPSGenerator
 
-        self.nets["rps"] = RPSGenerator(self.model_config)
-        self.nets["disc"] = Discriminator(self.model_config)
+        cfg = self.model_config
+        if self.train_config.rps_dropout is not None:
+            cfg = cfg.replace(dropout=self.train_config.rps_dropout)
+        self.nets["rps"] = RPSGenerator(cfg)
+        self.nets["disc"] = Discriminator(cfg)
         self.build_upstream_bps()
 
     def build_optimizers(self) -> dict[str, torch.optim.Optimizer]:
