@@ -1,36 +1,39 @@
 #!/usr/bin/env bash
-# The exact recipe of the bundled demo checkpoint danceanyway/assets/demo.pt.
+# The exact recipe of the bundled model danceanyway/assets/demo.pt: the paper's networks at the
+# paper's sizes, trained on Dance with Melody (Tang et al. 2018) with the "dance" recipe.
 #
-#   1. a procedural AIST++-layout dataset (danceanyway synth-data)
-#   2. the training cache (danceanyway prepare)
-#   3. BPS, RPS and the trajectory predictor, one stage after the other (danceanyway train)
-#   4. RUN/model.pt -> danceanyway/assets/demo.pt (refused if over 25 MB)
+#   1. the training cache (danceanyway prepare --dwm)
+#   2. BPS, RPS and the trajectory predictor, one stage after the other (danceanyway train)
+#   3. RUN/model.pt -> danceanyway/assets/demo.pt (refused if over 25 MB)
 #
-# Sized to finish in under 60 minutes on 2 CPU cores. Measured with the stage running alone on
-# one core (paper preset, 2209 training clips, batch 8, validation included): data ~1 min, one
-# epoch of BPS ~15-20 s, RPS ~100-140 s, trajectory ~40 s -> 30 / 12 / 12 epochs
-# ~ 9 + 24 + 8 min ~ 42 min in all (docs/benchmarks.md has the measured times of the run that
-# made the bundled model).
-# benchmarks/bench_train.py measures the per-stage throughput on another machine. The model
-# file is ~5.3 MB. Every step resumes: rerunning the
+# Sized for 2 CPU cores: under 50 min, measured while sharing the cores with other trainings (BPS 20 epochs, RPS 8,
+# trajectory 20; docs/benchmarks.md has the per-stage times of the run that made the bundled
+# model, which shared the cores with three other trainings). Every step resumes: rerunning the
 # script after an interruption continues where it stopped. Override any setting from the
-# environment, e.g. a quick end-to-end check:
+# environment, e.g. the paper's exact losses, or the procedural dataset instead of DWM:
 #
-#   WORK=/tmp/demo-check SEQUENCES=4 SECONDS_PER_SEQ=10 BPS_EPOCHS=1 RPS_EPOCHS=1 TRAJ_EPOCHS=1 \
-#       INSTALL=0 scripts/train_demo.sh
+#   RECIPE=paper WORK=runs/demo-paper scripts/train_demo.sh
+#   DATA=synth WORK=runs/demo-synth scripts/train_demo.sh
+#   WORK=/tmp/demo-check BPS_EPOCHS=1 RPS_EPOCHS=1 TRAJ_EPOCHS=1 INSTALL=0 scripts/train_demo.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PY=${PY:-.venv/bin/python}
 WORK=${WORK:-runs/demo}
-SEQUENCES=${SEQUENCES:-60}
-SECONDS_PER_SEQ=${SECONDS_PER_SEQ:-30}
+DATA=${DATA:-dwm}                                  # dwm | synth
+DWM=${DWM:-../shared/datasets/dance-with-melody}   # the Dance-with-Melody folder
+SEQUENCES=${SEQUENCES:-60}                         # synth only
+SECONDS_PER_SEQ=${SECONDS_PER_SEQ:-30}             # synth only
 PRESET=${PRESET:-paper}
-BPS_EPOCHS=${BPS_EPOCHS:-30}
-RPS_EPOCHS=${RPS_EPOCHS:-12}
-TRAJ_EPOCHS=${TRAJ_EPOCHS:-12}
-# The paper trains the trajectory predictor for 700 epochs at lr 1e-5; with a 12-epoch budget that
-# lr barely moves it, so the demo uses 3e-4 for this stage (every other setting is the paper's).
+RECIPE=${RECIPE:-dance}
+BPS_EPOCHS=${BPS_EPOCHS:-20}
+RPS_EPOCHS=${RPS_EPOCHS:-8}
+TRAJ_EPOCHS=${TRAJ_EPOCHS:-20}
+# RPS (G and D) at lr 3e-4: the paper's 1e-4 is sized for 250 epochs, and after 8 it is still far
+# from the dancers' speed (docs/design.md). RECIPE=paper keeps the paper's 1e-4.
+if [ "$RECIPE" = "paper" ]; then RPS_LR=${RPS_LR:-1e-4}; else RPS_LR=${RPS_LR:-3e-4}; fi
+# The paper trains the trajectory predictor for 700 epochs at lr 1e-5; with a 10-epoch budget that
+# lr barely moves it, so the demo uses 3e-4 for this stage (20 epochs: FID_k 82 -> 62 over 10).
 TRAJ_LR=${TRAJ_LR:-3e-4}
 SEED=${SEED:-0}
 INSTALL=${INSTALL:-1}          # 1: copy the model file to danceanyway/assets/demo.pt
@@ -39,15 +42,20 @@ MAX_MB=25
 dance() { "$PY" -m danceanyway "$@"; }
 
 start=$(date +%s)
-if [ ! -f "$WORK/data/synth.json" ]; then  # written last: present means complete
-    dance synth-data "$WORK/data" --sequences "$SEQUENCES" --seconds "$SECONDS_PER_SEQ" --seed "$SEED" --quiet
+if [ "$DATA" = "synth" ]; then
+    if [ ! -f "$WORK/data/synth.json" ]; then  # written last: present means complete
+        dance synth-data "$WORK/data" --sequences "$SEQUENCES" --seconds "$SECONDS_PER_SEQ" --seed "$SEED" --quiet
+    fi
+    dance prepare --aist "$WORK/data" --music "$WORK/data/wav" --out "$WORK/cache" --quiet
+else
+    dance prepare --dwm "$DWM" --out "$WORK/cache" --quiet
 fi
-dance prepare --aist "$WORK/data" --music "$WORK/data/wav" --out "$WORK/cache" --quiet
 
 # --resume: a finished stage is skipped, an interrupted one continues from its last.pt.
-dance train --data "$WORK/cache" --out "$WORK/run" --stage bps  --preset "$PRESET" --epochs "$BPS_EPOCHS"  --seed "$SEED" --device cpu --resume
-dance train --data "$WORK/cache" --out "$WORK/run" --stage rps  --preset "$PRESET" --epochs "$RPS_EPOCHS"  --seed "$SEED" --device cpu --resume
-dance train --data "$WORK/cache" --out "$WORK/run" --stage traj --preset "$PRESET" --epochs "$TRAJ_EPOCHS" --lr "$TRAJ_LR" --seed "$SEED" --device cpu --resume
+common=(--data "$WORK/cache" --out "$WORK/run" --preset "$PRESET" --recipe "$RECIPE" --seed "$SEED" --device cpu --resume)
+dance train "${common[@]}" --stage bps  --epochs "$BPS_EPOCHS"
+dance train "${common[@]}" --stage rps  --epochs "$RPS_EPOCHS" --lr "$RPS_LR"
+dance train "${common[@]}" --stage traj --epochs "$TRAJ_EPOCHS" --lr "$TRAJ_LR"
 
 size=$(stat -c %s "$WORK/run/model.pt")
 if [ "$size" -gt $((MAX_MB * 1024 * 1024)) ]; then

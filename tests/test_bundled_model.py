@@ -40,5 +40,9 @@ def test_bundled_model_dances_to_the_bundled_song():
     # it dances: the body moves, and stays near where it started
     speed = np.linalg.norm(np.diff(joints, axis=0), axis=-1).mean(axis=1) * dance.fps
     assert speed.mean() > 0.1  # m/s, averaged over joints
+    # ... and not only travels: the limbs move about the pelvis at a dancer's speed (the real
+    # ballroom dancers it was trained on: 0.4-0.6 m/s; the old mean-pose model: 0.10 m/s).
+    body = np.linalg.norm(np.diff(joints - joints[:, :1], axis=0), axis=-1).mean() * dance.fps
+    assert body > 0.25
     assert np.abs(joints[:, 0, [0, 2]] - joints[0, 0, [0, 2]]).max() < 3.0
     assert dance.beat_times.size >= 8  # the example song is 110 BPM: ~14 beats in 8 s

@@ -75,6 +75,7 @@ def test_recipes_and_the_paper_flag():
     assert TrainConfig().loss_weights.ms > 0 and TrainConfig().rps_gt_beats > 0
     paper = TrainConfig(recipe="paper")
     assert paper.loss_weights == LossWeights() and paper.rps_gt_beats == 0.0
+    assert paper.rps_dropout is None and TrainConfig().rps_dropout == 0.0
     assert TrainConfig.from_json(paper.to_json()) == paper
     with pytest.raises(ConfigError, match="recipe must be one of"):
         TrainConfig(recipe="fast")
