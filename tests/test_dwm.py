@@ -213,3 +213,24 @@ def test_evaluate_dwm_runs_the_protocol_on_the_test_split(dataset, tmp_path):
     assert sorted(report["per_sequence"]) == DwmDataset(root).sequences("test")
     assert report["protocol"]["n_reference"] == 5 and report["protocol"]["dataset"] == "dance-with-melody"
     assert report["gt"]["div_k"] is not None and report["pred"]["fid_k"] is not None
+
+
+def test_prepare_takes_aist_and_dwm_into_one_cache(dataset, tmp_path):
+    from aist_fixtures import SPLITS, write_tiny_aist
+    from danceanyway.data import read_cache_index
+    from danceanyway.data.dwm import DwmDataset
+
+    root, made = dataset
+    aist, music = write_tiny_aist(tmp_path / "aist")
+    out = tmp_path / "both"
+    proc = run_cli("prepare", "--aist", str(aist), "--music", str(music), "--dwm", str(root),
+                   "--out", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    index = read_cache_index(out)
+    dwm = DwmDataset(root)
+    for split in ("train", "val", "test"):
+        assert index["splits"][split] == SPLITS[split] + dwm.sequences(split)
+    assert set(made) <= set(index["sequences"])
+    # Without any dataset, one line says what to pass.
+    none = run_cli("prepare", "--out", str(tmp_path / "none"))
+    assert none.returncode == 1 and "no dataset given" in none.stderr
