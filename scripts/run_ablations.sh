@@ -33,7 +33,7 @@ PYTHON=${PYTHON:-python}
 
 da() { "$PYTHON" -m danceanyway "$@"; }
 DATA="$WORK/data"; CACHE="$WORK/cache"; RUNS="$WORK/runs"; REPORTS="$WORK/reports"
-TRAIN=(--data "$CACHE" --preset "$PRESET" --epochs "$EPOCHS" --seed "$SEED" --device "$DEVICE" --resume --quiet)
+TRAIN=(--data "$CACHE" --preset "$PRESET" --epochs "$EPOCHS" --seed "$SEED" --device "$DEVICE" --resume --quiet --recipe "${RECIPE:-paper}")
 if [[ -n "$MAX_STEPS" ]]; then TRAIN+=(--max-steps "$MAX_STEPS"); fi
 
 # 1. data (written once; synth-data is deterministic in --seed) and the training cache
