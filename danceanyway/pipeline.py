@@ -33,6 +33,9 @@ import numpy as np
 from . import __version__
 from .config import AudioConfig, ClipConfig
 from .errors import AudioError, CheckpointError, ConfigError, DanceAnyWayError, MotionFormatError
+from .motion import motion_bones, read_motion, write_motion
+from .skeleton import bones_to_joints, bones_to_rotations, rigidify, rotation_between, slerp_directions
+from .upsample import lift_above_floor, output_motion, upsample_factor
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 BUNDLED_CHECKPOINT = ASSETS / "demo.pt"
@@ -41,8 +44,6 @@ FALLBACK_BPM = 120.0
 # New frames after a window boundary over which the window is bent onto the previous one:
 # 0.5 s, about one beat at typical dance tempi, short enough to keep the new window's motion.
 BLEND_FRAMES = 5
-FORMATS = (".npz", ".bvh", ".pkl", ".mp4")
-AIST_FPS = 60  # the frame rate of AIST++ motion pickles
 
 
 # --------------------------------------------------------------------------------------------
@@ -92,43 +93,7 @@ class Dance:
         Every writer goes through a temporary file and a rename, so ``path`` is never left
         half-written. Raises :class:`OutputExistsError` if it exists and ``overwrite`` is false.
         """
-        path = Path(path)
-        suffix = path.suffix.lower()
-        if suffix not in FORMATS:
-            raise ConfigError(f"{path}: unknown output format {path.suffix!r}; expected one of {', '.join(FORMATS)}")
-        if suffix == ".npz":
-            from .export.npz import write_npz
-
-            return write_npz(path, joints=self.joints, bones=self.bones, root=self.root,
-                             beat_times=self.beat_times, metadata=self.metadata, overwrite=overwrite)
-        if suffix == ".bvh":
-            from .export.bvh import write_bvh
-
-            write_bvh(path, rotations=self.rotations, root=self.joints[:, 0], fps=self.fps,
-                      overwrite=overwrite)
-            return path
-        if suffix == ".pkl":
-            from .export.smpl_pkl import write_aist_pkl
-
-            # AIST++ pickles carry no frame rate and every SMPL tool reads them as 60 fps, so
-            # the pkl is always written at 60 fps, whatever the dance's output rate.
-            rotations, root = self.rotations, self.joints[:, 0]
-            if self.fps != AIST_FPS:
-                if AIST_FPS % self.model_fps:
-                    raise ConfigError(f"{path}: model rate {self.model_fps} fps does not divide {AIST_FPS} fps")
-                joints, rotations = output_motion(self.bones.astype(np.float64), self.root.astype(np.float64),
-                                                  factor=AIST_FPS // self.model_fps)
-                root = joints[:, 0]
-            write_aist_pkl(path, rotations=rotations, root=root, overwrite=overwrite)
-            return path
-        from .export.video import render_video
-
-        music = self.metadata.get("music")
-        render_video(path, joints=self.joints, fps=self.fps,
-                     audio_path=None if music is None else Path(music),
-                     audio_start=float(self.metadata.get("start") or 0.0),
-                     title=None if music is None else Path(music).stem, overwrite=overwrite)
-        return path
+        return write_motion(path, self, overwrite=overwrite)
 
 
 # --------------------------------------------------------------------------------------------
@@ -338,7 +303,6 @@ def blend_onto_seed(new: np.ndarray, *, seed: np.ndarray, frames: int = BLEND_FR
     -------
     np.ndarray [shape=(t, 23, 3)]
     """
-    from .skeleton import rotation_between, slerp_directions
 
     out = np.array(new, dtype=np.float64)
     count = min(frames, out.shape[0])
@@ -363,25 +327,8 @@ def standing_height(bones: np.ndarray) -> np.ndarray:
 
     ``bones`` [shape=(..., 23, 3)] -> [shape=(...)].
     """
-    from .skeleton import bones_to_joints
-
     joints = bones_to_joints(bones, np.zeros(bones.shape[:-2] + (3,)))
     return -joints[..., 1].min(axis=-1)
-
-
-def lift_above_floor(bones: np.ndarray, root: np.ndarray) -> np.ndarray:
-    """Raise every frame whose lowest joint is below y = 0 just enough to touch the floor.
-
-    A post-process: the trajectory predictor knows nothing about the floor and the rebuilt
-    skeleton can dip below it. Frames already above the floor are left alone (jumps stay jumps).
-    ``bones`` (n, 23, 3), ``root`` (n, 3) -> root (n, 3).
-    """
-    from .skeleton import bones_to_joints
-
-    lowest = bones_to_joints(bones, root)[..., 1].min(axis=-1)
-    out = np.array(root, dtype=np.float64)
-    out[:, 1] += np.maximum(0.0, -lowest)
-    return out
 
 
 def chain_trajectories(local: np.ndarray, *, starts: np.ndarray, clip: ClipConfig,
@@ -424,37 +371,8 @@ def chain_trajectories(local: np.ndarray, *, starts: np.ndarray, clip: ClipConfi
 # Generation
 
 
-def output_motion(bones: np.ndarray, root: np.ndarray, *, factor: int) -> tuple[np.ndarray, np.ndarray]:
-    """Model-rate rigid bones + root -> (joints, local rotations) at ``factor`` x the rate.
-
-    Directions are slerped and the root spline-interpolated (bone lengths stay exact), then the
-    result is rigidified and lifted above the floor again, so every export agrees.
-
-    Parameters
-    ----------
-    bones : np.ndarray [shape=(n, 23, 3)] rigid unit bone directions at the model rate.
-    root : np.ndarray [shape=(n, 3)] pelvis positions at the model rate, metres.
-    factor : int
-        Output frames per model frame.
-
-    Returns
-    -------
-    joints : np.ndarray [shape=(n * factor, 24, 3)]
-    rotations : np.ndarray [shape=(n * factor, 24, 3)] local axis-angle.
-    """
-    from .skeleton import bones_to_joints, bones_to_rotations, rigidify
-    from .upsample import upsample_bones, upsample_root
-
-    if factor == 1:
-        bones_out, root_out = bones, root
-    else:
-        bones_out = rigidify(upsample_bones(bones, factor=factor))
-        root_out = lift_above_floor(bones_out, upsample_root(root, factor=factor))
-    return bones_to_joints(bones_out, root_out), bones_to_rotations(bones_out)
-
-
 def dance_from_source(source: str | os.PathLike, *, fps: int = 30) -> Dance:
-    """Any motion source (``sources.read_source``) as a :class:`Dance` at ``fps``, for export.
+    """Any motion source (:func:`danceanyway.motion.read_motion`) as a :class:`Dance` at ``fps``, for export.
 
     The motion is resampled from its own rate (``floor(n * fps / rate)`` frames), made rigid
     on the SMPL rest skeleton and given its rotations, so every export format reproduces the
@@ -462,13 +380,10 @@ def dance_from_source(source: str | os.PathLike, *, fps: int = 30) -> Dance:
     Dance-with-Melody folder brings its song (``metadata["music"]``, ``"start"``), so the mp4
     plays it.
     """
-    from .skeleton import bones_to_joints, bones_to_rotations, rigidify
-    from .sources import read_source, source_bones
-
     if not isinstance(fps, int) or isinstance(fps, bool) or fps not in (10, 30, 60):
         raise ConfigError(f"fps={fps!r}: expected 10, 30 or 60")
-    motion = read_source(source)
-    bones, root = source_bones(motion, fps=fps)
+    motion = read_motion(source)
+    bones, root = motion_bones(motion, fps=fps)
     bones = rigidify(bones)
     joints = bones_to_joints(bones, root)
     metadata: dict[str, Any] = {
@@ -523,7 +438,6 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
 
     from .audio import clip_beats, extract_features, grid_beats, load_audio
     from .seeds import load_seed
-    from .upsample import upsample_factor
 
     timings: dict[str, float] = {}
     clock = time.perf_counter()
@@ -651,7 +565,6 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     lap("trajectory")
 
     # 8. rigidify (every export reproduces the same joints), floor, crop, upsample
-    from .skeleton import rigidify
 
     bones = rigidify(bones[:n])
     root = lift_above_floor(bones, root[:n])

@@ -28,174 +28,38 @@ import json
 import math
 import os
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
+import soundfile as sf
+from tqdm import tqdm
 
 from . import __version__
+from .audio import load_audio
+from .checkpoint import load_checkpoint
+from .data import SPLITS, AistDataset, parse_sequence_name
+from .data.dwm import DwmDataset
 from .errors import (
     AudioError, CheckpointError, ConfigError, DatasetError, MotionFormatError, OutputExistsError,
 )
 from .io import atomic_write_text, check_writable
+from .metrics import (
+    PROTOCOL_FPS, BeatCache, MotionScores, aggregate_scores, markdown_table, motion_scores,
+    plot_beat_alignment,
+)
+from .metrics.evaluate import GT_KEYS, PRED_KEYS, clean
+from .motion.formats.npz import read_npz
+from .pipeline import generate, load_model
+from .skeleton import bones_to_joints
 
-PROTOCOL_FPS = 60
 DEFAULT_SPLITS: tuple[str, ...] = ("test", "val")
 DEFAULT_SECONDS = 20.0
 REPORT_JSON, REPORT_MD, FIGURE, PRED_DIR = "report.json", "report.md", "beat_alignment.png", "pred"
 REFERENCE_LIST = "reference.txt"
 
-# Table 1 columns: (title, key, arrow, digits). The arrow says which way is better; "→" means
-# closer to the ground-truth row is better (diversity).
-COLUMNS: tuple[tuple[str, str, str, int], ...] = (
-    ("FID_k", "fid_k", "↓", 2), ("FID_g", "fid_g", "↓", 2), ("MD_k", "div_k", "→", 2),
-    ("MD_g", "div_g", "→", 2), ("BAS", "bas", "↑", 4), ("PFC", "pfc", "↓", 4),
-)
-PRED_KEYS: tuple[str, ...] = ("fid_k", "fid_g", "div_k", "div_g", "bas", "pfc")
-GT_KEYS: tuple[str, ...] = ("div_k", "div_g", "bas", "pfc")
-
-
 # --------------------------------------------------------------------------------------------
-# Per-motion scores and their aggregation (the in-memory twin of metrics.evaluate_folders)
-
-
-@dataclass(frozen=True)
-class MotionScores:
-    """What Table 1 needs from one motion; the set-level numbers are built from these.
-
-    Attributes
-    ----------
-    name : str
-    kinetic : np.ndarray [shape=(72,)] kinetic features of the root-zeroed FID window.
-    geometric : np.ndarray [shape=(32,)] geometric features of the same window.
-    bas : float
-        Beat alignment of the whole motion; NaN when it has no music or no music beat inside it.
-    pfc : float
-        Physical foot contact of the whole motion (x 10000).
-    frames : int
-        Length of the motion at 60 fps.
-    """
-
-    name: str
-    kinetic: np.ndarray
-    geometric: np.ndarray
-    bas: float
-    pfc: float
-    frames: int
-
-
-def motion_scores(name: str, joints: np.ndarray, *, music_beats: np.ndarray | None,
-                  max_seconds: float | None = DEFAULT_SECONDS) -> MotionScores:
-    """Score one motion by the protocol (see the module docstring).
-
-    Parameters
-    ----------
-    name : str
-        Used in error messages and the report.
-    joints : np.ndarray [shape=(T, 24, 3)]
-        The whole motion at 60 fps, metres, y-up, as stored (not root-zeroed).
-    music_beats : np.ndarray [shape=(nb,)] or None
-        Beat frames of its music at 60 fps (``metrics.music_beats_from_audio``); ``None``
-        leaves BAS undefined (NaN).
-    max_seconds : float or None
-        FID/diversity window from the start; ``None`` uses the whole motion.
-
-    Returns
-    -------
-    MotionScores
-    """
-    from .metrics import beat_alignment_score, pfc, protocol_features
-
-    try:
-        kin, geo = protocol_features(joints, fps=PROTOCOL_FPS, max_seconds=max_seconds)
-        bas = (float("nan") if music_beats is None
-               else beat_alignment_score(joints, music_beats, fps=PROTOCOL_FPS))
-        foot = pfc(joints, fps=PROTOCOL_FPS)
-    except MotionFormatError as exc:
-        raise MotionFormatError(f"motion {name}: {exc}") from None
-    return MotionScores(name=name, kinetic=kin, geometric=geo, bas=float(bas), pfc=float(foot),
-                        frames=int(np.shape(joints)[0]))
-
-
-def _mean_or_none(values: Iterable[float]) -> float | None:
-    kept = [v for v in values if not math.isnan(v)]
-    return float(np.mean(kept)) if kept else None
-
-
-def aggregate_scores(gt: Sequence[MotionScores], pred: Sequence[MotionScores]
-                     ) -> dict[str, dict[str, float | None]]:
-    """Table-1 numbers from per-motion scores, exactly as ``metrics.evaluate_folders`` forms them.
-
-    Both feature sets are z-normalised with the ground-truth statistics only; the GT row's
-    diversity uses the GT features normalised the same way. BAS is the mean over motions with a
-    defined score (``None`` if there is none); PFC the mean over motions.
-
-    Parameters
-    ----------
-    gt, pred : sequence of MotionScores, at least 2 each
-
-    Returns
-    -------
-    dict
-        ``{"pred": {fid_k, fid_g, div_k, div_g, bas, pfc}, "gt": {div_k, div_g, bas, pfc}}``.
-    """
-    from .metrics import diversity, fid, normalize
-
-    for label, scores in (("ground truth", gt), ("generated", pred)):
-        if len(scores) < 2:
-            raise DatasetError(
-                f"{label} set: {len(scores)} motion(s), FID and diversity need at least 2"
-            )
-    gt_k, pr_k = normalize(np.stack([s.kinetic for s in gt]), np.stack([s.kinetic for s in pred]))
-    gt_g, pr_g = normalize(np.stack([s.geometric for s in gt]), np.stack([s.geometric for s in pred]))
-    return {
-        "pred": {"fid_k": fid(gt_k, pr_k), "fid_g": fid(gt_g, pr_g),
-                 "div_k": diversity(pr_k), "div_g": diversity(pr_g),
-                 "bas": _mean_or_none(s.bas for s in pred),
-                 "pfc": float(np.mean([s.pfc for s in pred]))},
-        "gt": {"div_k": diversity(gt_k), "div_g": diversity(gt_g),
-               "bas": _mean_or_none(s.bas for s in gt),
-               "pfc": float(np.mean([s.pfc for s in gt]))},
-    }
-
-
-# --------------------------------------------------------------------------------------------
-# Tables
-
-
-def _cell(value: Any, digits: int) -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "–"
-    if abs(value) >= 1e6:  # e.g. FID_g when a GT feature is constant (std 0 + 1e-10)
-        return f"{value:.3g}"
-    return f"{value:.{digits}f}"
-
-
-def markdown_table(rows: Sequence[tuple[str, Mapping[str, Any]]], *,
-                   gt: Mapping[str, Any] | None = None) -> str:
-    """Table 1 as markdown: an optional ground-truth row first, then one row per model.
-
-    Parameters
-    ----------
-    rows : sequence of (label, values)
-        ``values`` has the keys of a report's ``"pred"`` entry (missing or ``None`` -> "–").
-    gt : mapping, optional
-        A report's ``"gt"`` entry (no FID: it is the reference).
-
-    Returns
-    -------
-    str
-        Columns FID_k↓ FID_g↓ MD_k→ MD_g→ BAS↑ PFC↓ (→: closer to ground truth is better).
-    """
-    header = "| Method | " + " | ".join(f"{t} {a}" for t, _, a, _ in COLUMNS) + " |"
-    rule = "|---|" + "---:|" * len(COLUMNS)
-    body = []
-    all_rows = ([("Ground Truth", gt)] if gt is not None else []) + list(rows)
-    for label, values in all_rows:
-        cells = " | ".join(_cell(values.get(key), digits) for _, key, _, digits in COLUMNS)
-        body.append(f"| {label} | {cells} |")
-    return "\n".join([header, rule, *body])
+# The report
 
 
 def report_markdown(report: Mapping[str, Any], *, label: str = "DanceAnyWay") -> str:
@@ -225,8 +89,6 @@ def report_markdown(report: Mapping[str, Any], *, label: str = "DanceAnyWay") ->
 
 def parse_splits(text: str) -> tuple[str, ...]:
     """``"test+val"`` -> ``("test", "val")``; names from ``data.SPLITS``, duplicates dropped."""
-    from .data import SPLITS
-
     names = [part.strip() for part in str(text).split("+")]
     if not names or any(not n for n in names):
         raise ConfigError(f"--split {text!r}: expected split names joined by '+', e.g. test+val")
@@ -243,9 +105,6 @@ def reference_sequences(dataset: Any) -> list[str]:
     (REFERENCE §4: "all AIST++ sequences minus the ignore list"). Sorted by name. For Dance with
     Melody it is every sequence of the folder.
     """
-    from .data import parse_sequence_name
-    from .data.dwm import DwmDataset
-
     if isinstance(dataset, DwmDataset):
         return list(dataset.names)
 
@@ -276,61 +135,23 @@ def gt_joints(dataset: Any, seq: str) -> np.ndarray:
     -------
     np.ndarray [shape=(T, 24, 3)] float64
     """
-    from .data.dwm import DwmDataset
-    from .skeleton import bones_to_joints, forward_kinematics
-
     if isinstance(dataset, DwmDataset):
         bones, root, _ = dataset.motion(seq, fps=PROTOCOL_FPS)
         return bones_to_joints(bones, root)
 
-    motion = dataset.load_motion(seq)
-    return forward_kinematics(motion.poses, motion.trans, add_j0=True)
+    return dataset.load_motion(seq).joints
 
 
 def _song_seconds(path: Path) -> float:
-    import soundfile as sf
-
     try:
         return float(sf.info(str(path)).duration)
     except Exception:  # formats soundfile cannot read: decode with the package's loader
-        from .audio import load_audio
-
         rate = 8000  # only the length is needed
         return float(load_audio(path, sample_rate=rate).shape[0]) / rate
 
 
-class _BeatCache:
-    """Music beats at 60 fps, computed once per song (AIST++ has 60 songs for 1,408 motions).
-
-    ``start`` (seconds) is the song time of the motion's first frame (Dance with Melody); the
-    beats come back relative to it, those before it dropped.
-    """
-
-    def __init__(self) -> None:
-        self._beats: dict[Path, np.ndarray] = {}
-
-    def __call__(self, path: Path, start: float = 0.0) -> np.ndarray:
-        from .metrics import music_beats_from_audio
-
-        if path not in self._beats:
-            self._beats[path] = music_beats_from_audio(path, fps=PROTOCOL_FPS)
-        beats = self._beats[path] - int(round(start * PROTOCOL_FPS))
-        return beats[beats >= 0]
-
-
-def _clean(value: Any) -> Any:
-    """JSON-safe: NaN/inf -> None, numpy scalars -> float."""
-    if value is None:
-        return None
-    value = float(value)
-    return value if math.isfinite(value) else None
-
-
 def _check_inputs(*, aist_dir: Any, music_dir: Any, dwm_dir: Any, checkpoint: Any, out_dir: Any,
                   splits: Any, seconds: Any, seed: Any, overwrite: bool) -> tuple[Any, tuple[str, ...]]:
-    from .data import AistDataset
-    from .data.dwm import DwmDataset
-
     if (aist_dir is None) == (dwm_dir is None):
         raise ConfigError("give one dataset: --aist DIR with --music DIR, or --dwm DIR")
     if aist_dir is not None and music_dir is None:
@@ -358,9 +179,6 @@ def _check_inputs(*, aist_dir: Any, music_dir: Any, dwm_dir: Any, checkpoint: An
 def _generate_one(*, dataset: Any, seq: str, loaded: Any, seconds: float, seed: int, path: Path,
                   tag: dict[str, Any], overwrite: bool) -> np.ndarray:
     """Joints of the dance for ``seq``, generated or (resuming) read back from ``path``."""
-    from .export.npz import read_npz
-    from .pipeline import generate
-
     if path.exists():
         previous = None
         try:
@@ -443,10 +261,6 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
     DatasetError, CheckpointError, ConfigError, OutputExistsError, AudioError, MotionFormatError
         Naming the folder, file or argument.
     """
-    from tqdm import tqdm
-
-    from .pipeline import load_model
-
     # 1. check inputs
     dataset, splits = _check_inputs(aist_dir=aist_dir, music_dir=music_dir, dwm_dir=dwm_dir,
                                     checkpoint=checkpoint,
@@ -474,7 +288,7 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
 
     # 4. generate
     pred_dir = out_dir / PRED_DIR
-    beats = _BeatCache()
+    beats = BeatCache()
     pred_scores: list[MotionScores] = []
     figure_pred = None
     for seq in tqdm(sequences, desc="generating", unit="seq", disable=not progress):
@@ -506,8 +320,8 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
     # 7. numbers and files
     table = aggregate_scores(gt_scores, pred_scores)
     report: dict[str, Any] = {
-        "pred": {k: _clean(table["pred"][k]) for k in PRED_KEYS},
-        "gt": {k: _clean(table["gt"][k]) for k in GT_KEYS},
+        "pred": {k: clean(table["pred"][k]) for k in PRED_KEYS},
+        "gt": {k: clean(table["gt"][k]) for k in GT_KEYS},
         "protocol": {
             "split": "+".join(splits), "seconds": seconds, "fps": PROTOCOL_FPS,
             "seed_seconds": loaded.clip_config.seed_frames / loaded.audio_config.fps,
@@ -520,11 +334,9 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
             "ablation": payload_info.get("ablation"), "device": str(loaded.device),
             "package_version": __version__, "figure_sequence": figure_seq, "label": label,
         },
-        "per_sequence": {s.name: {"bas": _clean(s.bas), "pfc": _clean(s.pfc), "frames": s.frames}
+        "per_sequence": {s.name: {"bas": clean(s.bas), "pfc": clean(s.pfc), "frames": s.frames}
                          for s in pred_scores},
     }
-    from .metrics import plot_beat_alignment
-
     plot_beat_alignment(out_dir / FIGURE, gt_joints=figure_gt[: figure_pred.shape[0]],
                         pred_joints=figure_pred,
                         music_beats=beats(dataset.music_path(figure_seq), dataset.music_start(figure_seq)),
@@ -538,8 +350,6 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
 
 def _model_info(checkpoint: str | os.PathLike) -> dict[str, Any]:
     """``stages`` and ``ablation`` recorded in a model file (absent keys -> None)."""
-    from .checkpoint import load_checkpoint
-
     payload = load_checkpoint(checkpoint)
     stages = payload.get("stages")
     return {"stages": list(stages) if stages is not None else None,

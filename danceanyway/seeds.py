@@ -10,7 +10,7 @@ height above the floor). Sources, in the order :func:`load_seed` tries them:
   picked from the generation seed so that a seed number reproduces a dance;
 - ``"idle"``: a neutral standing pose (arms lowered), held still;
 - a path: an AIST++ motion ``.pkl`` (60 fps SMPL poses), this package's ``.npz`` dance, or a
-  ``.bvh`` file (SMPL-24 joint names, as written by :mod:`danceanyway.export.bvh`).
+  ``.bvh`` file (SMPL-24 joint names, as written by :mod:`danceanyway.motion.formats.bvh`).
 
 A file motion contributes its *first* ``s`` model frames. A motion shorter than that is padded
 at the front with its first frame, so its last frame still leads straight into the dance.
@@ -26,6 +26,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from .errors import CheckpointError, MotionFormatError
+from .motion import check_fps, check_joints, motion_bones, read_motion, readable_suffixes
+from .skeleton import JOINT_INDEX, REST_OFFSETS, bones_to_joints, joints_to_bones
 
 IDLE = "idle"
 # Arms lowered from the T-pose of REST_OFFSETS by this much: a relaxed A-pose, not a scarecrow.
@@ -51,8 +53,6 @@ class SeedMotion:
 
 def idle_seed(*, seed_frames: int) -> SeedMotion:
     """Neutral standing pose, feet on the floor (lowest joint at y = 0), held for ``seed_frames``."""
-    from .skeleton import JOINT_INDEX, REST_OFFSETS, bones_to_joints
-
     bones = REST_OFFSETS[1:] / np.linalg.norm(REST_OFFSETS[1:], axis=-1, keepdims=True)
     theta = np.deg2rad(IDLE_ARM_DROP_DEG)
     c, s = np.cos(theta), np.sin(theta)
@@ -118,18 +118,17 @@ def load_seed(source: str | os.PathLike | None, *, seed_frames: int, model_fps: 
         return bank_seed(seed_bank, seed=seed, seed_frames=seed_frames)
     if isinstance(source, str) and source == IDLE:
         return idle_seed(seed_frames=seed_frames)
-    from .sources import SOURCE_KINDS, read_source, source_bones
-
     path = Path(source)
     if not path.exists():
         raise MotionFormatError(f"{path}: seed motion file not found")
-    if path.is_file() and path.suffix.lower() not in (".pkl", ".npz", ".bvh"):
+    if path.is_file() and path.suffix.lower() not in readable_suffixes():
         raise MotionFormatError(
-            f"{path}: unknown seed motion format {path.suffix!r}; expected {SOURCE_KINDS}, or 'idle'"
+            f"{path}: unknown seed motion format {path.suffix!r}; expected one of "
+            f"{', '.join(readable_suffixes())}, a Dance-with-Melody folder, or 'idle'"
         )
-    motion = read_source(path)
-    if motion.dwm is not None:  # the dataset's own rigid skeleton and floor, as in training
-        bones, root = source_bones(motion, fps=model_fps, floor="track")
+    motion = read_motion(path)
+    if motion.kind == "dwm":  # the dataset's own rigid skeleton and floor, as in training
+        bones, root = motion_bones(motion, fps=model_fps, floor="track")
         if bones.shape[0] < seed_frames:
             pad = seed_frames - bones.shape[0]
             bones = np.concatenate([np.repeat(bones[:1], pad, 0), bones])
@@ -148,15 +147,8 @@ def seed_from_joints(joints: np.ndarray, *, fps: float, seed_frames: int, model_
     joints : np.ndarray [shape=(n, 24, 3)]
         Joint positions at ``fps``, metres, y-up.
     """
-    from .skeleton import joints_to_bones
-
-    joints = np.asarray(joints, dtype=np.float64)
-    if joints.ndim != 3 or joints.shape[1:] != (24, 3) or joints.shape[0] == 0:
-        raise MotionFormatError(f"{source}: joints have shape {joints.shape}; expected (n>0, 24, 3)")
-    if not np.isfinite(joints).all():
-        raise MotionFormatError(f"{source}: motion contains NaN or infinite values")
-    if not (np.isfinite(fps) and fps > 0):
-        raise MotionFormatError(f"{source}: frame rate {fps!r} is not positive")
+    joints = check_joints(joints, name=source, min_frames=1)
+    fps = check_fps(fps, name=f"{source}: frame rate")
     # Model frame i is at source position i * fps / model_fps; positions past the motion's end
     # are shifted so the motion ends on the seed's last frame (padding at the front).
     pos = np.arange(seed_frames) * (fps / model_fps)

@@ -506,19 +506,3 @@ def rigidify(bones: np.ndarray) -> np.ndarray:
     joints = forward_kinematics(poses, np.zeros(poses.shape[:-2] + (3,)))
     return joints_to_bones(joints)[0]
 
-
-def floor_height(joints: np.ndarray) -> float:
-    """Height of the floor under a motion: the lowest joint y over all frames.
-
-    Parameters
-    ----------
-    joints : np.ndarray [shape=(..., 24, 3)]
-
-    Returns
-    -------
-    y : float
-    """
-    joints = _as_array(joints, name="joints", tail=(NUM_JOINTS, 3))
-    if joints.size == 0:
-        raise MotionFormatError("joints: empty motion has no floor height")
-    return float(np.min(joints[..., 1]))

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ConfigError
+from .skeleton import bones_to_joints, bones_to_rotations, rigidify
 
 
 def upsample_factor(*, model_fps: int, fps: int) -> int:
@@ -130,3 +131,42 @@ def resample_motion(bones: np.ndarray, root: np.ndarray, *, src_fps: float, dst_
     out_bones[exact] = bones[lo[exact]]
     out_root = root[lo] * (1.0 - w[:, None]) + root[hi] * w[:, None]
     return out_bones, out_root
+
+
+def lift_above_floor(bones: np.ndarray, root: np.ndarray) -> np.ndarray:
+    """Raise every frame whose lowest joint is below y = 0 just enough to touch the floor.
+
+    A post-process: the trajectory predictor knows nothing about the floor and the rebuilt
+    skeleton can dip below it. Frames already above the floor are left alone (jumps stay jumps).
+    ``bones`` (n, 23, 3), ``root`` (n, 3) -> root (n, 3).
+    """
+    lowest = bones_to_joints(bones, root)[..., 1].min(axis=-1)
+    out = np.array(root, dtype=np.float64)
+    out[:, 1] += np.maximum(0.0, -lowest)
+    return out
+
+
+def output_motion(bones: np.ndarray, root: np.ndarray, *, factor: int) -> tuple[np.ndarray, np.ndarray]:
+    """Model-rate rigid bones + root -> (joints, local rotations) at ``factor`` x the rate.
+
+    Directions are slerped and the root spline-interpolated (bone lengths stay exact), then the
+    result is rigidified and lifted above the floor again, so every export agrees.
+
+    Parameters
+    ----------
+    bones : np.ndarray [shape=(n, 23, 3)] rigid unit bone directions at the model rate.
+    root : np.ndarray [shape=(n, 3)] pelvis positions at the model rate, metres.
+    factor : int
+        Output frames per model frame.
+
+    Returns
+    -------
+    joints : np.ndarray [shape=(n * factor, 24, 3)]
+    rotations : np.ndarray [shape=(n * factor, 24, 3)] local axis-angle.
+    """
+    if factor == 1:
+        bones_out, root_out = bones, root
+    else:
+        bones_out = rigidify(upsample_bones(bones, factor=factor))
+        root_out = lift_above_floor(bones_out, upsample_root(root, factor=factor))
+    return bones_to_joints(bones_out, root_out), bones_to_rotations(bones_out)

@@ -34,9 +34,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from danceanyway.data.dwm import DwmDataset  # noqa: E402
-from danceanyway.protocol import (  # noqa: E402
-    PROTOCOL_FPS, _BeatCache, aggregate_scores, gt_joints, motion_scores,
-)
+from danceanyway.metrics import PROTOCOL_FPS, BeatCache, aggregate_scores, motion_scores  # noqa: E402
+from danceanyway.protocol import gt_joints  # noqa: E402
 
 FPS = PROTOCOL_FPS
 
@@ -101,7 +100,7 @@ def score(rows: dict[str, dict[str, np.ndarray]], gt: dict[str, np.ndarray], dat
     ``evaluate --dwm`` does): with only the 6 test windows, a geometric feature that happens to
     be constant in them divides by ~0 (std + 1e-10, the reference code's rule) and FID_g / MD_g
     explode for any motion that shows it."""
-    beats = _BeatCache()
+    beats = BeatCache()
     ten = 10 * FPS
 
     def scores(motions: dict[str, np.ndarray]) -> list:

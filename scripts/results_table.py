@@ -13,7 +13,8 @@ import argparse
 import sys
 
 from danceanyway.errors import DanceAnyWayError, DatasetError
-from danceanyway.protocol import markdown_table, read_report
+from danceanyway.metrics import markdown_table
+from danceanyway.protocol import read_report
 
 # protocol fields that must agree for rows to share one table
 SAME = ("split", "seconds", "fps", "n_sequences", "n_reference", "reference", "seed")

@@ -15,8 +15,9 @@ from danceanyway import skeleton as sk
 from danceanyway.cli import main
 from danceanyway.config import AudioConfig, ClipConfig
 from danceanyway.data import (
-    ClipDataset, count_clips, load_entry, load_motion, prepare_cache, read_cache_index,
+    ClipDataset, count_clips, load_entry, prepare_cache, read_cache_index,
 )
+from danceanyway.motion import read_motion
 from danceanyway.data import cache as cache_mod
 from danceanyway.errors import DatasetError
 
@@ -75,9 +76,9 @@ def test_entry_matches_motion_oracle(tiny, cache):
     out, _ = cache
     seq = "gPO_sFM_cAll_d10_mPO1_ch02"  # audio (70 frames) shorter than motion (80)
     entry = load_entry(out / "seqs" / f"{seq}.npz", audio_config=AudioConfig())
-    m = load_motion(aist / "motions" / f"{seq}.pkl")
+    m = read_motion(aist / "motions" / f"{seq}.pkl")
     T = EXPECTED_FRAMES[seq]
-    joints = sk.forward_kinematics(m.poses[::6][:T], m.trans[::6][:T], add_j0=True)
+    joints = sk.forward_kinematics(m.rotations[::6][:T], m.trans[::6][:T], add_j0=True)
     bones, root = sk.joints_to_bones(joints)
     assert entry["bones"].dtype == np.float32 and entry["bones"].shape == (T, 23, 3)
     np.testing.assert_allclose(entry["bones"], bones, atol=1e-6)

@@ -27,7 +27,7 @@ def dataset(tmp_path_factory):
 
 
 def test_markers_map_back_to_the_smpl_joints():
-    from danceanyway.data.dwm import markers_to_joints
+    from danceanyway.motion.formats.dwm import markers_to_joints
     from danceanyway.skeleton import JOINT_INDEX
     from dwm_fixtures import procedural_joints
 
@@ -47,7 +47,7 @@ def test_markers_map_back_to_the_smpl_joints():
 
 
 def test_reader_units_center_and_alignment(dataset):
-    from danceanyway.data.dwm import read_sequence
+    from danceanyway.motion.formats.dwm import read_sequence
 
     root, made = dataset
     seq = read_sequence(root / "DANCE_W_1")
@@ -99,8 +99,8 @@ def test_prepare_dwm_makes_the_training_cache(dataset, tmp_path):
 
 @pytest.mark.parametrize("fps", [10, 30, 60])
 def test_convert_writes_every_format_at_the_exact_frame_count(dataset, tmp_path, fps):
-    from danceanyway.export.npz import read_npz
-    from danceanyway.sources import read_source
+    from danceanyway.motion.formats.npz import read_npz
+    from danceanyway.motion import read_motion
 
     root, made = dataset
     out = tmp_path / "out"
@@ -119,9 +119,9 @@ def test_convert_writes_every_format_at_the_exact_frame_count(dataset, tmp_path,
     assert np.linalg.norm(d - d.mean(axis=0), axis=-1).max() < 0.03
     # The other exports re-read to the same joints.
     for ext in ("bvh", "pkl"):
-        again = read_source(out / f"DANCE_C_1.{ext}")
+        again = read_motion(out / f"DANCE_C_1.{ext}")
         assert again.joints.shape[1:] == (24, 3)
-    bvh = read_source(out / "DANCE_C_1.bvh")
+    bvh = read_motion(out / "DANCE_C_1.bvh")
     assert np.abs(bvh.joints - dance["joints"]).max() < 1e-4
 
 

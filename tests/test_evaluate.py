@@ -16,10 +16,8 @@ import numpy as np
 import pytest
 
 from danceanyway.errors import CheckpointError, ConfigError, DatasetError, OutputExistsError
-from danceanyway.protocol import (
-    COLUMNS, MotionScores, aggregate_scores, markdown_table, motion_scores, parse_splits,
-    read_report, reference_sequences, sequence_seed,
-)
+from danceanyway.metrics.evaluate import COLUMNS, MotionScores, aggregate_scores, markdown_table, motion_scores
+from danceanyway.protocol import parse_splits, read_report, reference_sequences, sequence_seed
 from danceanyway.skeleton import PARENTS, REST_OFFSETS
 
 SECONDS = 4.0  # generated per song in the end-to-end test (the songs last 10 s)

@@ -10,14 +10,14 @@ import pytest
 
 from danceanyway import skeleton as sk
 from danceanyway.errors import ConfigError, MotionFormatError, OutputExistsError
-from danceanyway.export.bvh import (
+from danceanyway.motion.formats.bvh import (
     BvhMotion,
     bvh_forward_kinematics,
     matrix_to_euler_zxy,
     read_bvh,
     write_bvh,
 )
-from danceanyway.export.smpl_pkl import write_aist_pkl
+from danceanyway.motion.formats.pkl import write_aist_pkl
 
 
 def random_motion(seed: int, n: int = 12) -> tuple[np.ndarray, np.ndarray]:

@@ -16,22 +16,18 @@ from danceanyway.metrics import (
     evaluate_folders,
     fid,
     find_music,
-    format_table,
     geometric_features,
     geometric_frame_features,
     kinetic_features,
-    load_motion,
-    load_motion_folder,
     motion_beats,
     music_beats_from_audio,
     normalize,
     pfc,
     plot_beat_alignment,
     protocol_features,
-    resample_joints,
     root_zeroed,
 )
-from danceanyway.metrics.motion_io import check_fps, check_joints, up_axis
+from danceanyway.metrics.evaluate import list_motion_files, markdown_table
 from danceanyway.metrics.pfc import to_pfc_rate
 from danceanyway.skeleton import (
     HIP_WIDTH, HUMERUS_LENGTH, JOINT_INDEX, PARENTS, REST_OFFSETS, SHOULDER_WIDTH, SMPL_J0,
@@ -449,125 +445,13 @@ def test_pfc_frame_rates():
 # ----------------------------------------------------------------------------- validation
 
 
-def test_joint_and_fps_validation_errors():
-    with pytest.raises(MotionFormatError, match=r"joints: joint positions have shape \(5, 23, 3\), expected \(T, 24, 3\)"):
-        geometric_features(np.zeros((5, 23, 3)))
-    with pytest.raises(MotionFormatError, match="joints: motion has 2 frames, expected at least 3"):
-        kinetic_features(np.zeros((2, 24, 3)))
-    with pytest.raises(MotionFormatError, match="joints: joint positions contain NaN"):
-        kinetic_features(np.full((5, 24, 3), np.nan))
-    with pytest.raises(MotionFormatError, match="joints: joint positions are not a numeric array"):
-        check_joints([["a"]])
-    with pytest.raises(MotionFormatError, match="fps: frame rate -1, expected a positive number"):
-        kinetic_features(still(), fps=-1)
-    with pytest.raises(MotionFormatError, match="fps: frame rate 'x' is not a number"):
-        check_fps("x")
-    with pytest.raises(MotionFormatError, match="up: axis 'x', expected 'y' or 'z'"):
-        up_axis("x")
-
-
-def test_resample_joints():
-    p = random_walk(11, seed=6)  # 11 frames at 10 fps = 1 s
-    q = resample_joints(p, src_fps=10, dst_fps=60)
-    assert q.shape == (61, 24, 3)
-    np.testing.assert_allclose(q[::6], p, atol=1e-12)
-    np.testing.assert_allclose(q[3], (p[0] + p[1]) / 2, atol=1e-12)
-    assert resample_joints(p, src_fps=60, dst_fps=60) is not None
-
-
-# ----------------------------------------------------------------------------- motion files
-
-
-def test_read_npz_and_own_fps(tmp_path):
-    p = random_walk(12, seed=7)
-    np.savez(tmp_path / "a.npz", joints=p)
-    np.savez(tmp_path / "b.npz", joints=p, fps=np.array(10.0), bones=np.zeros((12, 23, 3)))
-    # this package's dance npz: fps inside a JSON metadata string
-    np.savez(tmp_path / "c.npz", joints=p, metadata=np.array('{"fps": 60, "model_fps": 10}'))
-    a = load_motion(tmp_path / "a.npz", fps=30)
-    b = load_motion(tmp_path / "b.npz", fps=30)
-    c = load_motion(tmp_path / "c.npz", fps=30)
-    np.testing.assert_array_equal(a.joints, p)
-    assert (a.fps, b.fps, c.fps, a.name) == (30.0, 10.0, 60.0, "a")
-    assert [m.name for m in load_motion_folder(tmp_path)] == ["a", "b", "c"]
-
-
-def test_read_aistpp_pkl_runs_smpl_fk(tmp_path):
-    n, scale = 5, 93.5
-    trans = np.array([0.1, 0.9, -0.3]) * scale
-    data = {"smpl_poses": np.zeros((n, 72), np.float32), "smpl_trans": np.tile(trans, (n, 1)),
-            "smpl_scaling": np.array([scale]), "smpl_loss": 0.0}
-    path = tmp_path / "gBR_sBM_cAll_d04_mBR0_ch01.pkl"
-    path.write_bytes(pickle.dumps(data))
-    m = load_motion(path, fps=10)  # AIST++ is 60 fps whatever the default
-    assert m.fps == 60.0
-    np.testing.assert_allclose(m.joints[0], rest_pose() + trans / scale + SMPL_J0, atol=1e-6)
-
-
-def test_read_edge_and_bailando_pkl(tmp_path):
-    p = random_walk(6, seed=8)
-    zup = np.stack([p[..., 0], -p[..., 2], p[..., 1]], axis=-1)
-    (tmp_path / "edge.pkl").write_bytes(pickle.dumps({"full_pose": zup, "smpl_poses": np.zeros((6, 72))}))
-    (tmp_path / "bail.pkl").write_bytes(pickle.dumps({"pred_position": p.reshape(6, 72)}))
-    np.testing.assert_allclose(load_motion(tmp_path / "edge.pkl", fps=30).joints, p, atol=1e-12)
-    assert load_motion(tmp_path / "edge.pkl", fps=30).fps == 30.0
-    np.testing.assert_allclose(load_motion(tmp_path / "bail.pkl").joints, p, atol=1e-12)
-
-
-def test_motion_file_errors(tmp_path):
-    def pkl(name, obj):
-        path = tmp_path / name
-        path.write_bytes(pickle.dumps(obj))
-        return path
-
-    with pytest.raises(MotionFormatError, match="missing.npz: no such motion file"):
-        load_motion(tmp_path / "missing.npz")
-    (tmp_path / "notes.txt").write_text("hi")
-    with pytest.raises(MotionFormatError, match=r"notes.txt: unsupported motion file type '.txt'"):
-        load_motion(tmp_path / "notes.txt")
-    np.savez(tmp_path / "nojoints.npz", root=np.zeros((3, 3)))
-    with pytest.raises(MotionFormatError, match=r"nojoints.npz: npz has keys \['root'\], expected 'joints'"):
-        load_motion(tmp_path / "nojoints.npz")
-    (tmp_path / "corrupt.npz").write_bytes(b"garbage")
-    with pytest.raises(MotionFormatError, match="corrupt.npz: cannot read npz"):
-        load_motion(tmp_path / "corrupt.npz")
-    np.savez(tmp_path / "badfps.npz", joints=still(5), fps=np.array([10.0, 20.0]))
-    with pytest.raises(MotionFormatError, match=r"badfps.npz: 'fps' entry has shape \(2,\), expected a scalar"):
-        load_motion(tmp_path / "badfps.npz")
-    np.savez(tmp_path / "badmeta.npz", joints=still(5), metadata=np.array("[1, 2]"))
-    with pytest.raises(MotionFormatError, match="badmeta.npz: 'metadata' entry is not a JSON object"):
-        load_motion(tmp_path / "badmeta.npz")
-    np.savez(tmp_path / "notjson.npz", joints=still(5), metadata=np.array("{oops"))
-    with pytest.raises(MotionFormatError, match="notjson.npz: 'metadata' entry is not a JSON object"):
-        load_motion(tmp_path / "notjson.npz")
-    np.savez(tmp_path / "shape.npz", joints=np.zeros((5, 17, 3)))
-    with pytest.raises(MotionFormatError, match=r"shape.npz: joint positions have shape \(5, 17, 3\)"):
-        load_motion(tmp_path / "shape.npz")
-    (tmp_path / "junk.pkl").write_bytes(b"garbage")
-    with pytest.raises(MotionFormatError, match="junk.pkl: cannot unpickle"):
-        load_motion(tmp_path / "junk.pkl")
-    with pytest.raises(MotionFormatError, match="list.pkl: pickle holds a list, expected a dict"):
-        load_motion(pkl("list.pkl", [1, 2]))
-    with pytest.raises(MotionFormatError, match="kp.pkl: this is an AIST\\+\\+ keypoints3d file"):
-        load_motion(pkl("kp.pkl", {"keypoints3d": np.zeros((5, 17, 3)), "keypoints3d_optim": 0}))
-    with pytest.raises(MotionFormatError, match=r"other.pkl: pickle has keys \['foo'\], expected AIST\+\+"):
-        load_motion(pkl("other.pkl", {"foo": 1}))
-    base = {"smpl_poses": np.zeros((4, 72)), "smpl_trans": np.zeros((4, 3)), "smpl_scaling": np.array([1.0])}
-    with pytest.raises(MotionFormatError, match=r"p1.pkl: smpl_poses has shape \(4, 70\)"):
-        load_motion(pkl("p1.pkl", {**base, "smpl_poses": np.zeros((4, 70))}))
-    with pytest.raises(MotionFormatError, match=r"p2.pkl: smpl_trans has shape \(3, 3\), expected \(4, 3\)"):
-        load_motion(pkl("p2.pkl", {**base, "smpl_trans": np.zeros((3, 3))}))
-    with pytest.raises(MotionFormatError, match=r"p3.pkl: smpl_scaling is \[0.0\], expected one positive"):
-        load_motion(pkl("p3.pkl", {**base, "smpl_scaling": np.array([0.0])}))
-
-
 def test_folder_errors(tmp_path):
     with pytest.raises(DatasetError, match="nowhere: motion folder does not exist"):
-        load_motion_folder(tmp_path / "nowhere")
+        list_motion_files(tmp_path / "nowhere")
     (tmp_path / "empty").mkdir()
     (tmp_path / "empty" / ".hidden.npz").write_bytes(b"")
     with pytest.raises(DatasetError, match="empty: motion folder is empty"):
-        load_motion_folder(tmp_path / "empty")
+        list_motion_files(tmp_path / "empty")
 
 
 # ----------------------------------------------------------------------------- protocol
@@ -609,9 +493,9 @@ def test_evaluate_folders_same_set_has_zero_fid(tmp_path):
     assert abs(result["pred"]["fid_k"]) < 1e-3 and abs(result["pred"]["fid_g"]) < 1e-3
     assert result["pred"]["div_k"] == pytest.approx(result["gt"]["div_k"])
     assert result["pred"]["pfc"] == pytest.approx(result["gt"]["pfc"])
-    table = format_table(result)
-    assert "FID_k" in table and "Ground truth" in table and "Prediction" in table
-    assert table.splitlines()[1].split()[2] == "-"  # no FID in the GT row
+    table = markdown_table([("Prediction", result["pred"])], gt=result["gt"])
+    assert "FID_k" in table and "Ground Truth" in table and "Prediction" in table
+    assert table.splitlines()[2].split("|")[2].strip() == "–"  # no FID in the GT row
 
 
 def test_evaluate_folders_resamples_low_fps_predictions(tmp_path):
@@ -686,13 +570,3 @@ def test_fid_retries_with_jitter_when_sqrtm_is_not_finite(monkeypatch):
     assert len(calls) == 2
     jittered = s + 1e-6 * np.eye(3)
     np.testing.assert_allclose(calls[1], jittered @ jittered, rtol=1e-12)
-
-
-def test_format_table_keeps_large_values_apart():
-    result = {"gt": {"div_k": 10.5, "div_g": 7.0, "pfc": 0.3, "bas": 0.24},
-              "pred": {"fid_k": 1925.6342946068439, "fid_g": 768334336.0, "div_k": 1.5, "div_g": 2.1,
-                       "bas": 0.25, "pfc": float("inf")}}
-    header, gt_row, pred_row = format_table(result).splitlines()
-    assert pred_row.split() == ["Prediction", "1925.63", "768334336.00", "1.50", "2.10", "0.2500", "inf"]
-    assert gt_row.split() == ["Ground", "truth", "-", "-", "10.50", "7.00", "0.2400", "0.3000"]
-    assert header.split() == ["FID_k", "FID_g", "Div_k", "Div_g", "BAS", "PFC"]

@@ -33,8 +33,9 @@ def test_table_and_json(tmp_path, capsys):
     code, out, err = run(capsys, "--gt", str(gt), "--pred", str(pred), "--max-seconds", "1")
     assert code == 0, err
     lines = out.strip().splitlines()
-    assert lines[0].split() == ["FID_k", "FID_g", "Div_k", "Div_g", "BAS", "PFC"]
-    assert lines[1].startswith("Ground truth") and lines[2].startswith("Prediction")
+    assert [c.split()[0] for c in lines[0].strip("|").split("|")] == [
+        "Method", "FID_k", "FID_g", "MD_k", "MD_g", "BAS", "PFC"]
+    assert lines[2].startswith("| Ground Truth |") and lines[3].startswith("| Prediction |")
 
     code, out, err = run(capsys, "--gt", str(gt), "--pred", str(pred), "--max-seconds", "1", "--json")
     assert code == 0, err
@@ -44,7 +45,7 @@ def test_table_and_json(tmp_path, capsys):
     assert set(data["gt"]) == {"div_k", "div_g", "pfc"}
     assert data["pred"]["fid_k"] > 0 and data["gt"]["div_k"] > 0
     # the table shows the same numbers
-    assert f"{data['pred']['fid_k']:.2f}" in lines[2]
+    assert f"{data['pred']['fid_k']:.2f}" in lines[3]
 
 
 def test_json_with_music_has_bas(tmp_path, capsys):

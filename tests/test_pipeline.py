@@ -189,7 +189,7 @@ def _moving_poses(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_seed_from_aist_pkl_matches_its_60fps_frames(tmp_path):
-    from danceanyway.export.smpl_pkl import write_aist_pkl
+    from danceanyway.motion.formats.pkl import write_aist_pkl
     from danceanyway.seeds import load_seed
 
     poses, root = _moving_poses(150)
@@ -203,8 +203,8 @@ def test_seed_from_aist_pkl_matches_its_60fps_frames(tmp_path):
 
 
 def test_seed_from_bvh_and_npz_round_trip(tmp_path):
-    from danceanyway.export.bvh import write_bvh
-    from danceanyway.export.npz import write_npz
+    from danceanyway.motion.formats.bvh import write_bvh
+    from danceanyway.motion.formats.npz import write_npz
     from danceanyway.seeds import load_seed
 
     poses, root = _moving_poses(70)  # 30 fps -> 23 model frames
@@ -263,7 +263,7 @@ def test_bad_seed_files_name_the_file(tmp_path):
         load_seed(txt, seed_frames=20, model_fps=10)
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"not a zip")
-    with pytest.raises(MotionFormatError, match="junk.npz: not a readable .npz"):
+    with pytest.raises(MotionFormatError, match="junk.npz: cannot read npz"):
         load_seed(junk, seed_frames=20, model_fps=10)
     bvh = tmp_path / "broken.bvh"
     bvh.write_text("HIERARCHY\nROOT hips\n{")
@@ -271,7 +271,7 @@ def test_bad_seed_files_name_the_file(tmp_path):
         load_seed(bvh, seed_frames=20, model_fps=10)
     from danceanyway.seeds import seed_from_joints
 
-    with pytest.raises(MotionFormatError, match="x: motion contains NaN"):
+    with pytest.raises(MotionFormatError, match="x: joint positions contain NaN"):
         seed_from_joints(np.full((3, 24, 3), np.nan), fps=10, seed_frames=20, model_fps=10, source="x")
 
 
@@ -280,7 +280,7 @@ def test_bad_seed_files_name_the_file(tmp_path):
 
 
 def test_npz_layout_round_trip_and_errors(tmp_path):
-    from danceanyway.export.npz import read_npz, write_npz
+    from danceanyway.motion.formats.npz import read_npz, write_npz
 
     meta = {"fps": 30, "model_fps": 10, "duration": 0.2, "checkpoint_sha256": "ab", "seed": 3,
             "package_version": "0.1.0", "music": "song.wav"}
@@ -396,8 +396,8 @@ def test_silent_music_dances_on_a_grid_with_a_warning(tmp_path, loaded):
 def test_saved_files_reproduce_the_joints(tmp_path, short30):
     import pickle
 
-    from danceanyway.export.bvh import bvh_forward_kinematics, read_bvh
-    from danceanyway.export.npz import read_npz
+    from danceanyway.motion.formats.bvh import bvh_forward_kinematics, read_bvh
+    from danceanyway.motion.formats.npz import read_npz
     from danceanyway.skeleton import JOINT_NAMES
 
     npz = read_npz(short30.save(tmp_path / "d.npz"))

@@ -229,16 +229,6 @@ def test_rigidify_is_idempotent_and_fixes_rigid_input():
     assert np.abs(once[:, [0, 1, 2]] - unit[:, [0, 1, 2]]).max() > 1e-3
 
 
-def test_floor_height():
-    joints = np.zeros((3, 24, 3))
-    joints[1, 10, 1] = -0.25
-    assert sk.floor_height(joints) == pytest.approx(-0.25)
-    with pytest.raises(MotionFormatError, match="empty motion"):
-        sk.floor_height(np.zeros((0, 24, 3)))
-
-
-# ---------------------------------------------------------------- errors
-
 def test_shape_errors_name_argument_and_shape():
     with pytest.raises(MotionFormatError, match=r"poses: expected shape \(\.\.\., 24, 3\), got \(2, 23, 3\)"):
         sk.forward_kinematics(np.zeros((2, 23, 3)), np.zeros((2, 3)))

@@ -279,7 +279,7 @@ def test_the_aist_reader_loads_the_synthetic_dataset_unchanged(dataset):
         raw = _load(dataset, seq)
         motion = reader.load_motion(seq)
         assert motion.fps == 60 and motion.n_frames == SECONDS * 60
-        np.testing.assert_allclose(motion.poses.reshape(-1, 72), raw["smpl_poses"], atol=1e-6)
+        np.testing.assert_allclose(motion.rotations.reshape(-1, 72), raw["smpl_poses"], atol=1e-6)
         np.testing.assert_allclose(motion.trans, raw["smpl_trans"] / raw["smpl_scaling"][0], rtol=1e-6)
         assert reader.music_path(seq).is_file()
         # model-rate bones rebuild the SMPL-model joints exactly (rest lengths, floor at y = 0)

@@ -39,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..protocol import REPORT_JSON, evaluate_checkpoint, markdown_table
+    from ..metrics import markdown_table
+    from ..protocol import REPORT_JSON, evaluate_checkpoint
 
     report = evaluate_checkpoint(
         aist_dir=args.aist, music_dir=args.music, dwm_dir=args.dwm, checkpoint=args.checkpoint,

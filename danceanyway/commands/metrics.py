@@ -28,7 +28,7 @@ def _finite_or_none(value: float | None) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..metrics.evaluate import evaluate_folders, format_table
+    from ..metrics.evaluate import evaluate_folders, markdown_table
 
     max_seconds = None if args.max_seconds == 0 else args.max_seconds
     result = evaluate_folders(
@@ -39,5 +39,5 @@ def run(args: argparse.Namespace) -> int:
         clean = {row: {k: _finite_or_none(v) for k, v in values.items()} for row, values in result.items()}
         print(json.dumps({"pred": clean["pred"], "gt": clean["gt"]}, indent=2))
     else:
-        print(format_table(result))
+        print(markdown_table([("Prediction", result["pred"])], gt=result["gt"]))
     return 0

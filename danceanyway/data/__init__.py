@@ -8,19 +8,16 @@ from .aist import (
     GENRES,
     SPLITS,
     AistDataset,
-    Motion,
     SequenceName,
     downsample_motion,
-    load_motion,
     motion_to_bones,
     parse_sequence_name,
-    tempo_from_music_id,
 )
 from .cache import PrepareReport, load_entry, prepare_cache, read_cache_index
 
 __all__ = [
-    "AIST_FPS", "GENRES", "SPLITS", "AistDataset", "Motion", "SequenceName", "downsample_motion",
-    "load_motion", "motion_to_bones", "parse_sequence_name", "tempo_from_music_id",
+    "AIST_FPS", "GENRES", "SPLITS", "AistDataset", "SequenceName", "downsample_motion",
+    "motion_to_bones", "parse_sequence_name",
     "PrepareReport", "load_entry", "prepare_cache", "read_cache_index",
     "ClipDataset", "count_clips", "split_sequences",
 ]

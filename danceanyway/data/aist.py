@@ -13,19 +13,20 @@ Shape legend: n frames, j = 24 joints, k = 23 bones.
 
 from __future__ import annotations
 
+import dataclasses
 import os
-import pickle
 import re
-import warnings
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import DatasetError, MotionFormatError
+from ..errors import DatasetError
+from ..motion import SMPL_FPS, Motion
+from ..motion.formats.pkl import read_aist
+from ..skeleton import joints_to_bones
 
-AIST_FPS = 60
+AIST_FPS = SMPL_FPS
 SPLITS: tuple[str, ...] = ("train", "val", "test")
 SPLIT_FILES: dict[str, str] = {s: f"crossmodal_{s}.txt" for s in SPLITS}
 MUSIC_EXTENSIONS: tuple[str, ...] = (".wav", ".mp3", ".flac", ".ogg")
@@ -39,7 +40,6 @@ _NAME_FIELDS = (
     ("genre", r"g[A-Z]{2}"), ("situation", r"s[A-Z]{2}"), ("camera", r"c(All|\d{2})"),
     ("dancer", r"d\d{2}"), ("music_id", r"m[A-Z]{2}\d"), ("choreo", r"ch\d{2}"),
 )
-_MUSIC_ID = re.compile(r"m([A-Z]{2})(\d)")
 
 
 class SequenceName(NamedTuple):
@@ -75,157 +75,8 @@ def parse_sequence_name(name: str) -> SequenceName:
     return SequenceName(*parts)
 
 
-def tempo_from_music_id(music_id: str) -> float:
-    """Nominal tempo (BPM) of an AIST music id: ``mHO<d>`` → 110 + 5d, others → 80 + 10d."""
-    match = _MUSIC_ID.fullmatch(music_id)
-    if match is None:
-        raise DatasetError(f"music id {music_id!r}: expected m<GENRE><digit>, e.g. mBR0")
-    genre, digit = match.group(1), int(match.group(2))
-    return float(110 + 5 * digit) if genre == "HO" else float(80 + 10 * digit)
-
-
 # --------------------------------------------------------------------------------------------
-# Motion files
-
-
-@dataclass(frozen=True)
-class Motion:
-    """One AIST++ motion at its capture rate.
-
-    Attributes
-    ----------
-    poses : np.ndarray [shape=(n, 24, 3), float64]
-        Local axis-angle rotation of every SMPL joint (joint 0 is the global orientation).
-    trans : np.ndarray [shape=(n, 3), float64]
-        Root translation in metres (``smpl_trans / smpl_scaling``), without SMPL's J0.
-    scaling : float
-        The fitted ``smpl_scaling`` the stored translation was divided by.
-    fps : int
-        Frame rate (60 for AIST++).
-    """
-
-    poses: np.ndarray
-    trans: np.ndarray
-    scaling: float
-    fps: int = AIST_FPS
-
-    @property
-    def n_frames(self) -> int:
-        return int(self.poses.shape[0])
-
-
-class _NumpyUnpickler(pickle.Unpickler):
-    """Unpickler that only builds numpy arrays and scalars.
-
-    Motion pickles come from a download; refusing every other global means a tampered file
-    cannot run code, and a pickle of some other object fails with a clear error.
-    """
-
-    _ALLOWED = {
-        ("numpy", "ndarray"), ("numpy", "dtype"), ("_codecs", "encode"),
-        ("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct"),
-        ("numpy.core.multiarray", "scalar"), ("numpy._core.multiarray", "scalar"),
-        ("numpy.core.numeric", "_frombuffer"), ("numpy._core.numeric", "_frombuffer"),
-    }
-
-    def find_class(self, module: str, name: str) -> Any:
-        if (module, name) in self._ALLOWED or module == "numpy.dtypes":
-            with warnings.catch_warnings():
-                # numpy 2 reads numpy 1 pickles through the deprecated numpy.core alias.
-                warnings.simplefilter("ignore", DeprecationWarning)
-                return super().find_class(module, name)
-        raise pickle.UnpicklingError(f"refusing to load {module}.{name}")
-
-
-def _read_pickle(path: Path) -> Any:
-    try:
-        with open(path, "rb") as fh:
-            return _NumpyUnpickler(fh, encoding="latin1").load()
-    except FileNotFoundError:
-        raise MotionFormatError(f"{path}: motion file not found") from None
-    except IsADirectoryError:
-        raise MotionFormatError(f"{path}: is a directory, expected a motion .pkl file") from None
-    except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError,
-            ImportError, IndexError, KeyError, MemoryError) as exc:
-        raise MotionFormatError(
-            f"{path}: not a readable AIST++ motion pickle (truncated or corrupt: {exc})"
-        ) from None
-
-
-def _as_array(path: Path, key: str, value: Any) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise MotionFormatError(
-            f"{path}: {key} must be numeric, got {type(value).__name__}"
-        ) from None
-    if not np.all(np.isfinite(arr)):
-        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
-        raise MotionFormatError(f"{path}: {key} has {bad} non-finite values (NaN or inf)")
-    return arr
-
-
-def load_motion(path: str | os.PathLike) -> Motion:
-    """Read an AIST++ ``motions/<seq>.pkl``.
-
-    Parameters
-    ----------
-    path : str or PathLike
-        The pickle, holding ``smpl_poses`` [shape=(n, 72) or (n, 24, 3)], ``smpl_trans``
-        [shape=(n, 3)] and ``smpl_scaling`` [shape=(1,)] (``smpl_loss`` is ignored).
-
-    Returns
-    -------
-    Motion
-        ``poses`` (n, 24, 3) float64, ``trans`` (n, 3) in metres, ``scaling``, ``fps=60``.
-
-    Raises
-    ------
-    MotionFormatError
-        Naming the file, for a missing or corrupt file, a keypoints3d file, missing keys, wrong
-        shapes, mismatched frame counts, non-finite values or a non-positive scaling.
-    """
-    path = Path(path)
-    data = _read_pickle(path)
-    if not isinstance(data, dict):
-        raise MotionFormatError(
-            f"{path}: expected a dict with smpl_poses, smpl_trans, smpl_scaling, "
-            f"got {type(data).__name__}"
-        )
-    required = ("smpl_poses", "smpl_trans", "smpl_scaling")
-    missing = [k for k in required if k not in data]
-    if missing:
-        if "keypoints3d" in data or "keypoints3d_optim" in data:
-            raise MotionFormatError(
-                f"{path}: this is an AIST++ keypoints3d file, not a motion file "
-                f"(expected smpl_poses, smpl_trans, smpl_scaling)"
-            )
-        raise MotionFormatError(
-            f"{path}: missing keys {missing}; an AIST++ motion file has "
-            f"smpl_poses, smpl_trans, smpl_scaling (found {sorted(map(str, data))})"
-        )
-    poses = _as_array(path, "smpl_poses", data["smpl_poses"])
-    trans = _as_array(path, "smpl_trans", data["smpl_trans"])
-    scaling = _as_array(path, "smpl_scaling", data["smpl_scaling"]).reshape(-1)
-
-    if poses.ndim == 2 and poses.shape[1] == 72:
-        poses = poses.reshape(-1, 24, 3)
-    if poses.ndim != 3 or poses.shape[1:] != (24, 3) or poses.shape[0] == 0:
-        raise MotionFormatError(
-            f"{path}: smpl_poses has shape {poses.shape}, "
-            f"expected (n, 72) or (n, 24, 3) with n >= 1"
-        )
-    if trans.shape != (poses.shape[0], 3):
-        raise MotionFormatError(
-            f"{path}: smpl_trans has shape {trans.shape}, expected ({poses.shape[0]}, 3) "
-            f"to match smpl_poses' {poses.shape[0]} frames"
-        )
-    if scaling.size != 1 or not scaling[0] > 0:
-        raise MotionFormatError(
-            f"{path}: smpl_scaling is {scaling.tolist()}, expected one positive number"
-        )
-    s = float(scaling[0])
-    return Motion(poses=poses, trans=trans / s, scaling=s, fps=AIST_FPS)
+# Motion files (read by the motion layer: danceanyway.motion.formats.pkl)
 
 
 def downsample_motion(motion: Motion, *, fps: int) -> Motion:
@@ -235,13 +86,13 @@ def downsample_motion(motion: Motion, *, fps: int) -> Motion:
     audio frame i (centred at i * hop / sample_rate = i / fps) describes. Picking frames keeps
     every pose a real, rigid SMPL pose; averaging would blur rotations and shrink bones.
     """
-    if fps <= 0 or motion.fps % fps != 0:
+    if fps <= 0 or int(motion.fps) % fps != 0:
         raise DatasetError(
             f"fps={fps}: the motion's {motion.fps} fps must be an integer multiple of it"
         )
-    step = motion.fps // fps
-    return Motion(poses=motion.poses[::step], trans=motion.trans[::step],
-                  scaling=motion.scaling, fps=fps)
+    step = int(motion.fps) // fps
+    return dataclasses.replace(motion, rotations=motion.rotations[::step], trans=motion.trans[::step],
+                               fps=fps)
 
 
 def motion_to_bones(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
@@ -255,10 +106,7 @@ def motion_to_bones(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     bones : np.ndarray [shape=(n, 23, 3), float64]
     root : np.ndarray [shape=(n, 3), float64], metres
     """
-    from ..skeleton import forward_kinematics, joints_to_bones
-
-    joints = forward_kinematics(motion.poses, motion.trans, add_j0=True)
-    return joints_to_bones(joints)
+    return joints_to_bones(motion.joints)
 
 
 # --------------------------------------------------------------------------------------------
@@ -357,7 +205,8 @@ class AistDataset:
         return self.motion_dir / f"{seq}.pkl"
 
     def load_motion(self, seq: str) -> Motion:
-        return load_motion(self.motion_path(seq))
+        """The sequence's motion pickle: rotations, trans (metres, no J0), 60 fps."""
+        return read_aist(self.motion_path(seq))
 
     def music_id(self, seq: str) -> str:
         return parse_sequence_name(seq).music_id

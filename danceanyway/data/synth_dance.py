@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -541,7 +540,3 @@ def generate_dance(*, beat_times: np.ndarray, n_frames: int, genre: str, rng: np
     pelvis = np.stack([xz[:, 0], height + air, xz[:, 1]], axis=1)
     return SynthDance(poses=poses, pelvis=pelvis, fps=fps, genre=genre, moves=moves)
 
-
-def describe_vocabulary() -> dict[str, Any]:
-    """Move names, their length in beats and energy, for documentation and tests."""
-    return {name: {"beats": m.beats, "energy": m.energy, "keys": len(m.keys)} for name, m in MOVES.items()}

@@ -24,15 +24,16 @@ from scipy.ndimage import gaussian_filter
 from scipy.signal import argrelextrema
 
 from ..errors import AudioError, MotionFormatError
-from .motion_io import check_fps, check_joints
+from ..io import atomic_path
+from ..motion import SMPL_FPS, check_fps, check_joints
 
-REFERENCE_FPS = 60.0
+REFERENCE_FPS = SMPL_FPS
 SMOOTH_SIGMA = 5.0  # frames at 60 fps
 BEAT_TOLERANCE = 3.0  # frames at 60 fps
 HOP_LENGTH = 512
 
 
-def motion_velocity(joints: np.ndarray, *, fps: float = 60.0) -> np.ndarray:
+def motion_velocity(joints: np.ndarray, *, fps: float = SMPL_FPS) -> np.ndarray:
     """Smoothed kinetic velocity of a motion, the curve whose minima are motion beats.
 
     Parameters
@@ -52,7 +53,7 @@ def motion_velocity(joints: np.ndarray, *, fps: float = 60.0) -> np.ndarray:
     return gaussian_filter(vel, SMOOTH_SIGMA * fps / REFERENCE_FPS)
 
 
-def motion_beats(joints: np.ndarray, *, fps: float = 60.0) -> np.ndarray:
+def motion_beats(joints: np.ndarray, *, fps: float = SMPL_FPS) -> np.ndarray:
     """Frames of the strict local minima of :func:`motion_velocity`.
 
     Returns
@@ -71,7 +72,7 @@ def _check_beats(music_beats: np.ndarray) -> np.ndarray:
     return beats.astype(np.float64)
 
 
-def beat_alignment_score(joints: np.ndarray, music_beats: np.ndarray, *, fps: float = 60.0) -> float:
+def beat_alignment_score(joints: np.ndarray, music_beats: np.ndarray, *, fps: float = SMPL_FPS) -> float:
     """BAS of one motion against its music beats.
 
     Parameters
@@ -103,7 +104,7 @@ def beat_alignment_score(joints: np.ndarray, music_beats: np.ndarray, *, fps: fl
     return float(np.exp(-(d ** 2) / (2.0 * tol ** 2)).mean())
 
 
-def music_beats_from_audio(path: str | os.PathLike, *, fps: float = 60.0) -> np.ndarray:
+def music_beats_from_audio(path: str | os.PathLike, *, fps: float = SMPL_FPS) -> np.ndarray:
     """Music beat frames of an audio file by the Bailando/AIST++ recipe.
 
     Parameters
@@ -134,3 +135,58 @@ def music_beats_from_audio(path: str | os.PathLike, *, fps: float = 60.0) -> np.
     env = librosa.onset.onset_strength(y=percussive, sr=sr, aggregate=np.median, hop_length=HOP_LENGTH)
     _, beats = librosa.beat.beat_track(onset_envelope=env, sr=sr, hop_length=HOP_LENGTH)
     return np.unique(np.asarray(beats, dtype=np.int64))
+
+
+def plot_beat_alignment(
+    path: str | os.PathLike,
+    *,
+    gt_joints: np.ndarray,
+    pred_joints: np.ndarray,
+    music_beats: np.ndarray,
+    fps: float = SMPL_FPS,
+) -> Path:
+    """The paper's Fig. 4: kinetic velocity over time, GT vs generated, music beats marked.
+
+    Plots the smoothed velocity BAS uses (metres per second), one panel per motion, with the
+    music beats as vertical lines and the motion beats (velocity minima) as dots. Written
+    atomically as a PNG.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Output PNG.
+    gt_joints, pred_joints : np.ndarray [shape=(T, J, 3)]
+        Whole motions at ``fps`` (lengths may differ).
+    music_beats : np.ndarray [shape=(nb,)]
+        Music beat frames at ``fps``.
+    fps : float
+
+    Returns
+    -------
+    Path
+    """
+    from matplotlib.figure import Figure  # plotting only here: `import danceanyway.metrics` stays light
+
+    fps = check_fps(fps)
+    beats = np.asarray(music_beats, dtype=np.float64).reshape(-1)
+    fig = Figure(figsize=(10, 4.5), dpi=120)
+    axes = fig.subplots(2, 1, sharex=True)
+    for ax, (label, joints, color) in zip(
+        axes, (("Ground truth", gt_joints, "tab:blue"), ("Generated", pred_joints, "tab:orange"))
+    ):
+        joints = check_joints(joints, name=label.lower(), min_frames=2, num_joints=None)
+        vel = motion_velocity(joints, fps=fps) * fps
+        t = np.arange(vel.size) / fps
+        for b in beats[beats < vel.size]:
+            ax.axvline(b / fps, color="0.6", lw=0.8, ls="--")
+        mb = motion_beats(joints, fps=fps)
+        ax.plot(t, vel, color=color, lw=1.4, label=label)
+        ax.plot(mb / fps, vel[mb], "o", color=color, ms=3)
+        ax.set_ylabel("velocity (m/s)")
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time (s)  -  dashed: music beats, dots: motion beats")
+    fig.suptitle("Beat alignment: kinetic velocity")
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png")
+    return Path(path)

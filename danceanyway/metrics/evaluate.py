@@ -1,13 +1,17 @@
-"""The evaluation protocol of published tables (Bailando/EDGE), over folders of motions.
+"""The evaluation protocol of published tables (Bailando/EDGE): read, score per motion, aggregate.
 
-1. read every motion of both folders (:mod:`~danceanyway.metrics.motion_io`) and bring it to
-   60 fps, the rate every metric is defined at (the paper generates at 10 fps);
-2. FID and diversity: kinetic and geometric features of the first ``max_seconds`` (20 s = 1200
-   frames) of each motion, GT and generated alike, after subtracting the first frame's root
-   position (x, y and z) from every joint of every frame; both sets z-normalised with the GT
-   statistics only;
-3. BAS: the whole motion as stored, against the beats of its music (optional);
-4. PFC: the whole motion, brought to 30 fps by keeping every other frame.
+One driver serves both front ends: ``danceanyway metrics`` over folders of motions
+(:func:`evaluate_folders`) and ``danceanyway evaluate`` over a checkpoint's dances
+(:mod:`danceanyway.protocol`). Its steps:
+
+1. read every motion (:func:`danceanyway.motion.read_motion`) and bring it to 60 fps, the rate
+   every metric is defined at (the paper generates at 10 fps);
+2. score each motion (:func:`motion_scores`): kinetic and geometric features of its first
+   ``max_seconds`` (20 s = 1,200 frames) after subtracting the first frame's root position from
+   every joint; BAS of the whole motion against the beats of its music; PFC of the whole motion;
+3. aggregate (:func:`aggregate_scores`): FID and diversity with both feature sets z-normalised
+   with the ground-truth statistics only, means of BAS and PFC;
+4. one table (:func:`markdown_table`).
 
 Shape legend: T frames, 24 joints.
 """
@@ -17,26 +21,40 @@ from __future__ import annotations
 import math
 import os
 import re
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 from tqdm import tqdm
 
 from ..errors import ConfigError, DatasetError, MotionFormatError
-from ..io import atomic_path
-from .beat import beat_alignment_score, motion_beats, motion_velocity, music_beats_from_audio
+from ..motion import SMPL_FPS, check_fps, check_joints, read_motion, readable_suffixes, resample_joints
+from .beat import beat_alignment_score, music_beats_from_audio
 from .geometric import geometric_features
 from .kinetic import kinetic_features
-from .motion_io import Motion, check_fps, check_joints, list_motion_files, load_motion, resample_joints
 from .pfc import pfc
 from .stats import diversity, fid, normalize
 
-PROTOCOL_FPS = 60.0
+PROTOCOL_FPS = SMPL_FPS
 MUSIC_SUFFIXES: tuple[str, ...] = (".wav", ".mp3", ".flac", ".ogg")
+# When a folder holds several files of one name (``generate --format npz,pkl``), the one read is
+# the first suffix of this list: the npz holds the dance's own output-rate joints.
+SUFFIX_PREFERENCE: tuple[str, ...] = (".npz", ".pkl", ".bvh")
 # AIST++ sequence name: genre_situation_camera_dancer_music_choreography
 _AISTPP_NAME = re.compile(r"^g[A-Z]{2}_s[A-Z]{2}_c[^_]+_d\d+_(m[A-Z]{2}\d)_ch\d+")
 
+# Table 1 columns: (title, key, arrow, digits). The arrow says which way is better; "→" means
+# closer to the ground-truth row is better (diversity).
+COLUMNS: tuple[tuple[str, str, str, int], ...] = (
+    ("FID_k", "fid_k", "↓", 2), ("FID_g", "fid_g", "↓", 2), ("MD_k", "div_k", "→", 2),
+    ("MD_g", "div_g", "→", 2), ("BAS", "bas", "↑", 4), ("PFC", "pfc", "↓", 4),
+)
+PRED_KEYS: tuple[str, ...] = ("fid_k", "fid_g", "div_k", "div_g", "bas", "pfc")
+GT_KEYS: tuple[str, ...] = ("div_k", "div_g", "bas", "pfc")
+
+
+# ----------------------------------------------------------------------------- per motion
 
 def root_zeroed(joints: np.ndarray) -> np.ndarray:
     """Subtract the first frame's root (pelvis) position from every joint of every frame.
@@ -78,6 +96,164 @@ def protocol_features(
     return kinetic_features(joints, fps=fps), geometric_features(joints, fps=fps)
 
 
+@dataclass(frozen=True)
+class MotionScores:
+    """What Table 1 needs from one motion; the set-level numbers are built from these.
+
+    Attributes
+    ----------
+    name : str
+    kinetic : np.ndarray [shape=(72,)] kinetic features of the root-zeroed FID window.
+    geometric : np.ndarray [shape=(32,)] geometric features of the same window.
+    bas : float
+        Beat alignment of the whole motion; NaN when it has no music or no music beat inside it.
+    pfc : float
+        Physical foot contact of the whole motion (x 10000).
+    frames : int
+        Length of the motion at 60 fps.
+    """
+
+    name: str
+    kinetic: np.ndarray
+    geometric: np.ndarray
+    bas: float
+    pfc: float
+    frames: int
+
+
+def motion_scores(name: str, joints: np.ndarray, *, music_beats: np.ndarray | None,
+                  max_seconds: float | None = 20.0, label: str | None = None) -> MotionScores:
+    """Score one motion by the protocol (see the module docstring).
+
+    Parameters
+    ----------
+    name : str
+        The motion's name in the report.
+    joints : np.ndarray [shape=(T, 24, 3)]
+        The whole motion at 60 fps, metres, y-up, as stored (not root-zeroed).
+    music_beats : np.ndarray [shape=(nb,)] or None
+        Beat frames of its music at 60 fps (:func:`music_beats_from_audio`); ``None`` leaves
+        BAS undefined (NaN).
+    max_seconds : float or None
+        FID/diversity window from the start; ``None`` uses the whole motion.
+    label : str, optional
+        What an error message names (default ``"motion NAME"``; the file for folders).
+    """
+    try:
+        kin, geo = protocol_features(joints, fps=PROTOCOL_FPS, max_seconds=max_seconds)
+        bas = (float("nan") if music_beats is None
+               else beat_alignment_score(joints, music_beats, fps=PROTOCOL_FPS))
+        foot = pfc(joints, fps=PROTOCOL_FPS)
+    except MotionFormatError as exc:
+        raise MotionFormatError(f"{label or f'motion {name}'}: {exc}") from None
+    return MotionScores(name=name, kinetic=kin, geometric=geo, bas=float(bas), pfc=float(foot),
+                        frames=int(np.shape(joints)[0]))
+
+
+class BeatCache:
+    """Music beats at 60 fps, computed once per song (AIST++ has 60 songs for 1,408 motions).
+
+    ``start`` (seconds) is the song time of the motion's first frame (Dance with Melody); the
+    beats come back relative to it, those before it dropped.
+    """
+
+    def __init__(self) -> None:
+        self._beats: dict[Path, np.ndarray] = {}
+
+    def __call__(self, path: Path, start: float = 0.0) -> np.ndarray:
+        if path not in self._beats:
+            self._beats[path] = music_beats_from_audio(path, fps=PROTOCOL_FPS)
+        beats = self._beats[path] - int(round(start * PROTOCOL_FPS))
+        return beats[beats >= 0]
+
+
+# ----------------------------------------------------------------------------- aggregation
+
+def _mean_or_none(values: Iterable[float]) -> float | None:
+    kept = [v for v in values if not math.isnan(v)]
+    return float(np.mean(kept)) if kept else None
+
+
+def aggregate_scores(gt: Sequence[MotionScores], pred: Sequence[MotionScores]
+                     ) -> dict[str, dict[str, float | None]]:
+    """Table-1 numbers from per-motion scores.
+
+    Both feature sets are z-normalised with the ground-truth statistics only; the GT row's
+    diversity uses the GT features normalised the same way. BAS is the mean over motions with a
+    defined score (``None`` if there is none); PFC the mean over motions.
+
+    Parameters
+    ----------
+    gt, pred : sequence of MotionScores, at least 2 each
+
+    Returns
+    -------
+    dict
+        ``{"pred": {fid_k, fid_g, div_k, div_g, bas, pfc}, "gt": {div_k, div_g, bas, pfc}}``.
+    """
+    for label, scores in (("ground truth", gt), ("generated", pred)):
+        if len(scores) < 2:
+            raise DatasetError(f"{label} set: {len(scores)} motion(s), FID and diversity need at least 2")
+    gt_k, pr_k = normalize(np.stack([s.kinetic for s in gt]), np.stack([s.kinetic for s in pred]))
+    gt_g, pr_g = normalize(np.stack([s.geometric for s in gt]), np.stack([s.geometric for s in pred]))
+    return {
+        "pred": {"fid_k": fid(gt_k, pr_k), "fid_g": fid(gt_g, pr_g),
+                 "div_k": diversity(pr_k), "div_g": diversity(pr_g),
+                 "bas": _mean_or_none(s.bas for s in pred),
+                 "pfc": float(np.mean([s.pfc for s in pred]))},
+        "gt": {"div_k": diversity(gt_k), "div_g": diversity(gt_g),
+               "bas": _mean_or_none(s.bas for s in gt),
+               "pfc": float(np.mean([s.pfc for s in gt]))},
+    }
+
+
+def clean(value: Any) -> float | None:
+    """JSON-safe: NaN/inf -> None, numpy scalars -> float."""
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+# ----------------------------------------------------------------------------- the table
+
+def _cell(value: Any, digits: int) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    if abs(value) >= 1e6:  # e.g. FID_g when a GT feature is constant (std 0 + 1e-10)
+        return f"{value:.3g}"
+    return f"{round(value, digits) + 0.0:.{digits}f}"  # + 0.0 turns -0.0 (round-off) into 0.0
+
+
+def markdown_table(rows: Sequence[tuple[str, Mapping[str, Any]]], *,
+                   gt: Mapping[str, Any] | None = None) -> str:
+    """Table 1 as markdown: an optional ground-truth row first, then one row per model.
+
+    Parameters
+    ----------
+    rows : sequence of (label, values)
+        ``values`` has the keys of a result's ``"pred"`` entry (missing, ``None``, NaN or inf
+        -> "–").
+    gt : mapping, optional
+        A result's ``"gt"`` entry (no FID: it is the reference).
+
+    Returns
+    -------
+    str
+        Columns FID_k↓ FID_g↓ MD_k→ MD_g→ BAS↑ PFC↓ (→: closer to ground truth is better).
+    """
+    header = "| Method | " + " | ".join(f"{t} {a}" for t, _, a, _ in COLUMNS) + " |"
+    rule = "|---|" + "---:|" * len(COLUMNS)
+    body = []
+    all_rows = ([("Ground Truth", gt)] if gt is not None else []) + list(rows)
+    for label, values in all_rows:
+        cells = " | ".join(_cell(values.get(key), digits) for _, key, _, digits in COLUMNS)
+        body.append(f"| {label} | {cells} |")
+    return "\n".join([header, rule, *body])
+
+
+# ----------------------------------------------------------------------------- folders
+
 def music_candidates(name: str, music_dir: str | os.PathLike) -> list[Path]:
     """Audio files that may hold the music of motion ``name``, in the order they are tried.
 
@@ -104,45 +280,43 @@ def find_music(name: str, music_dir: str | os.PathLike) -> Path:
     )
 
 
-def _read_set(folder: Path, *, fps: float, progress: bool, label: str) -> list[Motion]:
-    files = list_motion_files(folder)
-    motions = []
-    for path in tqdm(files, desc=f"reading {label}", disable=not progress, leave=False):
-        m = load_motion(path, fps=fps)
-        joints = resample_joints(m.joints, src_fps=m.fps, dst_fps=PROTOCOL_FPS)
-        motions.append(Motion(name=m.name, path=m.path, joints=joints, fps=PROTOCOL_FPS))
-    if len(motions) < 2:
-        raise DatasetError(
-            f"{folder}: {len(motions)} motion, FID and diversity need at least 2"
-        )
-    return motions
+def list_motion_files(folder: str | os.PathLike) -> list[Path]:
+    """The motion files of ``folder`` (not recursive), one per name, sorted by name.
+
+    Hidden files (names starting with ".", e.g. temporary files of an atomic write) are skipped.
+    A name with several files (``NAME.npz`` and ``NAME.pkl``, as ``generate --format npz,pkl``
+    writes them) counts once: the file of the first suffix in :data:`SUFFIX_PREFERENCE`. A file
+    of any other suffix is read as it is, so an unknown one is reported.
+
+    Raises :class:`DatasetError` if the folder is missing or holds no files.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise DatasetError(f"{folder}: motion folder does not exist")
+    files = sorted(p for p in folder.iterdir() if p.is_file() and not p.name.startswith("."))
+    if not files:
+        raise DatasetError(f"{folder}: motion folder is empty, expected {' or '.join(readable_suffixes())} files")
+    rank = {suffix: i for i, suffix in enumerate(SUFFIX_PREFERENCE)}
+    chosen: dict[str, Path] = {}
+    for path in files:
+        held = chosen.get(path.stem)
+        if held is None or rank.get(path.suffix.lower(), len(rank)) < rank.get(held.suffix.lower(), len(rank)):
+            chosen[path.stem] = path
+    return [chosen[name] for name in sorted(chosen)]
 
 
-def _features(
-    motions: list[Motion], *, max_seconds: float | None, progress: bool, label: str,
-) -> tuple[np.ndarray, np.ndarray]:
-    kin, geo = [], []
-    for m in tqdm(motions, desc=f"features {label}", disable=not progress, leave=False):
-        try:
-            k, g = protocol_features(m.joints, fps=PROTOCOL_FPS, max_seconds=max_seconds)
-        except MotionFormatError as exc:
-            raise MotionFormatError(f"{m.path}: {exc}") from exc
-        kin.append(k)
-        geo.append(g)
-    return np.stack(kin), np.stack(geo)
-
-
-def _bas(
-    motions: list[Motion], music_dir: Path, cache: dict[Path, np.ndarray], *, progress: bool, label: str,
-) -> float | None:
+def _score_folder(folder: Path, *, fps: float, max_seconds: float | None, music_dir: Path | None,
+                  beats: BeatCache, progress: bool, label: str) -> list[MotionScores]:
     scores = []
-    for m in tqdm(motions, desc=f"beats {label}", disable=not progress, leave=False):
-        music = find_music(m.name, music_dir)
-        if music not in cache:
-            cache[music] = music_beats_from_audio(music, fps=PROTOCOL_FPS)
-        scores.append(beat_alignment_score(m.joints, cache[music], fps=PROTOCOL_FPS))
-    scores = [s for s in scores if not math.isnan(s)]
-    return float(np.mean(scores)) if scores else None
+    for path in tqdm(list_motion_files(folder), desc=f"scoring {label}", disable=not progress, leave=False):
+        motion = read_motion(path, fps=fps, min_frames=3)  # the acceleration window needs 3
+        joints = resample_joints(motion.joints, src_fps=motion.fps, dst_fps=PROTOCOL_FPS)
+        music = None if music_dir is None else beats(find_music(motion.name, music_dir))
+        scores.append(motion_scores(motion.name, joints, music_beats=music, max_seconds=max_seconds,
+                                    label=str(path)))
+    if len(scores) < 2:
+        raise DatasetError(f"{folder}: {len(scores)} motion, FID and diversity need at least 2")
+    return scores
 
 
 def evaluate_folders(
@@ -150,7 +324,7 @@ def evaluate_folders(
     pred_dir: str | os.PathLike,
     *,
     music_dir: str | os.PathLike | None = None,
-    fps: float = 60.0,
+    fps: float = PROTOCOL_FPS,
     max_seconds: float | None = 20.0,
     progress: bool = False,
 ) -> dict[str, dict[str, float | None]]:
@@ -159,7 +333,7 @@ def evaluate_folders(
     Parameters
     ----------
     gt_dir, pred_dir : str or PathLike
-        Folders of motion files (npz / AIST++ pkl / EDGE pkl), at least 2 each.
+        Folders of motion files (npz / AIST++ pkl / EDGE pkl / BVH), at least 2 each.
     music_dir : str or PathLike, optional
         Folder of music files; enables BAS. A motion ``NAME`` uses ``NAME.wav`` or, for AIST++
         sequence names, the music id (``..._mBR0_...`` -> ``mBR0.wav``).
@@ -177,114 +351,18 @@ def evaluate_folders(
         "bas", "pfc"}}``; ``"bas"`` only with ``music_dir`` (``None`` if no motion had a music
         beat inside it).
     """
-    gt_dir, pred_dir = Path(gt_dir), Path(pred_dir)
     fps = check_fps(fps)
     if max_seconds is not None and not (max_seconds > 0):
         raise ConfigError(f"max_seconds: {max_seconds!r}, expected a positive number of seconds or None")
     if music_dir is not None and not Path(music_dir).is_dir():
         raise DatasetError(f"{music_dir}: music folder does not exist")
-
-    # 1. read and bring to 60 fps
-    gt = _read_set(gt_dir, fps=fps, progress=progress, label="gt")
-    pred = _read_set(pred_dir, fps=fps, progress=progress, label="pred")
-
-    # 2. FID / diversity on the root-zeroed first max_seconds
-    gt_k, gt_g = _features(gt, max_seconds=max_seconds, progress=progress, label="gt")
-    pr_k, pr_g = _features(pred, max_seconds=max_seconds, progress=progress, label="pred")
-    gt_k, pr_k = normalize(gt_k, pr_k)
-    gt_g, pr_g = normalize(gt_g, pr_g)
-    result: dict[str, dict[str, float | None]] = {
-        "pred": {"fid_k": fid(gt_k, pr_k), "fid_g": fid(gt_g, pr_g),
-                 "div_k": diversity(pr_k), "div_g": diversity(pr_g)},
-        "gt": {"div_k": diversity(gt_k), "div_g": diversity(gt_g)},
-    }
-
-    # 3. BAS on whole motions
-    if music_dir is not None:
-        cache: dict[Path, np.ndarray] = {}
-        result["pred"]["bas"] = _bas(pred, Path(music_dir), cache, progress=progress, label="pred")
-        result["gt"]["bas"] = _bas(gt, Path(music_dir), cache, progress=progress, label="gt")
-
-    # 4. PFC on whole motions
-    for key, motions in (("pred", pred), ("gt", gt)):
-        result[key]["pfc"] = float(np.mean([pfc(m.joints, fps=PROTOCOL_FPS) for m in motions]))
+    music = None if music_dir is None else Path(music_dir)
+    beats = BeatCache()
+    gt, pred = (_score_folder(Path(folder), fps=fps, max_seconds=max_seconds, music_dir=music,
+                              beats=beats, progress=progress, label=label)
+                for folder, label in ((gt_dir, "gt"), (pred_dir, "pred")))
+    result = aggregate_scores(gt, pred)
+    if music is None:
+        for row in result.values():
+            del row["bas"]
     return result
-
-
-def _cell(value: Any, digits: int) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "-"
-    return f"{round(value, digits) + 0.0:.{digits}f}"  # + 0.0 turns -0.0 (round-off) into 0.0
-
-
-def format_table(result: dict[str, dict[str, float | None]]) -> str:
-    """Table-1 style text for the output of :func:`evaluate_folders`.
-
-    Columns FID_k FID_g Div_k Div_g BAS PFC; the GT row has no FID (it is the reference).
-    """
-    columns = (("FID_k", "fid_k", 2), ("FID_g", "fid_g", 2), ("Div_k", "div_k", 2),
-               ("Div_g", "div_g", 2), ("BAS", "bas", 4), ("PFC", "pfc", 4))
-    rows = [("Ground truth", result.get("gt", {})), ("Prediction", result.get("pred", {}))]
-    cells = [[_cell(values.get(key), digits) for _, key, digits in columns] for _, values in rows]
-    # columns as wide as their widest cell, two spaces apart, so large values never merge
-    widths = [max(len(title), *(len(row[i]) for row in cells)) for i, (title, _, _) in enumerate(columns)]
-    name_width = max(len(name) for name, _ in rows)
-    lines = [" " * name_width + "".join(f"  {t:>{w}}" for (t, _, _), w in zip(columns, widths))]
-    for (name, _), row in zip(rows, cells):
-        lines.append(f"{name:<{name_width}}" + "".join(f"  {c:>{w}}" for c, w in zip(row, widths)))
-    return "\n".join(lines)
-
-
-def plot_beat_alignment(
-    path: str | os.PathLike,
-    *,
-    gt_joints: np.ndarray,
-    pred_joints: np.ndarray,
-    music_beats: np.ndarray,
-    fps: float = 60.0,
-) -> Path:
-    """The paper's Fig. 4: kinetic velocity over time, GT vs generated, music beats marked.
-
-    Plots the smoothed velocity BAS uses (metres per second), one panel per motion, with the
-    music beats as vertical lines and the motion beats (velocity minima) as dots. Written
-    atomically as a PNG.
-
-    Parameters
-    ----------
-    path : str or PathLike
-        Output PNG.
-    gt_joints, pred_joints : np.ndarray [shape=(T, J, 3)]
-        Whole motions at ``fps`` (lengths may differ).
-    music_beats : np.ndarray [shape=(nb,)]
-        Music beat frames at ``fps``.
-    fps : float
-
-    Returns
-    -------
-    Path
-    """
-    from matplotlib.figure import Figure  # plotting is optional; keep the import local
-
-    fps = check_fps(fps)
-    beats = np.asarray(music_beats, dtype=np.float64).reshape(-1)
-    fig = Figure(figsize=(10, 4.5), dpi=120)
-    axes = fig.subplots(2, 1, sharex=True)
-    for ax, (label, joints, color) in zip(
-        axes, (("Ground truth", gt_joints, "tab:blue"), ("Generated", pred_joints, "tab:orange"))
-    ):
-        joints = check_joints(joints, name=label.lower(), min_frames=2, num_joints=None)
-        vel = motion_velocity(joints, fps=fps) * fps
-        t = np.arange(vel.size) / fps
-        for b in beats[beats < vel.size]:
-            ax.axvline(b / fps, color="0.6", lw=0.8, ls="--")
-        mb = motion_beats(joints, fps=fps)
-        ax.plot(t, vel, color=color, lw=1.4, label=label)
-        ax.plot(mb / fps, vel[mb], "o", color=color, ms=3)
-        ax.set_ylabel("velocity (m/s)")
-        ax.legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("time (s)  -  dashed: music beats, dots: motion beats")
-    fig.suptitle("Beat alignment: kinetic velocity")
-    fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, format="png")
-    return Path(path)

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..skeleton import HIP_WIDTH, HUMERUS_LENGTH, JOINT_INDEX, SHOULDER_WIDTH
-from .motion_io import check_fps, check_joints
+from ..motion import SMPL_FPS, check_fps, check_joints
 
 # the reference's velocity frame time, independent of the motion's frame rate
 GEOMETRIC_DT = 1.0 / 120.0
@@ -182,7 +182,7 @@ def geometric_frame_features(joints: np.ndarray) -> np.ndarray:
     return np.stack(cols, axis=-1)
 
 
-def geometric_features(joints: np.ndarray, *, fps: float = 60.0) -> np.ndarray:
+def geometric_features(joints: np.ndarray, *, fps: float = SMPL_FPS) -> np.ndarray:
     """Geometric feature vector of one motion: each boolean's mean over frames 1..T-1.
 
     Parameters

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .motion_io import check_fps, check_joints, up_axis
+from ..motion import SMPL_FPS, check_fps, check_joints, up_axis
 
 SLIDING_WINDOW = 2
 
@@ -45,7 +45,7 @@ def _window_mean(x: np.ndarray, valid: np.ndarray, frames: np.ndarray, w: int) -
 
 
 def kinetic_features(
-    joints: np.ndarray, *, fps: float = 60.0, up: str = "y", corrected: bool = False,
+    joints: np.ndarray, *, fps: float = SMPL_FPS, up: str = "y", corrected: bool = False,
 ) -> np.ndarray:
     """Kinetic feature vector of one motion.
 

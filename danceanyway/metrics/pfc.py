@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import MotionFormatError
 from ..skeleton import JOINT_INDEX
-from .motion_io import check_fps, check_joints, resample_joints, up_axis
+from ..motion import SMPL_FPS, check_fps, check_joints, resample_joints, up_axis
 
 PFC_FPS = 30.0
 PFC_SCALE = 10000.0
@@ -47,7 +47,7 @@ def to_pfc_rate(joints: np.ndarray, *, fps: float) -> np.ndarray:
     return resample_joints(joints, src_fps=fps, dst_fps=PFC_FPS)
 
 
-def pfc(joints: np.ndarray, *, fps: float = 60.0, up: str = "y") -> float:
+def pfc(joints: np.ndarray, *, fps: float = SMPL_FPS, up: str = "y") -> float:
     """PFC of one motion (the whole motion), x 10000.
 
     Parameters

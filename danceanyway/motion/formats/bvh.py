@@ -1,4 +1,4 @@
-"""BVH export of SMPL-24 motion, and an independent BVH reader for checking it.
+"""The BVH motion format: SMPL-24 motion written for rigs, and an independent reader.
 
 The writer turns local axis-angle rotations into a BVH file a rigged character can be driven
 with (Blender, Unity, Mixamo retargeting). Conventions of the file it writes:
@@ -28,10 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError, MotionFormatError
-from ._checks import check_motion, check_positive
-from ..io import atomic_write_text, check_writable
-from ..skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_matrix
+from ...errors import ConfigError, MotionFormatError
+from ...io import atomic_write_text, check_writable
+from ...skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_matrix
+from ..core import Exportable, Motion, check_positive, check_rotations
+from . import MotionFormat
 
 # Rotation channel order written for every joint (R_local = Rz @ Rx @ Ry).
 ROTATION_CHANNELS: tuple[str, str, str] = ("Zrotation", "Xrotation", "Yrotation")
@@ -114,7 +115,7 @@ def write_bvh(
     path : Path
     """
     path = check_writable(path, overwrite=overwrite)
-    rotations, root = check_motion(rotations, root)
+    rotations, root = check_rotations(rotations, root)
     fps = check_positive(fps, name="fps")
     scale = check_positive(scale, name="scale")
     offsets = np.asarray(offsets, dtype=np.float64)
@@ -421,3 +422,37 @@ def bvh_forward_kinematics(motion: BvhMotion) -> np.ndarray:
             positions[:, j] = positions[:, p] + np.einsum("nij,nj->ni", rotations[:, p], local_t)
             rotations[:, j] = rotations[:, p] @ local_r
     return positions
+
+
+def read(path: Path, fps: float | None) -> Motion:
+    """A BVH with the SMPL-24 joint names -> joint positions in metres at its frame rate.
+
+    The file's unit is inferred from its OFFSETs against the SMPL rest offsets (centimetres
+    in the files this package writes, but metres and inches exist in the wild).
+    """
+    bvh = read_bvh(path)
+    missing = [name for name in JOINT_NAMES if name not in bvh.names]
+    if missing:
+        raise MotionFormatError(
+            f"{path}: BVH lacks SMPL-24 joints {missing[:5]}{'...' if len(missing) > 5 else ''}; "
+            f"expected the joint names written by danceanyway's BVH export"
+        )
+    order = [bvh.names.index(name) for name in JOINT_NAMES]
+    file_len = np.linalg.norm(np.asarray(bvh.offsets, dtype=np.float64)[order[1:]], axis=-1).sum()
+    unit = file_len / np.linalg.norm(REST_OFFSETS[1:], axis=-1).sum()
+    if not (np.isfinite(unit) and unit > 0) or bvh.frames.shape[0] == 0:
+        raise MotionFormatError(f"{path}: BVH has no frames or zero-length OFFSETs")
+    if not (np.isfinite(bvh.frame_time) and bvh.frame_time > 0):
+        raise MotionFormatError(f"{path}: BVH Frame Time {bvh.frame_time!r} is not positive")
+    joints = bvh_forward_kinematics(bvh)[:, order] / unit
+    return Motion(name=path.stem, fps=1.0 / float(bvh.frame_time), positions=joints, path=path)
+
+
+def write(path: Path, dance: Exportable, *, overwrite: bool) -> Path:
+    """A dance as BVH at its output rate (rotations and the pelvis path)."""
+    return write_bvh(path, rotations=dance.rotations, root=dance.joints[:, 0], fps=dance.fps,
+                     overwrite=overwrite)
+
+
+FORMAT = MotionFormat(name="bvh", suffixes=(".bvh",), read=read, write=write,
+                      describe="a .bvh (SMPL-24 joint names)")

@@ -1,6 +1,8 @@
-"""The dance ``.npz`` layout: everything needed to re-render, re-rig or re-score a dance.
+"""The ``.npz`` motion format: this package's dance layout (read and written), and any npz with
+``joints`` (read).
 
-Keys (shape legend: m frames at the output rate, n frames at the model rate, nb beats):
+The dance layout keeps everything needed to re-render, re-rig or re-score a dance. Keys
+(shape legend: m frames at the output rate, n frames at the model rate, nb beats):
 
 ==============  ==================  =====================================================
 ``joints``      (m, 24, 3) float32  joint positions at ``metadata["fps"]``, metres, y-up
@@ -14,6 +16,9 @@ Keys (shape legend: m frames at the output rate, n frames at the model rate, nb 
 ``bones`` are rigid (see ``skeleton.rigidify``), so ``bones_to_joints(bones, root)`` is the
 model-rate dance and its slerp upsampling is ``joints``. Arrays are stored without pickles:
 ``np.load(path)`` works with the default ``allow_pickle=False``.
+
+Other npz files are read if they hold ``joints`` (T, 24, 3) in metres, y up; a scalar ``fps``
+entry, or the ``fps`` of the JSON ``metadata`` entry, gives the rate, else the caller's.
 """
 
 from __future__ import annotations
@@ -25,8 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import MotionFormatError
-from ..io import atomic_path, check_writable
+from ...errors import MotionFormatError
+from ...io import atomic_path, check_writable
+from ..core import Exportable, Motion, check_fps
+from . import MotionFormat
 
 REQUIRED_METADATA = ("fps", "model_fps", "duration", "checkpoint_sha256", "seed",
                      "package_version", "music")
@@ -72,11 +79,10 @@ def read_npz(path: str | os.PathLike) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise MotionFormatError(f"{path}: dance file not found")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            contents = {key: data[key] for key in data.files}
-    except Exception as exc:  # zipfile / numpy raise many types for foreign files
-        raise MotionFormatError(f"{path}: not a readable .npz ({type(exc).__name__})") from None
+    return _dance(_load(path), path)
+
+
+def _dance(contents: dict[str, np.ndarray], path: Path) -> dict[str, Any]:
     missing = [k for k in ("joints", "bones", "root", "beat_times", "metadata") if k not in contents]
     if missing:
         raise MotionFormatError(f"{path}: not a danceanyway dance (missing keys {missing})")
@@ -102,6 +108,65 @@ def _validate(arrays: dict[str, np.ndarray], metadata: dict[str, Any], *, where:
         raise MotionFormatError(f"{where}: bones have shape {bones.shape}; expected (n, 23, 3)")
     if root.shape != (bones.shape[0], 3):
         raise MotionFormatError(f"{where}: root has shape {root.shape}; expected ({bones.shape[0]}, 3)")
+    for key in ("fps", "model_fps"):
+        check_fps(metadata[key], name=f"{where}: metadata {key!r}")
     if arrays["beat_times"].ndim != 1:
         raise MotionFormatError(f"{where}: beat_times has shape {arrays['beat_times'].shape}; expected (nb,)")
     return arrays
+
+
+def read(path: Path, fps: float | None) -> Motion:
+    """Any npz with ``joints`` as a :class:`Motion` at the file's rate (module docstring).
+
+    A dance npz keeps its arrays and metadata in ``Motion.source``.
+    """
+    contents = _load(path)
+    if "joints" not in contents:
+        raise MotionFormatError(f"{path}: npz has keys {sorted(contents)}, expected 'joints' (T, 24, 3)")
+    if all(k in contents for k in ("bones", "root", "beat_times", "metadata")):
+        dance = _dance(contents, path)
+        return Motion(name=path.stem, fps=float(dance["metadata"]["fps"]), positions=dance["joints"],
+                      path=path, source=dance)
+    if "fps" in contents:
+        fps = _scalar_fps(contents["fps"], path)
+    elif "metadata" in contents:
+        meta = _metadata(contents["metadata"], path)
+        if "fps" in meta:
+            fps = _scalar_fps(np.asarray(meta["fps"]), path)
+    if fps is None:
+        raise MotionFormatError(f"{path}: npz stores no frame rate ('fps'); give one (--fps)")
+    return Motion(name=path.stem, fps=fps, positions=contents["joints"], path=path)
+
+
+def write(path: Path, dance: Exportable, *, overwrite: bool) -> Path:
+    """A dance in the layout of the module docstring."""
+    return write_npz(path, joints=dance.joints, bones=dance.bones, root=dance.root,
+                     beat_times=dance.beat_times, metadata=dance.metadata, overwrite=overwrite)
+
+
+def _load(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {key: data[key] for key in data.files}
+    except Exception as exc:  # zipfile / numpy raise many types for foreign files
+        raise MotionFormatError(f"{path}: cannot read npz ({type(exc).__name__}: {exc})") from None
+
+
+def _scalar_fps(value: np.ndarray, path: Path) -> float:
+    if value.size != 1:
+        raise MotionFormatError(f"{path}: 'fps' entry has shape {value.shape}, expected a scalar")
+    return check_fps(value.reshape(()).item(), name=f"{path}: 'fps'")
+
+
+def _metadata(value: np.ndarray, path: Path) -> dict:
+    try:
+        meta = json.loads(str(value.reshape(()).item()))
+    except (ValueError, TypeError):
+        raise MotionFormatError(f"{path}: 'metadata' entry is not a JSON object") from None
+    if not isinstance(meta, dict):
+        raise MotionFormatError(f"{path}: 'metadata' entry is not a JSON object")
+    return meta
+
+
+FORMAT = MotionFormat(name="npz", suffixes=(".npz",), read=read, write=write,
+                      describe="a .npz (danceanyway dance or joints)")

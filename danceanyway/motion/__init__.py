@@ -1,0 +1,130 @@
+"""The motion layer: one :class:`Motion` type, and one reader and one writer for every format.
+
+- :func:`read_motion` takes any source the package reads (a file by its suffix, or a
+  Dance-with-Melody sequence folder) and gives a :class:`Motion` at the source's own rate;
+- :func:`write_motion` writes a dance in the format its suffix names;
+- :func:`motion_bones` gives a motion's rigid bones and pelvis path at any rate.
+
+The formats are the modules of :mod:`danceanyway.motion.formats` (npz, pkl, bvh, mp4, dwm); a new
+one is one new module there. This layer imports numpy, scipy and matplotlib only, never torch,
+so ``danceanyway.metrics`` stays torch-free.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError, MotionFormatError
+from ..skeleton import joints_to_bones
+from ..upsample import resample_motion
+from .core import (
+    SMPL_FPS, Exportable, Motion, check_fps, check_joints, check_positive, check_rotations,
+    resample_joints, up_axis,
+)
+from .formats import MotionFormat, registry
+from .safe_pickle import read_pickle
+
+__all__ = [
+    "SMPL_FPS", "Exportable", "Motion", "MotionFormat", "check_fps", "check_joints", "check_positive",
+    "check_rotations", "describe_sources", "format_for", "motion_bones", "read_motion", "read_pickle",
+    "readable_suffixes", "resample_joints", "up_axis", "writable_formats", "write_motion",
+]
+
+
+def readable_suffixes() -> tuple[str, ...]:
+    """File suffixes :func:`read_motion` reads (``.npz``, ``.pkl``, ``.bvh``)."""
+    return tuple(s for f in registry().values() if f.read is not None for s in f.suffixes)
+
+
+def writable_formats() -> tuple[str, ...]:
+    """Format names :func:`write_motion` writes (``npz``, ``bvh``, ``pkl``, ``mp4``)."""
+    return tuple(f.name for f in registry().values() if f.write is not None)
+
+
+def describe_sources() -> str:
+    """"a Dance-with-Melody sequence folder, an AIST++ motion .pkl, ..." for messages."""
+    phrases = [f.describe for f in registry().values() if f.read is not None]
+    return ", ".join(phrases[:-1]) + " or " + phrases[-1] if len(phrases) > 1 else phrases[0]
+
+
+def format_for(path: str | os.PathLike, *, reading: bool) -> MotionFormat:
+    """The format that reads (or writes) ``path``; MotionFormatError naming it if none does."""
+    path = Path(path)
+    for fmt in registry().values():
+        if (fmt.read if reading else fmt.write) is None:
+            continue
+        if reading and path.is_dir():
+            if fmt.folder is not None and fmt.folder(path):
+                return fmt
+        elif path.suffix.lower() in fmt.suffixes:
+            return fmt
+    if reading and path.is_dir():
+        raise MotionFormatError(f"{path}: a folder, but not a motion source (expected {describe_sources()})")
+    if reading:
+        raise MotionFormatError(f"{path}: unknown motion format {path.suffix!r}; expected {describe_sources()}")
+    raise ConfigError(f"{path}: unknown output format {path.suffix!r}; expected one of "
+                      f"{', '.join('.' + n for n in writable_formats())}")
+
+
+def read_motion(path: str | os.PathLike, *, fps: float | None = None, min_frames: int = 1) -> Motion:
+    """Read any motion source as 24 SMPL joints in metres, y up, at the source's own rate.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        A ``.npz``, ``.pkl`` or ``.bvh`` file, or a Dance-with-Melody sequence folder.
+    fps : float, optional
+        Frame rate of files that do not state their own (an npz without ``fps``, EDGE and
+        Bailando pickles); without it such a file is refused. Formats with a rate keep theirs.
+    min_frames : int
+        The fewest frames the caller can work with.
+
+    Raises
+    ------
+    MotionFormatError
+        One line naming the path: missing, of an unknown kind, malformed, or too short.
+    """
+    path = Path(path)
+    if fps is not None:
+        fps = check_fps(fps)
+    if not path.exists():
+        raise MotionFormatError(f"{path}: motion not found (expected {describe_sources()})")
+    fmt = format_for(path, reading=True)
+    motion = dataclasses.replace(fmt.read(path, fps), kind=fmt.name)
+    check_joints(motion.joints, name=str(path), min_frames=min_frames)
+    check_fps(motion.fps, name=f"{path}: frame rate")
+    return motion
+
+
+def write_motion(path: str | os.PathLike, dance: Exportable, *, overwrite: bool = False) -> Path:
+    """Write ``dance`` in the format of ``path``'s suffix, atomically.
+
+    Raises
+    ------
+    ConfigError
+        For a suffix no format writes.
+    OutputExistsError
+        If ``path`` exists and ``overwrite`` is false.
+    """
+    path = Path(path)
+    format_for(path, reading=False).write(path, dance, overwrite=overwrite)
+    return path
+
+
+def motion_bones(motion: Motion, *, fps: int, floor: str = "constant") -> tuple[np.ndarray, np.ndarray]:
+    """Unit bone directions and pelvis path at ``fps``: ``floor(n * fps / motion.fps)`` frames.
+
+    A format with its own skeleton rules (Dance with Melody: its floor rule ``floor``,
+    ``"constant"`` or ``"track"``) gives them; other sources keep their heights.
+    """
+    fmt = registry().get(motion.kind)
+    if fmt is not None and fmt.bones is not None:
+        return fmt.bones(motion, fps=fps, floor=floor)
+    bones, root = joints_to_bones(motion.joints)
+    frames = max(1, int(math.floor(motion.joints.shape[0] * fps / motion.fps + 1e-9)))
+    return resample_motion(bones, root, src_fps=motion.fps, dst_fps=fps, frames=frames)

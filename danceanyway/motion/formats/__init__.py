@@ -1,0 +1,66 @@
+"""The motion formats: one module each, found by name, so a new format is one new module.
+
+A format module defines ``FORMAT = MotionFormat(...)``: the suffixes it owns (or, for a folder
+source, a ``folder`` test), a ``read(path, fps) -> Motion`` and, if it can be written, a
+``write(path, dance, *, overwrite) -> Path`` taking a generated dance
+(:class:`~danceanyway.motion.core.Exportable`). Every module in this package is imported by
+:func:`registry` and must define one; nothing else needs to change to add a format.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class MotionFormat:
+    """One format's entry in the registry.
+
+    Attributes
+    ----------
+    name : str
+        What ``--format`` calls it (``"npz"``, ``"bvh"``, ...).
+    suffixes : tuple of str
+        File suffixes it owns, lower case with the dot; empty for a folder source.
+    read : callable or None
+        ``read(path, fps) -> Motion``; ``fps`` is the rate for files that store none (``None``:
+        the file must state it).
+    write : callable or None
+        ``write(path, dance, *, overwrite) -> Path``, atomic, refusing an existing file unless
+        ``overwrite``.
+    describe : str
+        One phrase for messages: "a .bvh with the SMPL-24 joint names".
+    folder : callable or None
+        For folder sources: ``folder(path) -> bool``, whether a folder is one of its sources.
+    bones : callable or None
+        ``bones(motion, fps=, floor=) -> (bones, root)`` when the format has its own skeleton
+        rules (Dance with Melody); others are resampled from their joints.
+    """
+
+    name: str
+    suffixes: tuple[str, ...]
+    read: Callable[..., Any] | None
+    write: Callable[..., Any] | None
+    describe: str
+    folder: Callable[[Path], bool] | None = None
+    bones: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
+
+
+@lru_cache(maxsize=1)
+def registry() -> dict[str, MotionFormat]:
+    """Every format of this package, by name, in module-name order."""
+    formats: dict[str, MotionFormat] = {}
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        fmt = getattr(module, "FORMAT", None)
+        if not isinstance(fmt, MotionFormat):
+            raise TypeError(f"{module.__name__}: a motion format module must define FORMAT = MotionFormat(...)")
+        formats[fmt.name] = fmt
+    return formats

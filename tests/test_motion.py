@@ -1,0 +1,205 @@
+"""The motion layer: one Motion type, the shared checks, and read_motion over every format."""
+
+from __future__ import annotations
+
+import os
+import pickle
+
+import numpy as np
+import pytest
+
+from aist_fixtures import SCALING, make_motion
+from danceanyway.errors import ConfigError, DatasetError, MotionFormatError
+from danceanyway.metrics import geometric_features, kinetic_features
+from danceanyway.motion import check_fps, check_joints, read_motion, resample_joints, up_axis
+from danceanyway.skeleton import SMPL_J0
+from test_metrics import random_walk, rest_pose, still
+
+
+def dump(path, obj):
+    with open(path, "wb") as fh:
+        pickle.dump(obj, fh)
+    return path
+
+
+# ----------------------------------------------------------------------------- checks
+
+def test_joint_and_fps_validation_errors():
+    with pytest.raises(MotionFormatError, match=r"joints: joint positions have shape \(5, 23, 3\), expected \(T, 24, 3\)"):
+        geometric_features(np.zeros((5, 23, 3)))
+    with pytest.raises(MotionFormatError, match="joints: motion has 2 frames, expected at least 3"):
+        kinetic_features(np.zeros((2, 24, 3)))
+    with pytest.raises(MotionFormatError, match="joints: joint positions contain NaN"):
+        kinetic_features(np.full((5, 24, 3), np.nan))
+    with pytest.raises(MotionFormatError, match="joints: joint positions are not a numeric array"):
+        check_joints([["a"]])
+    with pytest.raises(MotionFormatError, match="fps: frame rate -1, expected a positive number"):
+        kinetic_features(still(), fps=-1)
+    with pytest.raises(MotionFormatError, match="fps: frame rate 'x' is not a number"):
+        check_fps("x")
+    with pytest.raises(MotionFormatError, match="up: axis 'x', expected 'y' or 'z'"):
+        up_axis("x")
+
+
+def test_resample_joints():
+    p = random_walk(11, seed=6)  # 11 frames at 10 fps = 1 s
+    q = resample_joints(p, src_fps=10, dst_fps=60)
+    assert q.shape == (61, 24, 3)
+    np.testing.assert_allclose(q[::6], p, atol=1e-12)
+    np.testing.assert_allclose(q[3], (p[0] + p[1]) / 2, atol=1e-12)
+    assert resample_joints(p, src_fps=60, dst_fps=60) is not None
+
+
+# ----------------------------------------------------------------------------- motion files
+
+
+# ----------------------------------------------------------------------------- readers
+
+def test_read_npz_and_own_fps(tmp_path):
+    p = random_walk(12, seed=7)
+    np.savez(tmp_path / "a.npz", joints=p)
+    np.savez(tmp_path / "b.npz", joints=p, fps=np.array(10.0), bones=np.zeros((12, 23, 3)))
+    # this package's dance npz: fps inside a JSON metadata string
+    np.savez(tmp_path / "c.npz", joints=p, metadata=np.array('{"fps": 60, "model_fps": 10}'))
+    a = read_motion(tmp_path / "a.npz", fps=30)
+    b = read_motion(tmp_path / "b.npz", fps=30)
+    c = read_motion(tmp_path / "c.npz", fps=30)
+    np.testing.assert_array_equal(a.joints, p)
+    assert (a.fps, b.fps, c.fps, a.name) == (30.0, 10.0, 60.0, "a")
+
+
+def test_read_aistpp_pkl_runs_smpl_fk(tmp_path):
+    n, scale = 5, 93.5
+    trans = np.array([0.1, 0.9, -0.3]) * scale
+    data = {"smpl_poses": np.zeros((n, 72), np.float32), "smpl_trans": np.tile(trans, (n, 1)),
+            "smpl_scaling": np.array([scale]), "smpl_loss": 0.0}
+    path = tmp_path / "gBR_sBM_cAll_d04_mBR0_ch01.pkl"
+    path.write_bytes(pickle.dumps(data))
+    m = read_motion(path, fps=10)  # AIST++ is 60 fps whatever the caller says
+    assert m.fps == 60.0
+    np.testing.assert_allclose(m.joints[0], rest_pose() + trans / scale + SMPL_J0, atol=1e-6)
+
+
+def test_read_edge_and_bailando_pkl(tmp_path):
+    p = random_walk(6, seed=8)
+    zup = np.stack([p[..., 0], -p[..., 2], p[..., 1]], axis=-1)
+    (tmp_path / "edge.pkl").write_bytes(pickle.dumps({"full_pose": zup, "smpl_poses": np.zeros((6, 72))}))
+    (tmp_path / "bail.pkl").write_bytes(pickle.dumps({"pred_position": p.reshape(6, 72)}))
+    np.testing.assert_allclose(read_motion(tmp_path / "edge.pkl", fps=30).joints, p, atol=1e-12)
+    assert read_motion(tmp_path / "edge.pkl", fps=30).fps == 30.0
+    np.testing.assert_allclose(read_motion(tmp_path / "bail.pkl", fps=60).joints, p, atol=1e-12)
+
+
+def test_motion_file_errors(tmp_path):
+    def pkl(name, obj):
+        path = tmp_path / name
+        path.write_bytes(pickle.dumps(obj))
+        return path
+
+    with pytest.raises(MotionFormatError, match="missing.npz: motion not found"):
+        read_motion(tmp_path / "missing.npz", fps=60)
+    (tmp_path / "notes.txt").write_text("hi")
+    with pytest.raises(MotionFormatError, match=r"notes.txt: unknown motion format '.txt'"):
+        read_motion(tmp_path / "notes.txt")
+    np.savez(tmp_path / "nojoints.npz", root=np.zeros((3, 3)))
+    with pytest.raises(MotionFormatError, match=r"nojoints.npz: npz has keys \['root'\], expected 'joints'"):
+        read_motion(tmp_path / "nojoints.npz", fps=60)
+    (tmp_path / "corrupt.npz").write_bytes(b"garbage")
+    with pytest.raises(MotionFormatError, match="corrupt.npz: cannot read npz"):
+        read_motion(tmp_path / "corrupt.npz", fps=60)
+    np.savez(tmp_path / "badfps.npz", joints=still(5), fps=np.array([10.0, 20.0]))
+    with pytest.raises(MotionFormatError, match=r"badfps.npz: 'fps' entry has shape \(2,\), expected a scalar"):
+        read_motion(tmp_path / "badfps.npz", fps=60)
+    np.savez(tmp_path / "badmeta.npz", joints=still(5), metadata=np.array("[1, 2]"))
+    with pytest.raises(MotionFormatError, match="badmeta.npz: 'metadata' entry is not a JSON object"):
+        read_motion(tmp_path / "badmeta.npz", fps=60)
+    np.savez(tmp_path / "notjson.npz", joints=still(5), metadata=np.array("{oops"))
+    with pytest.raises(MotionFormatError, match="notjson.npz: 'metadata' entry is not a JSON object"):
+        read_motion(tmp_path / "notjson.npz", fps=60)
+    np.savez(tmp_path / "shape.npz", joints=np.zeros((5, 17, 3)))
+    with pytest.raises(MotionFormatError, match=r"shape.npz: joint positions have shape \(5, 17, 3\)"):
+        read_motion(tmp_path / "shape.npz", fps=60)
+    (tmp_path / "junk.pkl").write_bytes(b"garbage")
+    with pytest.raises(MotionFormatError, match="junk.pkl: not a readable motion pickle"):
+        read_motion(tmp_path / "junk.pkl")
+    with pytest.raises(MotionFormatError, match="list.pkl: pickle holds a list, expected a dict"):
+        read_motion(pkl("list.pkl", [1, 2]))
+    with pytest.raises(MotionFormatError, match="kp.pkl: this is an AIST\\+\\+ keypoints3d file"):
+        read_motion(pkl("kp.pkl", {"keypoints3d": np.zeros((5, 17, 3)), "keypoints3d_optim": 0}))
+    with pytest.raises(MotionFormatError, match=r"other.pkl: pickle has keys \['foo'\], expected AIST\+\+"):
+        read_motion(pkl("other.pkl", {"foo": 1}))
+    base = {"smpl_poses": np.zeros((4, 72)), "smpl_trans": np.zeros((4, 3)), "smpl_scaling": np.array([1.0])}
+    with pytest.raises(MotionFormatError, match=r"p1.pkl: smpl_poses has shape \(4, 70\)"):
+        read_motion(pkl("p1.pkl", {**base, "smpl_poses": np.zeros((4, 70))}))
+    with pytest.raises(MotionFormatError, match=r"p2.pkl: smpl_trans has shape \(3, 3\), expected \(4, 3\)"):
+        read_motion(pkl("p2.pkl", {**base, "smpl_trans": np.zeros((3, 3))}))
+    with pytest.raises(MotionFormatError, match=r"p3.pkl: smpl_scaling is \[0.0\], expected one positive"):
+        read_motion(pkl("p3.pkl", {**base, "smpl_scaling": np.array([0.0])}))
+
+
+
+# ----------------------------------------------------------------------------- AIST++ pickles
+
+def test_load_motion_values(tmp_path):
+    data = make_motion(13, seed=3)
+    m = read_motion(dump(tmp_path / "a.pkl", data))
+    assert m.rotations.shape == (13, 24, 3) and m.rotations.dtype == np.float64
+    assert m.trans.shape == (13, 3) and m.trans.dtype == np.float64
+    assert m.fps == 60 and m.n_frames == 13
+    assert m.source["scaling"] == pytest.approx(SCALING)
+    np.testing.assert_allclose(m.trans, data["smpl_trans"].astype(np.float64) / SCALING, rtol=1e-12)
+    np.testing.assert_array_equal(m.rotations.reshape(13, 72), data["smpl_poses"].astype(np.float64))
+    # (N, 24, 3) storage gives the same motion
+    data3 = dict(data, smpl_poses=data["smpl_poses"].reshape(13, 24, 3))
+    m3 = read_motion(dump(tmp_path / "b.pkl", data3))
+    np.testing.assert_array_equal(m3.rotations, m.rotations)
+
+
+def test_load_motion_errors(tmp_path):
+    good = make_motion(6, seed=0)
+    with pytest.raises(MotionFormatError, match="missing.pkl: motion not found"):
+        read_motion(tmp_path / "missing.pkl")
+
+    whole = pickle.dumps(good)
+    (tmp_path / "trunc.pkl").write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(MotionFormatError, match="trunc.pkl: not a readable .*truncated or corrupt"):
+        read_motion(tmp_path / "trunc.pkl")
+    (tmp_path / "junk.pkl").write_bytes(b"\x00\x01 this is not a pickle")
+    with pytest.raises(MotionFormatError, match="junk.pkl: not a readable"):
+        read_motion(tmp_path / "junk.pkl")
+
+    kp = dump(tmp_path / "kp.pkl", {"keypoints3d": np.zeros((6, 17, 3)),
+                                    "keypoints3d_optim": np.zeros((6, 17, 3))})
+    with pytest.raises(MotionFormatError, match="kp.pkl: this is an AIST\\+\\+ keypoints3d file"):
+        read_motion(kp)
+    with pytest.raises(MotionFormatError, match=r"other.pkl: missing keys \['smpl_trans'"):
+        read_motion(dump(tmp_path / "other.pkl", {"smpl_poses": good["smpl_poses"]}))
+    with pytest.raises(MotionFormatError, match="list.pkl: pickle holds a list, expected a dict"):
+        read_motion(dump(tmp_path / "list.pkl", [1, 2, 3]))
+
+    bad_poses = dict(good, smpl_poses=np.zeros((6, 70), np.float32))
+    with pytest.raises(MotionFormatError, match=r"poses.pkl: smpl_poses has shape \(6, 70\)"):
+        read_motion(dump(tmp_path / "poses.pkl", bad_poses))
+    bad_trans = dict(good, smpl_trans=np.zeros((5, 3), np.float32))
+    with pytest.raises(MotionFormatError, match=r"trans.pkl: smpl_trans has shape \(5, 3\), expected \(6, 3\)"):
+        read_motion(dump(tmp_path / "trans.pkl", bad_trans))
+    nan = dict(good, smpl_trans=good["smpl_trans"].copy())
+    nan["smpl_trans"][2, 1] = np.nan
+    with pytest.raises(MotionFormatError, match="nan.pkl: smpl_trans has 1 non-finite"):
+        read_motion(dump(tmp_path / "nan.pkl", nan))
+    zero = dict(good, smpl_scaling=np.array([0.0]))
+    with pytest.raises(MotionFormatError, match="scale.pkl: smpl_scaling is \\[0.0\\], expected one positive"):
+        read_motion(dump(tmp_path / "scale.pkl", zero))
+
+
+class _Evil:
+    def __reduce__(self):
+        return (os.system, ("echo pwned",))
+
+
+def test_load_motion_refuses_code_in_pickles(tmp_path):
+    path = dump(tmp_path / "evil.pkl", {"smpl_poses": _Evil()})
+    with pytest.raises(MotionFormatError, match="evil.pkl: .*refusing to load"):
+        read_motion(path)
+
+
