@@ -75,7 +75,7 @@ def run_once(song: Path, model_path: Path, out_dir: Path, *, device: str) -> dic
     row = {"seconds": dance.duration, **dance.timings, "export": t_export}
     row["load"] = t_load + dance.timings.get("load", 0.0)
     row["total"] = t_load + sum(dance.timings.values()) + t_export
-    row["network"] = row["bps"] + row["rps"] + row["trajectory"]
+    row["network"] = row["networks"] + row["trajectory"]
     return row
 
 
@@ -118,7 +118,7 @@ def main() -> None:
     row = run_once(make_song(work / "main.wav", main_len), model_path, work, device=args.device)
     print(f"\n{main_len / 60:g}-minute song -> npz + bvh (30 fps)")
     print(f"{'stage':<14}{'seconds':>10}")
-    for key in ("load", "audio", "features", "bps", "rps", "trajectory", "windows", "upsample", "export", "total"):
+    for key in ("load", "audio", "features", "networks", "trajectory", "windows", "upsample", "export", "total"):
         print(f"{key:<14}{row.get(key, 0.0):>10.3f}")
     print(f"network real-time factor: {row['seconds'] / row['network']:.0f}x "
           f"({row['seconds']:.0f} s of dance / {row['network']:.2f} s of BPS+RPS+trajectory)")

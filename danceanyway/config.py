@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass, field, fields
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 from .errors import ConfigError
 
@@ -118,6 +118,15 @@ class ClipConfig(_Config):
 
 
 PRESETS: tuple[str, ...] = ("paper", "tiny")
+
+# The paper's Table 1 ablations, a property of how a model was trained that inference must know
+# (a "-BPS" model's RPS was trained on the seed beats only). One name each, compared by name.
+Ablation = Literal["none", "no-bps", "no-rtc", "fixed-ref"]
+NO_ABLATION: Ablation = "none"
+NO_BPS: Ablation = "no-bps"
+NO_RTC: Ablation = "no-rtc"
+FIXED_REF: Ablation = "fixed-ref"
+ABLATIONS: tuple[Ablation, ...] = (NO_ABLATION, NO_BPS, NO_RTC, FIXED_REF)
 
 
 @dataclass(frozen=True)

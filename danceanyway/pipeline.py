@@ -10,14 +10,15 @@ dance so far, so each window adds ``T - s`` = 50 new frames. The audio is padded
 up to the end of the last window and the dance is cropped back to the song. The first window's
 seed (a seed-bank motion, a file or the idle pose) is the first 2 s of the dance.
 
-Stages of :func:`generate` (numbered in the code):
-1. check inputs   2. load the model   3. load audio + features   4. beats
-5. seed motion    6. per window: BPS (beat poses), then RPS (all poses)
-7. trajectory for all windows at once   8. rigidify, floor, upsample   9. Dance
+Steps of :func:`generate`, each a function of its own: check inputs, load the model,
+:func:`song_features` (audio, features, beats), the first seed, :func:`dance_windows` (per window
+the model's ``window_step``: BPS gives the beat poses, RPS every pose), :func:`window_trajectory`
+(all windows at once), then rigidify, floor and upsample into the :class:`Dance`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import numbers
@@ -26,14 +27,20 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import numpy as np
+import torch
+from tqdm import tqdm
 
 from . import __version__
-from .config import AudioConfig, ClipConfig
+from .config import NO_ABLATION, Ablation, AudioConfig, ClipConfig
 from .errors import AudioError, CheckpointError, ConfigError, DanceAnyWayError, MotionFormatError
+from .checkpoint import load_checkpoint
+from .models import DanceAnyWayModel
+from .audio import clip_beats, extract_features, grid_beats, load_audio
 from .motion import motion_bones, read_motion, write_motion
+from .seeds import SeedMotion, load_seed
 from .skeleton import bones_to_joints, bones_to_rotations, rigidify, rotation_between, slerp_directions
 from .upsample import lift_above_floor, output_motion, upsample_factor
 
@@ -111,13 +118,11 @@ class LoadedModel:
     device: Any  # torch.device
     checkpoint: str | None = None
     checkpoint_sha256: str | None = None
-    ablation: str = "none"  # "no-bps": the model was trained without BPS (paper's -BPS row)
+    ablation: Ablation = NO_ABLATION  # NO_BPS: trained without BPS (the paper's -BPS row)
 
 
 def resolve_device(device: Any = "auto") -> Any:
     """``"auto"`` -> CUDA if available else CPU; a request for absent CUDA is a ConfigError."""
-    import torch
-
     if isinstance(device, torch.device):
         name = str(device)
     elif isinstance(device, str):
@@ -155,8 +160,6 @@ def load_model(checkpoint: str | os.PathLike | None = None, *, device: Any = "au
         Naming the file if it is missing, unreadable, a training checkpoint, or its weights do
         not fit its config.
     """
-    from .checkpoint import load_checkpoint
-
     dev = resolve_device(device)
     if checkpoint is None:
         if not BUNDLED_CHECKPOINT.is_file():
@@ -172,8 +175,6 @@ def load_model(checkpoint: str | os.PathLike | None = None, *, device: Any = "au
             f"{path}: kind={payload.get('kind')!r}, expected a model file (kind='model'); "
             f"training checkpoints are exported to model files by `danceanyway train`"
         )
-    from .models import DanceAnyWayModel
-
     try:
         audio_config = AudioConfig.from_dict(dict(payload.get("audio_config", {})))
         clip_config = ClipConfig.from_dict(dict(payload.get("clip_config", {})))
@@ -434,155 +435,189 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     AudioError, CheckpointError, MotionFormatError, ConfigError
         Each naming the argument or file and the value received.
     """
-    import torch
-
-    from .audio import clip_beats, extract_features, grid_beats, load_audio
-    from .seeds import load_seed
-
-    timings: dict[str, float] = {}
-    clock = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal clock
-        now = time.perf_counter()
-        timings[name] = timings.get(name, 0.0) + now - clock
-        clock = now
-
-    # 1. check inputs
+    clock = StageClock()
     check_inputs(music, checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
                  fps=fps, seed=seed, device=device, model=model)
+    with clock("load"):
+        loaded = _as_loaded(model, device) if model is not None else load_model(checkpoint, device=device)
+        factor = upsample_factor(model_fps=loaded.audio_config.fps, fps=int(fps))
+    song = song_features(music, loaded, start=start, end=end, clock=clock)
+    with clock("windows"):
+        seed_src = _first_seed(seed_motion, loaded, seed=int(seed))
+        bones = dance_windows(loaded, song, seed_src, seed=int(seed), progress=progress, clock=clock)
+    with clock("trajectory"):
+        root = window_trajectory(loaded, bones, song.starts, seed_root=seed_src.root, total=song.total)
+    with clock("upsample"):
+        bones = rigidify(bones[:song.n])
+        root = lift_above_floor(bones, root[:song.n])
+        joints, rotations = output_motion(bones, root, factor=factor)
+    metadata = _dance_metadata(loaded, song, fps=int(fps), seed=int(seed), seed_src=seed_src,
+                               frames=int(joints.shape[0]))
+    return Dance(joints=joints.astype(np.float32), fps=int(fps), bones=bones.astype(np.float32),
+                 root=root.astype(np.float32), model_fps=int(loaded.audio_config.fps),
+                 beat_times=song.beats.astype(np.float64) / loaded.audio_config.fps,
+                 rotations=rotations.astype(np.float32), metadata=metadata, timings=clock.timings)
 
-    # 2. load the model
-    loaded = _as_loaded(model, device) if model is not None else load_model(checkpoint, device=device)
-    acfg, ccfg, dev = loaded.audio_config, loaded.clip_config, loaded.device
-    factor = upsample_factor(model_fps=acfg.fps, fps=int(fps))
-    T, S = ccfg.clip_frames, ccfg.seed_frames
-    lap("load")
 
-    # 3. load audio + features (the audio is padded with silence to whole windows)
-    y = load_audio(music, sample_rate=acfg.sample_rate)
-    lap("audio")
-    i0, i1 = _song_span(len(y), acfg.sample_rate, start=start, end=end, music=music)
-    y = y[i0:i1]
-    n = len(y) // acfg.hop_length
-    if n < 1:
-        raise AudioError(
-            f"{music}: the selected audio lasts {len(y) / acfg.sample_rate:.3f} s, shorter than "
-            f"one motion frame ({1 / acfg.fps:.3f} s)"
-        )
-    starts = window_starts(n, clip=ccfg)
-    total = int(starts[-1]) + T
-    padded = np.zeros(total * acfg.hop_length, dtype=np.float32)
-    padded[: n * acfg.hop_length] = y[: n * acfg.hop_length]
-    feats = extract_features(padded, config=acfg)
-    if feats.n_frames != total:
-        raise AudioError(f"{music}: features have {feats.n_frames} frames, expected {total}")
-    lap("features")
+class StageClock:
+    """Seconds per named stage, summed over repeats: ``with clock("rps"): ...``.
 
-    # 4. beats of the song (not of the padding); beatless audio dances on a tempo grid
+    ``Dance.timings`` for the benchmarks. A stage timed inside another is subtracted from the
+    outer one, so the stages add up to the whole.
+    """
+
+    def __init__(self) -> None:
+        self.timings: dict[str, float] = {}
+        self._inner: list[float] = []
+
+    @contextlib.contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        start = time.perf_counter()
+        self._inner.append(0.0)
+        try:
+            yield
+        finally:
+            spent = time.perf_counter() - start
+            inner = self._inner.pop()
+            self.timings[name] = self.timings.get(name, 0.0) + spent - inner
+            if self._inner:
+                self._inner[-1] += spent
+
+
+@dataclass
+class SongFeatures:
+    """The selected span of a song, padded with silence to whole windows, and its beats.
+
+    ``n`` model frames of song, ``total`` frames covered by the windows starting at ``starts``;
+    ``beats`` are model frames inside the song (a tempo grid if none were detected).
+    """
+
+    music: str | os.PathLike
+    i0: int
+    n: int
+    starts: np.ndarray
+    total: int
+    feats: Any
+    beats: np.ndarray
+    beat_source: str
+
+
+def song_features(music: str | os.PathLike, loaded: LoadedModel, *, start: float | None,
+                  end: float | None, clock: StageClock) -> SongFeatures:
+    """Load the audio, cut ``[start, end)``, pad to whole windows, extract features and beats."""
+    acfg, ccfg = loaded.audio_config, loaded.clip_config
+    with clock("audio"):
+        y = load_audio(music, sample_rate=acfg.sample_rate)
+    with clock("features"):
+        i0, i1 = _song_span(len(y), acfg.sample_rate, start=start, end=end, music=music)
+        y = y[i0:i1]
+        n = len(y) // acfg.hop_length
+        if n < 1:
+            raise AudioError(f"{music}: the selected audio lasts {len(y) / acfg.sample_rate:.3f} s, shorter "
+                             f"than one motion frame ({1 / acfg.fps:.3f} s)")
+        starts = window_starts(n, clip=ccfg)
+        total = int(starts[-1]) + ccfg.clip_frames
+        padded = np.zeros(total * acfg.hop_length, dtype=np.float32)
+        padded[: n * acfg.hop_length] = y[: n * acfg.hop_length]
+        feats = extract_features(padded, config=acfg)
+        if feats.n_frames != total:
+            raise AudioError(f"{music}: features have {feats.n_frames} frames, expected {total}")
+    beats, beat_source = _song_beats(feats, n, fps=acfg.fps, music=music)
+    return SongFeatures(music=music, i0=i0, n=n, starts=starts, total=total, feats=feats,
+                        beats=beats, beat_source=beat_source)
+
+
+def _song_beats(feats: Any, n: int, *, fps: int, music: Any) -> tuple[np.ndarray, str]:
+    """Beats of the song (not of the padding); beatless audio dances on a tempo grid."""
     beats = np.asarray(feats.beats, dtype=np.int64)
     beats = beats[beats < n]
-    beat_source = "detected"
-    if len(beats) < 2:
-        warnings.warn(
-            f"{music}: no beats detected (silent or beatless audio); dancing on a "
-            f"{FALLBACK_BPM:g} BPM grid", UserWarning, stacklevel=2,
-        )
-        beats = np.asarray(grid_beats(n, fps=acfg.fps, bpm=FALLBACK_BPM), dtype=np.int64)
-        beat_source = "grid"
+    if len(beats) >= 2:
+        return beats, "detected"
+    warnings.warn(f"{music}: no beats detected (silent or beatless audio); dancing on a "
+                  f"{FALLBACK_BPM:g} BPM grid", UserWarning, stacklevel=3)
+    return np.asarray(grid_beats(n, fps=fps, bpm=FALLBACK_BPM), dtype=np.int64), "grid"
 
-    # 5. seed motion of the first window
-    seed_src = load_seed(seed_motion, seed_frames=S, model_fps=acfg.fps,
-                         seed_bank=loaded.seed_bank, seed=int(seed))
+
+def _first_seed(seed_motion: Any, loaded: LoadedModel, *, seed: int) -> SeedMotion:
+    seed_src = load_seed(seed_motion, seed_frames=loaded.clip_config.seed_frames,
+                         model_fps=loaded.audio_config.fps, seed_bank=loaded.seed_bank, seed=seed)
     if seed_motion is None and loaded.seed_bank is None:
-        warnings.warn("the model has no seed bank; starting from the idle pose", UserWarning, stacklevel=2)
+        warnings.warn("the model has no seed bank; starting from the idle pose", UserWarning, stacklevel=3)
+    return seed_src
 
-    # 6. windows: BPS predicts the beat poses, RPS fills in every frame
-    net = loaded.model
-    no_bps = loaded.ablation == "no-bps"
-    gen = torch.Generator(device=dev).manual_seed(int(seed))
-    mfcc = torch.as_tensor(np.asarray(feats.mfcc, dtype=np.float32), device=dev)
-    chroma = torch.as_tensor(np.asarray(feats.chroma, dtype=np.float32), device=dev)
-    bones = np.zeros((total, 23, 3), dtype=np.float64)
+
+def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion, *, seed: int,
+                  progress: bool, clock: StageClock) -> np.ndarray:
+    """Every window's poses, each seeded with the last 2 s of the dance so far.
+
+    Returns
+    -------
+    np.ndarray [shape=(total, 23, 3)] unit bone directions (window 0's seed first).
+    """
+    ccfg, dev = loaded.clip_config, loaded.device
+    T, S = ccfg.clip_frames, ccfg.seed_frames
+    gen = torch.Generator(device=dev).manual_seed(seed)
+    mfcc = torch.as_tensor(np.asarray(song.feats.mfcc, dtype=np.float32), device=dev)
+    chroma = torch.as_tensor(np.asarray(song.feats.chroma, dtype=np.float32), device=dev)
+    bones = np.zeros((song.total, 23, 3), dtype=np.float64)
     bones[:S] = seed_src.bones
-    windows = range(len(starts))
-    if progress:
-        from tqdm import tqdm
-
-        windows = tqdm(windows, desc=Path(music).name, unit="window", leave=False)
+    starts = tqdm(song.starts, desc=Path(song.music).name, unit="window", leave=False, disable=not progress)
     with torch.inference_mode():
-        for w in windows:
-            a = int(starts[w])
+        for a in (int(x) for x in starts):
             seed_bones = bones[a:a + S]
-            slots = clip_beats(beats, start=a, clip=ccfg)
+            slots = clip_beats(song.beats, start=a, clip=ccfg)
             frames = np.asarray(slots["beat_frames"], dtype=np.int64)
             seed_mask = np.asarray(slots["seed_beat_mask"], dtype=bool)
-            beat_bones = np.zeros((len(frames), 23, 3))
-            beat_bones[seed_mask] = seed_bones[frames[seed_mask]]
-            beat_mask = np.asarray(slots["beat_mask"], dtype=bool)
-            if no_bps:  # as the -BPS ablation was trained: RPS sees the seed beats only
-                beat_mask = beat_mask & seed_mask
-            inputs = dict(
-                mfcc=mfcc[a:a + T][None], chroma=chroma[a:a + T][None],
-                beat_frames=torch.as_tensor(frames, device=dev)[None],
-                beat_mask=torch.as_tensor(beat_mask, device=dev)[None],
-            )
-            seed_mask_t = torch.as_tensor(seed_mask, device=dev)[None]
-            beat_bones_t = torch.as_tensor(beat_bones, dtype=torch.float32, device=dev)[None]
-            t0 = time.perf_counter()
-            if no_bps:
-                pred = beat_bones_t
-            else:
-                pred = net.bps(**inputs, seed_beat_mask=seed_mask_t, beat_bones=beat_bones_t)
-                # Seed slots keep the real seed poses; BPS predicts only the others.
-                pred = torch.where(seed_mask_t[..., None, None], beat_bones_t, pred)
-            t1 = time.perf_counter()
-            out, _ = net.rps(**inputs, seed_bones=torch.as_tensor(seed_bones, dtype=torch.float32, device=dev)[None],
-                             beat_bones=pred, generator=gen)
-            out = out[0].double().cpu().numpy()
-            t2 = time.perf_counter()
-            timings["bps"] = timings.get("bps", 0.0) + t1 - t0
-            timings["rps"] = timings.get("rps", 0.0) + t2 - t1
-            bones[a + S:a + T] = blend_onto_seed(out[S:], seed=seed_bones)
-    norms = np.linalg.norm(bones, axis=-1, keepdims=True)
-    bones /= np.maximum(norms, 1e-12)
-    lap("windows")
-    timings["windows"] -= timings["bps"] + timings["rps"]  # what is left: slicing and blending
+            seed_beats = np.zeros((len(frames), 23, 3))
+            seed_beats[seed_mask] = seed_bones[frames[seed_mask]]
+            tensors = {k: torch.as_tensor(v, device=dev)[None] for k, v in (
+                ("beat_frames", frames), ("beat_mask", np.asarray(slots["beat_mask"], dtype=bool)),
+                ("seed_beat_mask", seed_mask))}
+            with clock("networks"):
+                out, _ = loaded.model.window_step(
+                    mfcc=mfcc[a:a + T][None], chroma=chroma[a:a + T][None], **tensors,
+                    seed_bones=torch.as_tensor(seed_bones, dtype=torch.float32, device=dev)[None],
+                    seed_beat_bones=torch.as_tensor(seed_beats, dtype=torch.float32, device=dev)[None],
+                    ablation=loaded.ablation, generator=gen)
+            bones[a + S:a + T] = blend_onto_seed(out[0].double().cpu().numpy()[S:], seed=seed_bones)
+    return bones / np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-12)
 
-    # 7. trajectory of every window in one batch; windows after the first get a standing seed
-    #    root (their true root is only known once the previous window is chained)
+
+def window_trajectory(loaded: LoadedModel, bones: np.ndarray, starts: np.ndarray, *,
+                      seed_root: np.ndarray, total: int) -> np.ndarray:
+    """The pelvis path: every window's trajectory in one batch, chained into one path.
+
+    Windows after the first get a standing seed root (their true root is only known once the
+    previous window is chained); window 0 starts from the seed motion's root.
+
+    Returns
+    -------
+    np.ndarray [shape=(total, 3)]
+    """
+    T, S = loaded.clip_config.clip_frames, loaded.clip_config.seed_frames
     win_bones = np.stack([bones[int(a):int(a) + T] for a in starts])
-    seed_root = np.zeros((len(starts), S, 3))
-    seed_root[:, :, 1] = standing_height(win_bones[:, :S])
-    seed_root[0] = seed_src.root
+    seed_roots = np.zeros((len(starts), S, 3))
+    seed_roots[:, :, 1] = standing_height(win_bones[:, :S])
+    seed_roots[0] = seed_root
     with torch.inference_mode():
-        local = net.traj.generate(
-            bones=torch.as_tensor(win_bones, dtype=torch.float32, device=dev),
-            seed_root=torch.as_tensor(seed_root, dtype=torch.float32, device=dev),
+        local = loaded.model.traj.generate(
+            bones=torch.as_tensor(win_bones, dtype=torch.float32, device=loaded.device),
+            seed_root=torch.as_tensor(seed_roots, dtype=torch.float32, device=loaded.device),
         ).double().cpu().numpy()
-    local[:, :S] = seed_root
-    root = chain_trajectories(local, starts=starts, clip=ccfg, total=total)
-    lap("trajectory")
+    local[:, :S] = seed_roots
+    return chain_trajectories(local, starts=starts, clip=loaded.clip_config, total=total)
 
-    # 8. rigidify (every export reproduces the same joints), floor, crop, upsample
 
-    bones = rigidify(bones[:n])
-    root = lift_above_floor(bones, root[:n])
-    joints, rotations = output_motion(bones, root, factor=factor)
-    lap("upsample")
-
-    # 9. the Dance
-    metadata = {
-        "fps": int(fps), "model_fps": int(acfg.fps), "duration": n / acfg.fps,
-        "frames": int(joints.shape[0]), "model_frames": int(n),
+def _dance_metadata(loaded: LoadedModel, song: SongFeatures, *, fps: int, seed: int,
+                    seed_src: SeedMotion, frames: int) -> dict[str, Any]:
+    acfg = loaded.audio_config
+    return {
+        "fps": fps, "model_fps": int(acfg.fps), "duration": song.n / acfg.fps,
+        "frames": frames, "model_frames": int(song.n),
         "checkpoint": loaded.checkpoint, "checkpoint_sha256": loaded.checkpoint_sha256,
-        "seed": int(seed), "seed_motion": seed_src.source, "package_version": __version__,
-        "music": str(Path(music).resolve()), "start": i0 / acfg.sample_rate,
-        "end": (i0 + n * acfg.hop_length) / acfg.sample_rate, "beats": beat_source,
-        "tempo": float(getattr(feats, "tempo", 0.0) or 0.0), "windows": int(len(starts)),
+        "seed": seed, "seed_motion": seed_src.source, "package_version": __version__,
+        "music": str(Path(song.music).resolve()), "start": song.i0 / acfg.sample_rate,
+        "end": (song.i0 + song.n * acfg.hop_length) / acfg.sample_rate, "beats": song.beat_source,
+        "tempo": float(getattr(song.feats, "tempo", 0.0) or 0.0), "windows": int(len(song.starts)),
         "ablation": loaded.ablation,
     }
-    return Dance(joints=joints.astype(np.float32), fps=int(fps), bones=bones.astype(np.float32),
-                 root=root.astype(np.float32), model_fps=int(acfg.fps),
-                 beat_times=beats.astype(np.float64) / acfg.fps,
-                 rotations=rotations.astype(np.float32), metadata=metadata, timings=timings)

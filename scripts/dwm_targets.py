@@ -147,13 +147,15 @@ def main() -> int:
     parser.add_argument("--dwm", required=True, help="Dance-with-Melody folder")
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--split", default="test", choices=("test", "val"),
+                        help="the songs danced (default test; val for choosing between training runs)")
     parser.add_argument("--old", default="OLD", help="row name of the old bundled model (FID target)")
     parser.add_argument("--out", required=True, help="folder for targets.json and filmstrip.png")
     parser.add_argument("models", nargs="+", metavar="NAME=MODEL",
                         help="model files; the first is the one the targets are checked for")
     args = parser.parse_args()
     dataset = DwmDataset(args.dwm)
-    tests = dataset.sequences("test")
+    tests = dataset.sequences(args.split)
     n = int(args.seconds * FPS)
     gt = {seq: gt_joints(dataset, seq)[:n] for seq in tests}
     models = [tuple(m.split("=", 1)) for m in args.models]
@@ -164,7 +166,7 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     (out / "targets.json").write_text(json.dumps({"tests": tests, "seconds": args.seconds,
                                                    "rows": table}, indent=2) + "\n")
-    print(f"DWM test split ({len(tests)} songs x {args.seconds:g} s, seed bank, 60 fps)\n")
+    print(f"DWM {args.split} split ({len(tests)} songs x {args.seconds:g} s, seed bank, 60 fps)\n")
     print("| Method | speed m/s | × GT | last/first 10 s | FID_k | FID_g | MD_k | MD_g | BAS |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name, r in table.items():

@@ -484,6 +484,7 @@ def test_window_plan_and_trajectory_chaining():
 def test_no_bps_ablation_model_skips_bps(assets, loaded):
     import dataclasses
 
+    from danceanyway.models import DanceAnyWayModel
     from danceanyway.pipeline import generate
 
     calls = []
@@ -507,6 +508,9 @@ def test_no_bps_ablation_model_skips_bps(assets, loaded):
 
         def eval(self):
             return self
+
+        def window_step(self, **kwargs):
+            return DanceAnyWayModel.window_step(self, **kwargs)
 
     ablated = dataclasses.replace(loaded, model=Wrapped(loaded.model), ablation="no-bps")
     dance = generate(assets["short"], model=ablated, fps=10, seed_motion="idle")

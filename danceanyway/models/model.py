@@ -7,7 +7,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from ..config import AudioConfig, ClipConfig, ModelConfig
+from ..config import NO_ABLATION, NO_BPS, Ablation, AudioConfig, ClipConfig, ModelConfig
 from ..errors import CheckpointError, DanceAnyWayError
 from ..skeleton import NUM_BONES
 from .bps import BPS
@@ -75,6 +75,59 @@ class DanceAnyWayModel(nn.Module):
             reason = " ".join(line.strip() for line in first[:3])
             raise CheckpointError(f"model payload: weights do not match model_config ({reason[:300]})") from None
         return model
+
+
+    def window_step(self, *, mfcc: torch.Tensor, chroma: torch.Tensor, beat_frames: torch.Tensor,
+                    beat_mask: torch.Tensor, seed_beat_mask: torch.Tensor, seed_bones: torch.Tensor,
+                    seed_beat_bones: torch.Tensor, ablation: Ablation = NO_ABLATION,
+                    generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """One window of the paper's pipeline: BPS gives the beat poses, RPS every pose.
+
+        Shapes: b windows, T frames, B beat slots, s seed frames, k = 23 bones.
+
+        Parameters
+        ----------
+        mfcc, chroma : torch.Tensor [shape=(b, T, c)]
+        beat_frames, beat_mask, seed_beat_mask : torch.Tensor [shape=(b, B)]
+        seed_bones : torch.Tensor [shape=(b, s, k, 3)] the window's seed motion.
+        seed_beat_bones : torch.Tensor [shape=(b, B, k, 3)] the seed's poses at its beat slots
+            (anything elsewhere).
+        ablation : Ablation
+            How the model was trained; ``NO_BPS`` skips BPS as that model's RPS was trained.
+
+        Returns
+        -------
+        (torch.Tensor [shape=(b, T, k, 3)], torch.Tensor [shape=(b, B, k, 3)])
+            RPS's poses of every frame and the beat poses it was given.
+        """
+        bps = None if ablation == NO_BPS else self.bps
+        beats, mask = beat_poses(bps, mfcc=mfcc, chroma=chroma, beat_frames=beat_frames,
+                                 beat_mask=beat_mask, seed_beat_mask=seed_beat_mask,
+                                 beat_bones=seed_beat_bones)
+        out, _ = self.rps(mfcc=mfcc, chroma=chroma, beat_frames=beat_frames, beat_mask=mask,
+                          seed_bones=seed_bones, beat_bones=beats, generator=generator)
+        return out, beats
+
+
+def beat_poses(bps: nn.Module | None, *, mfcc: torch.Tensor, chroma: torch.Tensor,
+               beat_frames: torch.Tensor, beat_mask: torch.Tensor, seed_beat_mask: torch.Tensor,
+               beat_bones: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The beat poses RPS is given, and the beat mask it sees (the BPS half of a window step).
+
+    Seed slots keep the real seed poses ``beat_bones``; BPS predicts only the others. Without a
+    BPS (the paper's "-BPS" ablation) RPS sees the seed beats only: the other slots are zero and
+    masked out.
+
+    Returns
+    -------
+    (torch.Tensor [shape=(b, B, k, 3)], torch.Tensor [shape=(b, B)] bool)
+    """
+    keep = seed_beat_mask[:, :, None, None]
+    if bps is None:
+        return beat_bones * keep, beat_mask & seed_beat_mask
+    pred = bps(mfcc=mfcc, chroma=chroma, beat_frames=beat_frames, beat_mask=beat_mask,
+               seed_beat_mask=seed_beat_mask, beat_bones=beat_bones)
+    return torch.where(keep, beat_bones, pred.float()), beat_mask
 
 
 # ---------------------------------------------------------------------------------------------

@@ -13,11 +13,10 @@ from typing import TYPE_CHECKING, NamedTuple
 if TYPE_CHECKING:
     from ..losses import LossWeights
 
-from ..config import _Config
+from ..config import ABLATIONS, _Config
 from ..errors import ConfigError
 
 STAGES: tuple[str, ...] = ("bps", "rps", "traj")
-ABLATIONS: tuple[str, ...] = ("none", "no-bps", "no-rtc", "fixed-ref")
 # "dance": the paper's losses plus motion statistics (L_ms, weight 10) in BPS and RPS, which
 # keeps the generator off the mean pose (docs/design.md, "Why the paper's recipe ends at the
 # mean pose"). "paper": exactly the paper's losses.

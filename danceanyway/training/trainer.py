@@ -37,9 +37,16 @@ from typing import Any, Mapping
 import numpy as np
 import torch
 from torch import nn
+from torch.utils.data import DataLoader
+from torch.utils.data.distributed import DistributedSampler
+from tqdm.auto import tqdm
 
 from ..checkpoint import save_checkpoint
-from ..config import AudioConfig, ClipConfig
+from ..data import ClipDataset, read_cache_index
+from ..losses import bps_loss, discriminator_loss, root_translation_loss, rps_generator_loss
+from ..models import BPS, DanceAnyWayModel, Discriminator, RPSGenerator, TrajectoryPredictor
+from ..models.model import beat_poses
+from ..config import FIXED_REF, NO_BPS, NO_RTC, AudioConfig, ClipConfig
 from ..errors import CheckpointError, ConfigError, DatasetError, OutputExistsError
 from ..io import atomic_write_text
 from . import distributed as ddp
@@ -201,7 +208,6 @@ class StageTrainer:
                  train_config: TrainConfig, clip_config: ClipConfig | None = None,
                  dist: ddp.DistInfo | None = None, max_steps: int | None = None,
                  quiet: bool = False) -> None:
-        from ..data import ClipDataset, read_cache_index
 
         if max_steps is not None and (not isinstance(max_steps, int) or max_steps <= 0):
             raise ConfigError(f"max_steps must be a positive integer, got {max_steps!r}")
@@ -285,9 +291,6 @@ class StageTrainer:
         self.cpu_gen.manual_seed(derive_seed(base, "cpu"))
 
     def _loader(self, dataset: Any, *, shuffle: bool) -> tuple[torch.utils.data.DataLoader, Any]:
-        from torch.utils.data import DataLoader
-        from torch.utils.data.distributed import DistributedSampler
-
         # One sampler class for 1 and N processes: the shuffle order is a function of
         # (seed, epoch) only, which is what makes resuming bit-exact.
         sampler = DistributedSampler(dataset, num_replicas=self.dist.world_size, rank=self.dist.rank,
@@ -426,7 +429,6 @@ class StageTrainer:
     def _progress(self, loader: Any, *, desc: str) -> Any:
         if self.quiet or not self.dist.is_main:
             return loader
-        from tqdm.auto import tqdm
 
         return tqdm(loader, desc=desc, leave=False, dynamic_ncols=True)
 
@@ -441,13 +443,9 @@ class BPSTrainer(StageTrainer):
     stage = "bps"
 
     def build(self) -> None:
-        from ..models import BPS
-
         self.nets["bps"] = BPS(self.model_config)
 
     def _loss(self, net: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
-        from ..losses import bps_loss
-
         beats = gather_beats(batch["bones"], batch["beat_frames"])
         with self.autocast():
             pred = net(mfcc=batch["mfcc"], chroma=batch["chroma"], beat_frames=batch["beat_frames"],
@@ -487,28 +485,18 @@ class _UsesRPSInputs(StageTrainer):
 
     def build_upstream_bps(self) -> None:
         self.frozen_bps: nn.Module | None = None
-        if self.train_config.ablation != "no-bps":
-            from ..models import BPS
+        if self.train_config.ablation != NO_BPS:
 
             self.frozen_bps = self.load_frozen("bps", BPS(self.model_config))
 
     @torch.no_grad()
     def rps_inputs(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         bones = batch["bones"]
-        seed_mask = batch["seed_beat_mask"]
-        beat_mask = batch["beat_mask"]
         gt_beats = gather_beats(bones, batch["beat_frames"])
-        keep = seed_mask[:, :, None, None]
-        if self.frozen_bps is None:
-            # Ablation "-BPS": RPS sees the audio and the seed beats only.
-            beat_mask = beat_mask & seed_mask
-            beat_bones = gt_beats * keep
-        else:
-            with self.autocast():
-                pred = self.frozen_bps(mfcc=batch["mfcc"], chroma=batch["chroma"],
-                                       beat_frames=batch["beat_frames"], beat_mask=beat_mask,
-                                       seed_beat_mask=seed_mask, beat_bones=gt_beats)
-            beat_bones = torch.where(keep, gt_beats, pred.float())
+        with self.autocast():
+            beat_bones, beat_mask = beat_poses(self.frozen_bps, mfcc=batch["mfcc"], chroma=batch["chroma"],
+                                               beat_frames=batch["beat_frames"], beat_mask=batch["beat_mask"],
+                                               seed_beat_mask=batch["seed_beat_mask"], beat_bones=gt_beats)
         return {"mfcc": batch["mfcc"], "chroma": batch["chroma"],
                 "seed_bones": bones[:, : self.clip_config.seed_frames], "beat_bones": beat_bones,
                 "beat_frames": batch["beat_frames"], "beat_mask": beat_mask}
@@ -520,8 +508,6 @@ class RPSTrainer(_UsesRPSInputs):
     stage = "rps"
 
     def build(self) -> None:
-        from ..models import Discriminator, RPSGenerator
-
         cfg = self.model_config
         if self.train_config.rps_dropout is not None:
             cfg = cfg.replace(dropout=self.train_config.rps_dropout)
@@ -538,11 +524,10 @@ class RPSTrainer(_UsesRPSInputs):
 
     @property
     def rtc_mode(self) -> str | None:
-        return {"no-rtc": None, "fixed-ref": "fixed"}.get(self.train_config.ablation, "random")
+        return {NO_RTC: None, FIXED_REF: "fixed"}.get(self.train_config.ablation, "random")
 
     def _generator_loss(self, real: torch.Tensor, fake: torch.Tensor, z: torch.Tensor,
                         fake_logits: torch.Tensor | None) -> tuple[torch.Tensor, dict[str, float]]:
-        from ..losses import rps_generator_loss
 
         return _total(rps_generator_loss(
             fake.float(), real, z=z.float(), fake_logits=fake_logits, rtc_mode=self.rtc_mode,
@@ -550,8 +535,6 @@ class RPSTrainer(_UsesRPSInputs):
             weights=self.train_config.loss_weights))
 
     def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
-        from ..losses import discriminator_loss
-
         g, d = self.nets["rps"], self.nets["disc"]
         real = batch["bones"]
         inputs = self.rps_inputs(batch)
@@ -597,7 +580,6 @@ class RPSTrainer(_UsesRPSInputs):
         inputs = self.rps_inputs(batch)
         with self.autocast():
             fake, z = self.bare["rps"](**inputs, generator=self.noise_gen)
-        from ..losses import rps_generator_loss
 
         # Reconstruction + motion statistics under the "dance" recipe: reconstruction alone is
         # lowest for the mean pose, so "best" would pick the stillest epoch.
@@ -614,8 +596,6 @@ class TrajectoryTrainer(_UsesRPSInputs):
     stage = "traj"
 
     def build(self) -> None:
-        from ..models import RPSGenerator, TrajectoryPredictor
-
         self.nets["traj"] = TrajectoryPredictor(self.model_config)
         self.build_upstream_bps()
         self.frozen_rps = self.load_frozen("rps", RPSGenerator(self.model_config))
@@ -627,8 +607,6 @@ class TrajectoryTrainer(_UsesRPSInputs):
         return bones.float()
 
     def _loss(self, net: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
-        from ..losses import root_translation_loss
-
         bones = self.generated_bones(batch)
         root = local_root(batch["root"])
         with self.autocast():
@@ -677,8 +655,6 @@ def write_model_file(run_dir: str | os.PathLike, *, cache_dir: str | os.PathLike
     Only stages in ``stages`` whose ``best.pt`` exists are included; their names are listed in
     the file's ``stages``.
     """
-    from ..data import ClipDataset, read_cache_index
-    from ..models import DanceAnyWayModel
 
     run_dir = Path(run_dir)
     model = DanceAnyWayModel(model_config)
@@ -721,10 +697,10 @@ def resolve_clip_config(model_config: Any, clip_config: ClipConfig | None) -> Cl
 def stages_to_run(stage: str, ablation: str) -> tuple[str, ...]:
     """``"all"`` → bps, rps, traj (rps, traj under ablation no-bps); else just ``stage``."""
     if stage == "all":
-        return tuple(s for s in STAGES if not (s == "bps" and ablation == "no-bps"))
+        return tuple(s for s in STAGES if not (s == "bps" and ablation == NO_BPS))
     if stage not in STAGES:
         raise ConfigError(f"--stage must be one of {list(STAGES) + ['all']}, got {stage!r}")
-    if stage == "bps" and ablation == "no-bps":
+    if stage == "bps" and ablation == NO_BPS:
         raise ConfigError("--stage bps with --ablation no-bps: the -BPS ablation trains no BPS")
     return (stage,)
 
@@ -738,7 +714,6 @@ def train(*, cache_dir: str | os.PathLike, run_dir: str | os.PathLike, stage: st
     Joins the ``torchrun`` process group when launched by it (see :mod:`.distributed`).
     Returns one :class:`StageResult` per stage that ran; stops after an interrupted stage.
     """
-    from ..data import read_cache_index
 
     read_cache_index(cache_dir)  # a missing or foreign cache fails before any process group
     clip_config = resolve_clip_config(model_config, clip_config)
@@ -755,7 +730,7 @@ def train(*, cache_dir: str | os.PathLike, run_dir: str | os.PathLike, stage: st
             if result.interrupted:
                 break
             if info.is_main:
-                allowed = tuple(s for s in STAGES if not (s == "bps" and train_config.ablation == "no-bps"))
+                allowed = tuple(s for s in STAGES if not (s == "bps" and train_config.ablation == NO_BPS))
                 write_model_file(run_dir, cache_dir=cache_dir, model_config=model_config,
                                  train_config=train_config, clip_config=clip_config, stages=allowed)
             ddp.barrier(info)
