@@ -1,6 +1,6 @@
 """The paper's Table 1 protocol end to end: generate for a split of AIST++, score, report.
 
-Stages of :func:`evaluate_checkpoint` (numbered in the code):
+Steps of :func:`evaluate_checkpoint`, each a function of its own:
 
 1. check inputs (dataset, checkpoint, splits, seconds, output folder)
 2. the sequences to generate for, and the ground-truth reference set
@@ -261,84 +261,33 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
     DatasetError, CheckpointError, ConfigError, OutputExistsError, AudioError, MotionFormatError
         Naming the folder, file or argument.
     """
-    # 1. check inputs
     dataset, splits = _check_inputs(aist_dir=aist_dir, music_dir=music_dir, dwm_dir=dwm_dir,
-                                    checkpoint=checkpoint,
-                                    out_dir=out_dir, splits=splits, seconds=seconds, seed=seed,
-                                    overwrite=overwrite)
-    out_dir = Path(out_dir)
-    seconds = float(seconds)
-
-    # 2. sequences and the reference set; every music file is checked before any work
-    sequences = list(dict.fromkeys(s for split in splits for s in dataset.sequences(split)))
-    if not sequences:
-        raise DatasetError(f"{dataset.root}: split {'+'.join(splits)} lists no sequences")
-    reference = reference_sequences(dataset)
-    for seq in dict.fromkeys(sequences + reference):
-        dataset.music_path(seq)
-    first_test = next(iter(dataset.sequences("test")), None) if "test" in splits else None
-    figure_seq = first_test if first_test is not None else sequences[0]
-
-    # 3. the model
+                                    checkpoint=checkpoint, out_dir=out_dir, splits=splits,
+                                    seconds=seconds, seed=seed, overwrite=overwrite)
+    out_dir, seconds = Path(out_dir), float(seconds)
+    sequences, reference, figure_seq = _plan(dataset, splits)
     loaded = load_model(checkpoint, device=device)
-    payload_info = _model_info(checkpoint)
-    if label is None:
-        ablation = payload_info.get("ablation")
-        label = "DanceAnyWay" if ablation in (None, "none") else f"DanceAnyWay ({ablation})"
-
-    # 4. generate
-    pred_dir = out_dir / PRED_DIR
+    info = _model_info(checkpoint)
+    label = label or ("DanceAnyWay" if info.get("ablation") in (None, "none")
+                      else f"DanceAnyWay ({info['ablation']})")
     beats = BeatCache()
-    pred_scores: list[MotionScores] = []
-    figure_pred = None
-    for seq in tqdm(sequences, desc="generating", unit="seq", disable=not progress):
-        tag = {"sequence": seq, "seconds": seconds, "seed": sequence_seed(seed, seq),
-               "checkpoint_sha256": loaded.checkpoint_sha256}
-        joints = _generate_one(dataset=dataset, seq=seq, loaded=loaded, seconds=seconds,
-                               seed=tag["seed"], path=pred_dir / f"{seq}.npz", tag=tag,
-                               overwrite=overwrite)
-        # 5. score it while it is in memory
-        pred_scores.append(motion_scores(seq, joints, music_beats=beats(dataset.music_path(seq),
-                                                                        dataset.music_start(seq)),
-                                         max_seconds=seconds))
-        if seq == figure_seq:
-            figure_pred = joints
-
-    # 6. the reference set, one motion at a time
-    gt_scores: list[MotionScores] = []
-    figure_gt = None
-    for seq in tqdm(reference, desc="reference", unit="seq", disable=not progress):
-        joints = gt_joints(dataset, seq)
-        gt_scores.append(motion_scores(seq, joints, music_beats=beats(dataset.music_path(seq),
-                                                                      dataset.music_start(seq)),
-                                       max_seconds=seconds))
-        if seq == figure_seq:
-            figure_gt = joints
-    if figure_gt is None:  # the figure's sequence is on the ignore list
-        figure_gt = gt_joints(dataset, figure_seq)
-
-    # 7. numbers and files
+    pred_scores, figure_pred = _score_generated(dataset, sequences, loaded, out_dir=out_dir, seconds=seconds,
+                                                seed=seed, overwrite=overwrite, beats=beats,
+                                                progress=progress, figure_seq=figure_seq)
+    gt_scores, figure_gt = _score_reference(dataset, reference, seconds=seconds, beats=beats,
+                                            progress=progress, figure_seq=figure_seq)
     table = aggregate_scores(gt_scores, pred_scores)
     report: dict[str, Any] = {
         "pred": {k: clean(table["pred"][k]) for k in PRED_KEYS},
         "gt": {k: clean(table["gt"][k]) for k in GT_KEYS},
-        "protocol": {
-            "split": "+".join(splits), "seconds": seconds, "fps": PROTOCOL_FPS,
-            "seed_seconds": loaded.clip_config.seed_frames / loaded.audio_config.fps,
-            "n_sequences": len(sequences), "n_reference": len(reference),
-            "reference": ("every Dance-with-Melody sequence, full length" if dwm_dir is not None
-                          else "every motion in motions/ minus ignore_list.txt, full length"),
-            "dataset": "dance-with-melody" if dwm_dir is not None else "aist++",
-            "seed": int(seed), "checkpoint": str(Path(checkpoint)),
-            "checkpoint_sha256": loaded.checkpoint_sha256, "model_stages": payload_info.get("stages"),
-            "ablation": payload_info.get("ablation"), "device": str(loaded.device),
-            "package_version": __version__, "figure_sequence": figure_seq, "label": label,
-        },
+        "protocol": _protocol_record(dwm=dwm_dir is not None, splits=splits, seconds=seconds,
+                                     seed=seed, checkpoint=checkpoint, loaded=loaded, info=info,
+                                     n_sequences=len(sequences), n_reference=len(reference),
+                                     figure_seq=figure_seq, label=label),
         "per_sequence": {s.name: {"bas": clean(s.bas), "pfc": clean(s.pfc), "frames": s.frames}
                          for s in pred_scores},
     }
-    plot_beat_alignment(out_dir / FIGURE, gt_joints=figure_gt[: figure_pred.shape[0]],
-                        pred_joints=figure_pred,
+    plot_beat_alignment(out_dir / FIGURE, gt_joints=figure_gt[: figure_pred.shape[0]], pred_joints=figure_pred,
                         music_beats=beats(dataset.music_path(figure_seq), dataset.music_start(figure_seq)),
                         fps=PROTOCOL_FPS)
     atomic_write_text(out_dir / REFERENCE_LIST, "\n".join(reference) + "\n")
@@ -346,6 +295,66 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
     # report.json last: its presence means the folder is complete
     atomic_write_text(out_dir / REPORT_JSON, json.dumps(report, indent=2) + "\n")
     return report
+
+
+def _plan(dataset: Any, splits: tuple[str, ...]) -> tuple[list[str], list[str], str]:
+    """The sequences to dance, the reference set and the figure's sequence; every song checked."""
+    sequences = list(dict.fromkeys(s for split in splits for s in dataset.sequences(split)))
+    if not sequences:
+        raise DatasetError(f"{dataset.root}: split {'+'.join(splits)} lists no sequences")
+    reference = reference_sequences(dataset)
+    for seq in dict.fromkeys(sequences + reference):
+        dataset.music_path(seq)
+    first_test = next(iter(dataset.sequences("test")), None) if "test" in splits else None
+    return sequences, reference, first_test if first_test is not None else sequences[0]
+
+
+def _score_generated(dataset: Any, sequences: list[str], loaded: Any, *, out_dir: Path, seconds: float,
+                     seed: int, overwrite: bool, beats: BeatCache, progress: bool, figure_seq: str
+                     ) -> tuple[list[MotionScores], np.ndarray]:
+    """One dance per sequence, saved to ``pred/`` and scored while it is in memory."""
+    scores, figure = [], None
+    for seq in tqdm(sequences, desc="generating", unit="seq", disable=not progress):
+        tag = {"sequence": seq, "seconds": seconds, "seed": sequence_seed(seed, seq),
+               "checkpoint_sha256": loaded.checkpoint_sha256}
+        joints = _generate_one(dataset=dataset, seq=seq, loaded=loaded, seconds=seconds, seed=tag["seed"],
+                               path=out_dir / PRED_DIR / f"{seq}.npz", tag=tag, overwrite=overwrite)
+        scores.append(motion_scores(seq, joints, max_seconds=seconds,
+                                    music_beats=beats(dataset.music_path(seq), dataset.music_start(seq))))
+        figure = joints if seq == figure_seq else figure
+    return scores, figure
+
+
+def _score_reference(dataset: Any, reference: list[str], *, seconds: float, beats: BeatCache,
+                     progress: bool, figure_seq: str) -> tuple[list[MotionScores], np.ndarray]:
+    """The reference set, one motion at a time (AIST++ has 1,363; never all in memory)."""
+    scores, figure = [], None
+    for seq in tqdm(reference, desc="reference", unit="seq", disable=not progress):
+        joints = gt_joints(dataset, seq)
+        scores.append(motion_scores(seq, joints, max_seconds=seconds,
+                                    music_beats=beats(dataset.music_path(seq), dataset.music_start(seq))))
+        figure = joints if seq == figure_seq else figure
+    if figure is None:  # the figure's sequence is on the ignore list
+        figure = gt_joints(dataset, figure_seq)
+    return scores, figure
+
+
+def _protocol_record(*, dwm: bool, splits: tuple[str, ...], seconds: float, seed: int,
+                     checkpoint: Any, loaded: Any, info: dict[str, Any], n_sequences: int,
+                     n_reference: int, figure_seq: str, label: str) -> dict[str, Any]:
+    """``report.json``'s "protocol": what was measured, under which settings."""
+    return {
+        "split": "+".join(splits), "seconds": seconds, "fps": PROTOCOL_FPS,
+        "seed_seconds": loaded.clip_config.seed_frames / loaded.audio_config.fps,
+        "n_sequences": n_sequences, "n_reference": n_reference,
+        "reference": ("every Dance-with-Melody sequence, full length" if dwm
+                      else "every motion in motions/ minus ignore_list.txt, full length"),
+        "dataset": "dance-with-melody" if dwm else "aist++",
+        "seed": int(seed), "checkpoint": str(Path(checkpoint)),
+        "checkpoint_sha256": loaded.checkpoint_sha256, "model_stages": info.get("stages"),
+        "ablation": info.get("ablation"), "device": str(loaded.device),
+        "package_version": __version__, "figure_sequence": figure_seq, "label": label,
+    }
 
 
 def _model_info(checkpoint: str | os.PathLike) -> dict[str, Any]:

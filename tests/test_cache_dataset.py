@@ -39,13 +39,13 @@ def cache(tiny, tmp_path_factory):
 
 def count_calls(monkeypatch):
     calls = []
-    real = audio.load_features
+    real = cache_mod.load_features
 
     def counting(path, **kw):
         calls.append(path)
         return real(path, **kw)
 
-    monkeypatch.setattr(audio, "load_features", counting)
+    monkeypatch.setattr(cache_mod, "load_features", counting)
     return calls
 
 

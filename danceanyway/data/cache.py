@@ -23,6 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from tqdm.auto import tqdm
+
+from ..audio import load_features
 from ..config import AudioConfig
 from ..errors import DatasetError
 from ..io import atomic_path, atomic_write_text
@@ -274,13 +277,40 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
     MotionFormatError, AudioError
         For an unreadable motion or music file (naming it).
     """
-    from tqdm.auto import tqdm
-
-    from ..audio import load_features
-
-    # 1. check inputs
     datasets = _datasets(aist_dir, music_dir, dwm_dir)
     out_dir = Path(out_dir)
+    splits, owner = _merged_splits(datasets)
+    ordered = list(dict.fromkeys(seq for s in SPLITS for seq in splits[s]))
+    for seq in ordered:  # every sequence's files, before anything is written
+        owner[seq].check(seq)
+    _check_out_dir(out_dir, audio_config)
+    _remove_stale_temps(out_dir / SEQ_DIR)
+    report = PrepareReport(cache_dir=out_dir, index={})
+    song_features: dict[Any, Any] = {}  # many sequences share a song: extract it once
+    sequences: dict[str, dict[str, Any]] = {}
+    for seq in tqdm(ordered, desc="prepare", unit="seq", disable=not progress):
+        entry = _kept_entry(entry_path(out_dir, seq), audio_config)
+        if entry is None:
+            entry = _new_entry(owner[seq], seq, audio_config, song_features)
+            _write_entry(entry_path(out_dir, seq), entry)
+            report.written.append(seq)
+        else:
+            report.skipped.append(seq)
+        sequences[seq] = {"frames": int(entry["bones"].shape[0]), "music": owner[seq].music_id(seq),
+                          "motion_frames": int(entry["motion_frames"]),
+                          "audio_frames": int(entry["audio_frames"])}
+    # the index last: its presence means every listed entry is complete
+    report.index = {
+        "format": CACHE_FORMAT, "version": CACHE_VERSION, "audio_config": audio_config.to_dict(),
+        "splits": splits, "ignore": sorted(name for d in datasets for name in d.ignore_list),
+        "sequences": sequences,
+    }
+    atomic_write_text(out_dir / INDEX_NAME, json.dumps(report.index, indent=1, sort_keys=True))
+    return report
+
+
+def _merged_splits(datasets: list[Any]) -> tuple[dict[str, list[str]], dict[str, Any]]:
+    """The splits of all datasets merged, and which dataset each sequence comes from."""
     splits: dict[str, list[str]] = {s: [] for s in SPLITS}
     owner: dict[str, Any] = {}
     for dataset in datasets:
@@ -289,63 +319,27 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
                 if owner.setdefault(seq, dataset) is not dataset:
                     raise DatasetError(f"sequence {seq}: in two datasets; cache them separately")
                 splits[s].append(seq)
-    ordered = list(dict.fromkeys(seq for s in SPLITS for seq in splits[s]))
-    for seq in ordered:  # every sequence's files, before anything is written
-        owner[seq].check(seq)
-    music = {seq: owner[seq].music_path(seq) for seq in ordered}
-    _check_out_dir(out_dir, audio_config)
-    seq_dir = out_dir / SEQ_DIR
-    _remove_stale_temps(seq_dir)
+    return splits, owner
 
-    # 2. entries
-    report = PrepareReport(cache_dir=out_dir, index={})
-    song_features: dict[Path, Any] = {}  # many sequences share a song: extract it once
-    sequences: dict[str, dict[str, Any]] = {}
-    bar = tqdm(ordered, desc="prepare", unit="seq", disable=not progress)
-    for seq in bar:
-        path = entry_path(out_dir, seq)
-        entry = None
-        if path.exists():
-            if _entry_config_matches(path, audio_config) is False:
-                raise DatasetError(
-                    f"{path}: prepared with a different audio config than "
-                    f"{_config_json(audio_config)}; use a new --out folder for a different config"
-                )
-            try:
-                entry = load_entry(path, audio_config=audio_config)
-            except DatasetError:
-                entry = None  # damaged (not by this package's atomic writes): rebuild it
-            if entry is not None and {"motion_frames", "audio_frames"} <= set(entry):
-                report.skipped.append(seq)
-            else:
-                entry = None
-        if entry is None:
-            dataset = owner[seq]
-            song = (music[seq], dataset.music_start(seq))
-            if song not in song_features:
-                song_features[song] = load_features(song[0], config=audio_config, start=song[1])
-            bones, root, motion_frames = dataset.motion(seq, fps=audio_config.fps)
-            entry = build_entry(bones, root, motion_frames, song_features[song],
-                                audio_config=audio_config, where=seq)
-            _write_entry(path, entry)
-            report.written.append(seq)
-        sequences[seq] = {
-            "frames": int(entry["bones"].shape[0]),
-            "music": owner[seq].music_id(seq),
-            "motion_frames": int(entry["motion_frames"]),
-            "audio_frames": int(entry["audio_frames"]),
-        }
-    bar.close()
 
-    # 3. index last: its presence means every listed entry is complete
-    index = {
-        "format": CACHE_FORMAT,
-        "version": CACHE_VERSION,
-        "audio_config": audio_config.to_dict(),
-        "splits": splits,
-        "ignore": sorted(name for d in datasets for name in d.ignore_list),
-        "sequences": sequences,
-    }
-    atomic_write_text(out_dir / INDEX_NAME, json.dumps(index, indent=1, sort_keys=True))
-    report.index = index
-    return report
+def _kept_entry(path: Path, audio_config: AudioConfig) -> dict[str, Any] | None:
+    """The valid entry at ``path`` (to resume), or None if it is missing or damaged."""
+    if not path.exists():
+        return None
+    if _entry_config_matches(path, audio_config) is False:
+        raise DatasetError(f"{path}: prepared with a different audio config than {_config_json(audio_config)}; "
+                           f"use a new --out folder for a different config")
+    try:
+        entry = load_entry(path, audio_config=audio_config)
+    except DatasetError:
+        return None  # damaged (not by this package's atomic writes): rebuild it
+    return entry if {"motion_frames", "audio_frames"} <= set(entry) else None
+
+
+def _new_entry(dataset: Any, seq: str, audio_config: AudioConfig, song_features: dict[Any, Any]) -> dict[str, Any]:
+    """A sequence's motion at the model rate and its song's features, cropped to the shorter."""
+    song = (dataset.music_path(seq), dataset.music_start(seq))
+    if song not in song_features:
+        song_features[song] = load_features(song[0], config=audio_config, start=song[1])
+    bones, root, motion_frames = dataset.motion(seq, fps=audio_config.fps)
+    return build_entry(bones, root, motion_frames, song_features[song], audio_config=audio_config, where=seq)

@@ -101,6 +101,19 @@ class StageResult:
     interrupted: bool = False
 
 
+@dataclass
+class _RunState:
+    """Where a stage's loop stands: finished epochs, optimiser steps, the best validation."""
+
+    epochs_done: int = 0
+    step: int = 0
+    best_val: float = math.inf
+    best_epoch: int = 0
+    epoch: int = 0  # the epoch being trained (0-based)
+    epoch_start: float = 0.0
+    skipped: bool = False
+
+
 class _GracefulInterrupt:
     """First Ctrl-C asks the loop to stop after the current step; a second one aborts at once.
 
@@ -334,9 +347,31 @@ class StageTrainer:
         CheckpointError
             If the checkpoint to resume is corrupt or from another configuration.
         """
-        last_path, best_path = self.stage_dir / LAST, self.stage_dir / BEST
-        epochs = self.hyper.epochs
-        start_epoch, step, best_val, best_epoch = 0, 0, math.inf, 0
+        run = self._start(resume=resume, overwrite=overwrite)
+        if run.skipped:
+            return StageResult(self.stage, run.epochs_done, run.step, run.best_val, run.best_epoch, skipped=True)
+        log = _Log(self.stage_dir, enabled=self.dist.is_main,
+                   keep_until_step=run.step if run.epochs_done > 0 else None)
+        train_loader, sampler = self._loader(self.train_set, shuffle=True)
+        interrupted = False
+        try:
+            with _GracefulInterrupt(enabled=not self.dist.distributed) as stop:
+                for epoch in range(run.epochs_done, self.hyper.epochs):
+                    run.epoch = epoch
+                    interrupted = stop.requested  # arrived during the last validation or save
+                    if not interrupted:
+                        sums = self._train_epoch(epoch, train_loader, sampler, run, log, stop)
+                        interrupted = stop.requested
+                    if interrupted or self._end_epoch(epoch, run, sums, log):
+                        break
+        finally:
+            log.close()
+        return self._finish(run, interrupted)
+
+    def _start(self, *, resume: bool, overwrite: bool) -> "_RunState":
+        """Where this stage starts: from scratch, or from ``last.pt`` (or already finished)."""
+        last_path, epochs = self.stage_dir / LAST, self.hyper.epochs
+        run = _RunState()
         if last_path.exists() and resume:
             payload = load_train_state(last_path, stage=self.stage, model_config=self.model_config.to_dict())
             previous = payload["train_config"].get("ablation", "none")
@@ -346,85 +381,78 @@ class StageTrainer:
                     f"{self.train_config.ablation!r}; pass the same --ablation")
             restore_nets(payload, self.bare, path=last_path)
             restore_optimizers(payload, self.optimizers, path=last_path)
-            start_epoch, step = int(payload["epoch"]), int(payload["step"])
-            best_val, best_epoch = float(payload["best_val"]), int(payload.get("best_epoch", 0))
-            stopped_by_steps = self.max_steps is not None and step >= self.max_steps
-            if start_epoch >= epochs or stopped_by_steps:
-                self._say(f"{self.stage}: already trained ({start_epoch} epochs, {step} steps); skipping")
-                return StageResult(self.stage, start_epoch, step, best_val, best_epoch, skipped=True)
-            self._say(f"{self.stage}: resuming {last_path} at epoch {start_epoch + 1}/{epochs}")
+            run.epochs_done, run.step = int(payload["epoch"]), int(payload["step"])
+            run.best_val, run.best_epoch = float(payload["best_val"]), int(payload.get("best_epoch", 0))
+            run.skipped = run.epochs_done >= epochs or self._steps_done(run.step)
+            self._say(f"{self.stage}: already trained ({run.epochs_done} epochs, {run.step} steps); skipping"
+                      if run.skipped else f"{self.stage}: resuming {last_path} at epoch {run.epochs_done + 1}/{epochs}")
         elif last_path.exists() and not overwrite:
             raise OutputExistsError(
                 f"{last_path}: stage {self.stage!r} of this run was already started; pass --resume "
                 f"to continue it or --overwrite to train it again from scratch")
         elif resume:
             self._say(f"{self.stage}: nothing to resume in {self.stage_dir}; starting from scratch")
+        return run
 
-        log = _Log(self.stage_dir, enabled=self.dist.is_main,
-                   keep_until_step=step if start_epoch > 0 else None)
-        train_loader, sampler = self._loader(self.train_set, shuffle=True)
-        interrupted = False
-        epoch, epochs_done = start_epoch, start_epoch
-        try:
-            with _GracefulInterrupt(enabled=not self.dist.distributed) as stop:
-                for epoch in range(start_epoch, epochs):
-                    if stop.requested:  # arrived during the last validation or save
-                        interrupted = True
-                        break
-                    self._seed_epoch(epoch)
-                    sampler.set_epoch(epoch)
-                    self.train_mode()
-                    t0 = time.perf_counter()
-                    sums: dict[str, float] = {}
-                    n_batches = 0
-                    bar = self._progress(train_loader, desc=f"{self.stage} {epoch + 1}/{epochs}")
-                    for batch in bar:
-                        losses = self.train_step(_to_device(batch, self.device))
-                        step += 1
-                        n_batches += 1
-                        for k, v in losses.items():
-                            sums[k] = sums.get(k, 0.0) + v
-                        if hasattr(bar, "set_postfix"):
-                            bar.set_postfix({k: f"{v:.4f}" for k, v in losses.items()}, refresh=False)
-                        if step == 1 or step % self.train_config.log_every == 0:
-                            log.write({"type": "step", "stage": self.stage, "epoch": epoch + 1,
-                                       "step": step, **losses})
-                        if stop.requested or (self.max_steps is not None and step >= self.max_steps):
-                            break
-                    if stop.requested:
-                        interrupted = True
-                        break
-                    val = self.validate()
-                    is_best = val < best_val
-                    if is_best:
-                        best_val, best_epoch = val, epoch + 1
-                    done = epoch + 1 >= epochs or (self.max_steps is not None and step >= self.max_steps)
-                    train_means = {f"train_{k}": v / max(n_batches, 1) for k, v in sums.items()}
-                    log.write({"type": "epoch", "stage": self.stage, "epoch": epoch + 1, "step": step,
-                               "val": val, "best": is_best, "seconds": time.perf_counter() - t0,
-                               **train_means})
-                    if self.dist.is_main:
-                        kwargs = dict(stage=self.stage, configs=self._configs(), nets=self.bare,
-                                      optimizers=self.optimizers, epoch=epoch + 1, step=step,
-                                      best_val=best_val, best_epoch=best_epoch, finished=done)
-                        # best first: a kill between the two writes never leaves last ahead of best.
-                        if is_best:
-                            save_train_state(best_path, **kwargs)
-                        save_train_state(last_path, **kwargs)
-                    epochs_done = epoch + 1
-                    if done:
-                        break
-        finally:
-            log.close()
+    def _steps_done(self, step: int) -> bool:
+        return self.max_steps is not None and step >= self.max_steps
+
+    def _train_epoch(self, epoch: int, loader: Any, sampler: Any, run: "_RunState", log: "_Log",
+                     stop: "_GracefulInterrupt") -> dict[str, float]:
+        """One pass over the training clips; returns the summed losses (``"_batches"``: count)."""
+        self._seed_epoch(epoch)
+        sampler.set_epoch(epoch)
+        self.train_mode()
+        run.epoch_start = time.perf_counter()
+        sums: dict[str, float] = {"_batches": 0.0}
+        bar = self._progress(loader, desc=f"{self.stage} {epoch + 1}/{self.hyper.epochs}")
+        for batch in bar:
+            losses = self.train_step(_to_device(batch, self.device))
+            run.step += 1
+            sums["_batches"] += 1
+            for k, v in losses.items():
+                sums[k] = sums.get(k, 0.0) + v
+            if hasattr(bar, "set_postfix"):
+                bar.set_postfix({k: f"{v:.4f}" for k, v in losses.items()}, refresh=False)
+            if run.step == 1 or run.step % self.train_config.log_every == 0:
+                log.write({"type": "step", "stage": self.stage, "epoch": epoch + 1, "step": run.step, **losses})
+            if stop.requested or self._steps_done(run.step):
+                break
+        return sums
+
+    def _end_epoch(self, epoch: int, run: "_RunState", sums: dict[str, float], log: "_Log") -> bool:
+        """Validate, log and checkpoint a finished epoch; True when the stage is done."""
+        val = self.validate()
+        is_best = val < run.best_val
+        if is_best:
+            run.best_val, run.best_epoch = val, epoch + 1
+        done = epoch + 1 >= self.hyper.epochs or self._steps_done(run.step)
+        n_batches = max(sums.pop("_batches"), 1)
+        log.write({"type": "epoch", "stage": self.stage, "epoch": epoch + 1, "step": run.step,
+                   "val": val, "best": is_best, "seconds": time.perf_counter() - run.epoch_start,
+                   **{f"train_{k}": v / n_batches for k, v in sums.items()}})
+        if self.dist.is_main:
+            kwargs = dict(stage=self.stage, configs=self._configs(), nets=self.bare,
+                          optimizers=self.optimizers, epoch=epoch + 1, step=run.step,
+                          best_val=run.best_val, best_epoch=run.best_epoch, finished=done)
+            # best first: a kill between the two writes never leaves last ahead of best.
+            if is_best:
+                save_train_state(self.stage_dir / BEST, **kwargs)
+            save_train_state(self.stage_dir / LAST, **kwargs)
+        run.epochs_done = epoch + 1
+        return done
+
+    def _finish(self, run: "_RunState", interrupted: bool) -> StageResult:
         if interrupted:
-            self._say(f"{self.stage}: interrupted in epoch {epoch + 1}; {last_path} holds "
-                      f"{epochs_done} finished epochs")
+            self._say(f"{self.stage}: interrupted in epoch {run.epoch + 1}; {self.stage_dir / LAST} holds "
+                      f"{run.epochs_done} finished epochs")
         if os.environ.get(ddp.RANK_SHA_ENV) == "1" and not interrupted:
             self.stage_dir.mkdir(parents=True, exist_ok=True)
             shas = {name: ddp.weights_sha(net) for name, net in sorted(self.bare.items())}
             atomic_write_text(self.stage_dir / f"rank{self.dist.rank}.sha", json.dumps(shas, sort_keys=True))
         ddp.barrier(self.dist)
-        return StageResult(self.stage, epochs_done, step, best_val, best_epoch, interrupted=interrupted)
+        return StageResult(self.stage, run.epochs_done, run.step, run.best_val, run.best_epoch,
+                           interrupted=interrupted)
 
     def _progress(self, loader: Any, *, desc: str) -> Any:
         if self.quiet or not self.dist.is_main:
