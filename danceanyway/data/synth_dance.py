@@ -439,23 +439,47 @@ def generate_dance(*, beat_times: np.ndarray, n_frames: int, genre: str, rng: np
     if not (isinstance(n_frames, (int, np.integer)) and n_frames > 0):
         raise ConfigError(f"n_frames must be a positive int, got {n_frames!r}")
     style = _genre_style(genre)
-    period = float(np.median(np.diff(beat_times)))
     t = np.arange(n_frames) / fps
-    # Beats continue on the same grid before the first and after the last given beat, so
-    # every frame lies between two keys.
+    grid, n_before = _beat_grid(beat_times, t)
+    amp = style.amplitude * rng.uniform(0.85, 1.15)
+    travel = style.travel * rng.uniform(0.7, 1.3)
+    bounce = style.bounce * rng.uniform(0.7, 1.3)
+    base_yaw = rng.uniform(-30.0, 30.0)
+    kt, keys, moves = _keys_on_grid(grid, n_before, genre=genre, rng=rng, amp=amp, travel=travel)
+    yaw, pos = _key_placements(keys, base_yaw=base_yaw)
+    # Per frame between the surrounding keys.
+    key_quats = axis_angle_to_quat(np.stack([key_to_pose(k) for k in keys]))  # (K, 24, 4)
+    idx = np.clip(np.searchsorted(kt, t, side="right") - 1, 0, len(kt) - 2)
+    w = _ease((t - kt[idx]) / (kt[idx + 1] - kt[idx]))
+    quats = _slerp(key_quats[idx], key_quats[idx + 1], np.broadcast_to(w[:, None], (n_frames, 24)))
+    yaw_t = yaw[idx] + w * (yaw[idx + 1] - yaw[idx])
+    xz = pos[idx] + w[:, None] * (pos[idx + 1] - pos[idx])
+    air, grounded = _flights(keys, kt, t, idx)
+    poses = _bounce(quats, beat_phase=np.interp(t, grid, np.arange(len(grid))), bounce=bounce,
+                    grounded=grounded, yaw=yaw_t)
+    # Root height: the lowest foot joint on the floor, plus the ballistic arc of flights.
+    rel = forward_kinematics(poses, np.zeros((n_frames, 3)))
+    height = -rel[:, FOOT_JOINTS, 1].min(axis=1)
+    pelvis = np.stack([xz[:, 0], height + air, xz[:, 1]], axis=1)
+    return SynthDance(poses=poses, pelvis=pelvis, fps=fps, genre=genre, moves=moves)
+
+
+def _beat_grid(beat_times: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, int]:
+    """The beats continued on the same grid before the first and after the last given beat, so
+    every frame lies between two keys; and how many grid beats precede the first given one."""
+    period = float(np.median(np.diff(beat_times)))
     n_before = int(np.ceil(beat_times[0] / period)) + 1
     n_after = int(np.ceil(max(0.0, t[-1] - beat_times[-1]) / period)) + 3
     grid = np.concatenate([
         beat_times[0] - period * np.arange(n_before, 0, -1), beat_times,
         beat_times[-1] + period * np.arange(1, n_after + 1),
     ])
+    return grid, n_before
 
-    amp = style.amplitude * rng.uniform(0.85, 1.15)
-    travel = style.travel * rng.uniform(0.7, 1.3)
-    bounce = style.bounce * rng.uniform(0.7, 1.3)
-    base_yaw = rng.uniform(-30.0, 30.0)
 
-    # 1. Keys: the first beat holds a neutral stance, moves follow from the next beat.
+def _keys_on_grid(grid: np.ndarray, n_before: int, *, genre: str, rng: np.random.Generator,
+                  amp: float, travel: float) -> tuple[np.ndarray, list[Key], list[tuple[str, int, bool]]]:
+    """Key times and poses: the first beat holds a neutral stance, moves follow from the next."""
     plan = plan_moves(n_beats=len(grid), genre=genre, rng=rng)
     key_times: list[float] = [grid[0]]
     keys: list[Key] = [Key(0.0)]
@@ -477,10 +501,12 @@ def generate_dance(*, beat_times: np.ndarray, n_frames: int, genre: str, rng: np
             key_times.append(grid[i] + (pos - i) * (grid[i + 1] - grid[i]))
             keys.append(k)
         beat += move.beats
-    kt = np.array(key_times)
+    return np.array(key_times), keys, moves
 
-    # 2. Root yaw and horizontal position at each key: turns accumulate; steps are taken in the
-    # body frame and reversed when they would leave the arena.
+
+def _key_placements(keys: list[Key], *, base_yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    """Root yaw and horizontal position at each key: turns accumulate; steps are taken in the
+    body frame and reversed when they would leave the arena."""
     yaw = np.empty(len(keys))
     pos = np.zeros((len(keys), 2))
     yaw[0] = base_yaw
@@ -492,21 +518,17 @@ def generate_dance(*, beat_times: np.ndarray, n_frames: int, genre: str, rng: np
         if np.linalg.norm(pos[i - 1] + step) > ARENA_RADIUS:
             step = -step
         pos[i] = pos[i - 1] + step
+    return yaw, pos
 
-    # 3. Interpolate per frame between the surrounding keys.
-    key_quats = axis_angle_to_quat(np.stack([key_to_pose(k) for k in keys]))  # (K, 24, 4)
-    idx = np.clip(np.searchsorted(kt, t, side="right") - 1, 0, len(kt) - 2)
-    u = (t - kt[idx]) / (kt[idx + 1] - kt[idx])
-    w = _ease(u)
-    quats = _slerp(key_quats[idx], key_quats[idx + 1], np.broadcast_to(w[:, None], (n_frames, 24)))
-    yaw_t = yaw[idx] + w * (yaw[idx + 1] - yaw[idx])
-    xz = pos[idx] + w[:, None] * (pos[idx + 1] - pos[idx])
 
-    # 4. Flights: a run of airborne keys, takeoff at the last grounded key, landing at the
-    # run's end. `grounded` is 1 on the floor and dips to 0 mid-flight, continuously.
+def _flights(keys: list[Key], kt: np.ndarray, t: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Height of each frame's flight and how grounded it is (1 on the floor, 0 mid-flight).
+
+    A flight is a run of airborne keys: takeoff at the last grounded key, landing at the run's end.
+    """
     airborne = np.array([keys[i + 1].air for i in idx])
-    air = np.zeros(n_frames)
-    grounded = np.ones(n_frames)
+    air = np.zeros(len(t))
+    grounded = np.ones(len(t))
     for i in np.unique(idx[airborne]):
         start = i
         while start > 0 and keys[start].air:
@@ -521,22 +543,19 @@ def generate_dance(*, beat_times: np.ndarray, n_frames: int, genre: str, rng: np
         s = 4.0 * ((t[sel] - t0) / flight) * (1.0 - (t[sel] - t0) / flight)
         air[sel] = h * s
         grounded[sel] = 1.0 - s
+    return air, grounded
 
-    # 5. The on-beat bounce: knees deepest on the beat, legs extend between beats; hip and
-    # ankle share the knee angle so the soles stay level.
-    beat_phase = np.interp(t, grid, np.arange(len(grid)))
+
+def _bounce(quats: np.ndarray, *, beat_phase: np.ndarray, bounce: float, grounded: np.ndarray,
+            yaw: np.ndarray) -> np.ndarray:
+    """The on-beat bounce (knees deepest on the beat; hip and ankle share the knee angle so the
+    soles stay level) and the root yaw, as axis-angle poses (n, 24, 3)."""
     pulse = (0.5 + 0.5 * np.cos(2 * np.pi * beat_phase)) ** 2
     knee_add = bounce * pulse * grounded
     for hip, knee, ankle in ((1, 4, 7), (2, 5, 8)):
         quats[:, hip] = quat_mul(quats[:, hip], axis_angle_to_quat(_rot("x", -0.5 * knee_add)))
         quats[:, knee] = quat_mul(quats[:, knee], axis_angle_to_quat(_rot("x", knee_add)))
         quats[:, ankle] = quat_mul(quats[:, ankle], axis_angle_to_quat(_rot("x", -0.5 * knee_add)))
-    quats[:, 0] = quat_mul(axis_angle_to_quat(_rot("y", yaw_t)), quats[:, 0])
-    poses = quat_to_axis_angle(quats)
-
-    # 6. Root height: the lowest foot joint on the floor, plus the ballistic arc of flights.
-    rel = forward_kinematics(poses, np.zeros((n_frames, 3)))
-    height = -rel[:, FOOT_JOINTS, 1].min(axis=1)
-    pelvis = np.stack([xz[:, 0], height + air, xz[:, 1]], axis=1)
-    return SynthDance(poses=poses, pelvis=pelvis, fps=fps, genre=genre, moves=moves)
+    quats[:, 0] = quat_mul(axis_angle_to_quat(_rot("y", yaw)), quats[:, 0])
+    return quat_to_axis_angle(quats)
 

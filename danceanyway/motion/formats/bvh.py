@@ -130,6 +130,19 @@ def write_bvh(
         )
 
     order = _dfs_order()
+    lines = _hierarchy_lines(order, names, offsets * scale)
+    # Per-frame Euler angles can wrap at +-180 degrees; unwrapping over time keeps every
+    # frame's rotation and stops importers from interpolating the long way round.
+    euler = np.unwrap(matrix_to_euler_zxy(axis_angle_to_matrix(rotations[:, order])), axis=0)
+    data = np.concatenate([root * scale, np.degrees(euler).reshape(len(root), -1)], axis=1)
+    lines += ["MOTION", f"Frames: {len(root)}", f"Frame Time: {1.0 / fps:.8f}"]
+    lines += [" ".join(f"{x:.6f}" for x in row) for row in data]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+    return path
+
+
+def _hierarchy_lines(order: list[int], names: tuple[str, ...], offsets: np.ndarray) -> list[str]:
+    """The HIERARCHY section: joints depth-first, each leaf with an End Site (file units)."""
     lines = ["HIERARCHY"]
     depth = 0
 
@@ -145,37 +158,24 @@ def write_bvh(
             open_stack.pop()
             depth -= 1
             emit("}")
-        if j == 0:
-            emit(f"ROOT {names[j]}")
-            emit("{")
-            depth += 1
-            emit(f"OFFSET {fmt(np.zeros(3))}")
-            emit(f"CHANNELS 6 {' '.join(POSITION_CHANNELS + ROTATION_CHANNELS)}")
-        else:
-            emit(f"JOINT {names[j]}")
-            emit("{")
-            depth += 1
-            emit(f"OFFSET {fmt(offsets[j] * scale)}")
-            emit(f"CHANNELS 3 {' '.join(ROTATION_CHANNELS)}")
+        is_root = j == 0
+        emit(f"ROOT {names[j]}" if is_root else f"JOINT {names[j]}")
+        emit("{")
+        depth += 1
+        emit(f"OFFSET {fmt(np.zeros(3) if is_root else offsets[j])}")
+        emit(f"CHANNELS 6 {' '.join(POSITION_CHANNELS + ROTATION_CHANNELS)}" if is_root
+             else f"CHANNELS 3 {' '.join(ROTATION_CHANNELS)}")
         if all(PARENTS[c] != j for c in range(NUM_JOINTS)):
             emit("End Site")
             emit("{")
-            emit(f"\tOFFSET {fmt(offsets[j] * scale * END_SITE_FRACTION)}")
+            emit(f"\tOFFSET {fmt(offsets[j] * END_SITE_FRACTION)}")
             emit("}")
         open_stack.append(j)
     while open_stack:
         open_stack.pop()
         depth -= 1
         emit("}")
-
-    # Per-frame Euler angles can wrap at +-180 degrees; unwrapping over time keeps every
-    # frame's rotation and stops importers from interpolating the long way round.
-    euler = np.unwrap(matrix_to_euler_zxy(axis_angle_to_matrix(rotations[:, order])), axis=0)
-    data = np.concatenate([root * scale, np.degrees(euler).reshape(len(root), -1)], axis=1)
-    lines += ["MOTION", f"Frames: {len(root)}", f"Frame Time: {1.0 / fps:.8f}"]
-    lines += [" ".join(f"{x:.6f}" for x in row) for row in data]
-    atomic_write_text(path, "\n".join(lines) + "\n")
-    return path
+    return lines
 
 
 # --------------------------------------------------------------------------------------------
@@ -278,25 +278,58 @@ def read_bvh(path: str | os.PathLike) -> BvhMotion:
     motion_at = next((i for i, line in enumerate(lines) if line.strip() == "MOTION"), None)
     if motion_at is None:
         raise MotionFormatError(f"{path}: malformed BVH: no MOTION section")
-    toks = _Tokens(lines[:motion_at], path)
-    toks.expect("HIERARCHY")
+    tree = _Hierarchy(_Tokens(lines[:motion_at], path))
+    frames, frame_time = _parse_frames(lines, motion_at, sum(len(c) for c in tree.channels), path)
+    return BvhMotion(
+        names=tuple(tree.names), parents=tuple(tree.parents), offsets=np.array(tree.offsets, dtype=np.float64),
+        channels=tuple(tree.channels), frames=frames, frame_time=frame_time, end_sites=tuple(tree.end_sites),
+    )
 
-    names: list[str] = []
-    parents: list[int] = []
-    offsets: list[list[float]] = []
-    channels: list[tuple[str, ...]] = []
-    end_sites: list[tuple[int, np.ndarray]] = []
 
-    def parse_offset() -> list[float]:
-        toks.expect("OFFSET")
-        return [toks.number("an OFFSET number") for _ in range(3)]
+class _Hierarchy:
+    """The HIERARCHY section, parsed depth-first from its tokens: one ROOT and its joints."""
 
-    def parse_joint(parent: int) -> None:
-        index = len(names)
-        names.append(toks.next("a joint name"))
-        parents.append(parent)
+    def __init__(self, toks: _Tokens) -> None:
+        self.toks = toks
+        self.names: list[str] = []
+        self.parents: list[int] = []
+        self.offsets: list[list[float]] = []
+        self.channels: list[tuple[str, ...]] = []
+        self.end_sites: list[tuple[int, np.ndarray]] = []
+        toks.expect("HIERARCHY")
+        toks.expect("ROOT")
+        self.joint(-1)
+        if toks.peek() is not None:
+            raise toks.fail("MOTION after the single ROOT")
+
+    def offset(self) -> list[float]:
+        self.toks.expect("OFFSET")
+        return [self.toks.number("an OFFSET number") for _ in range(3)]
+
+    def joint(self, parent: int) -> None:
+        toks, index = self.toks, len(self.names)
+        self.names.append(toks.next("a joint name"))
+        self.parents.append(parent)
         toks.expect("{")
-        offsets.append(parse_offset())
+        self.offsets.append(self.offset())
+        self.channels.append(self.channel_list())
+        while toks.peek() != "}":
+            word = toks.peek()
+            if word == "JOINT":
+                toks.pos += 1
+                self.joint(index)
+            elif word == "End":
+                toks.pos += 1
+                toks.expect("Site")
+                toks.expect("{")
+                self.end_sites.append((index, np.array(self.offset())))
+                toks.expect("}")
+            else:
+                raise toks.fail("'JOINT', 'End Site' or '}'")
+        toks.expect("}")
+
+    def channel_list(self) -> tuple[str, ...]:
+        toks = self.toks
         toks.expect("CHANNELS")
         count = toks.number("a channel count")
         if count != int(count) or not 0 <= count <= 6:
@@ -307,26 +340,11 @@ def read_bvh(path: str | os.PathLike) -> BvhMotion:
             if toks.peek() not in _VALID_CHANNELS:
                 raise toks.fail("a channel name (X/Y/Z position/rotation)")
             chans.append(toks.next("a channel name"))
-        channels.append(tuple(chans))
-        while toks.peek() != "}":
-            word = toks.peek()
-            if word == "JOINT":
-                toks.pos += 1
-                parse_joint(index)
-            elif word == "End":
-                toks.pos += 1
-                toks.expect("Site")
-                toks.expect("{")
-                end_sites.append((index, np.array(parse_offset())))
-                toks.expect("}")
-            else:
-                raise toks.fail("'JOINT', 'End Site' or '}'")
-        toks.expect("}")
+        return tuple(chans)
 
-    toks.expect("ROOT")
-    parse_joint(-1)
-    if toks.peek() is not None:
-        raise toks.fail("MOTION after the single ROOT")
+
+def _parse_frames(lines: list[str], motion_at: int, n_channels: int, path: Path) -> tuple[np.ndarray, float]:
+    """The MOTION section: ``Frames:``, ``Frame Time:`` and one row of channel values per frame."""
 
     def header(i: int, label: str) -> str:
         if i >= len(lines) or not lines[i].strip().startswith(label):
@@ -347,7 +365,6 @@ def read_bvh(path: str | os.PathLike) -> BvhMotion:
         raise MotionFormatError(
             f"{path}: malformed BVH: expected Frames >= 0 and Frame Time > 0, got {n_frames} and {frame_time}"
         )
-    n_channels = sum(len(c) for c in channels)
     rows = [line for line in lines[motion_at + 3:] if line.strip()]
     if len(rows) != n_frames:
         raise MotionFormatError(f"{path}: malformed BVH: header says {n_frames} frames, found {len(rows)} rows")
@@ -355,19 +372,13 @@ def read_bvh(path: str | os.PathLike) -> BvhMotion:
     for i, row in enumerate(rows):
         fields = row.split()
         if len(fields) != n_channels:
-            raise MotionFormatError(
-                f"{path}: malformed BVH: frame {i} has {len(fields)} values, "
-                f"the hierarchy declares {n_channels} channels"
-            )
+            raise MotionFormatError(f"{path}: malformed BVH: frame {i} has {len(fields)} values, "
+                                    f"the hierarchy declares {n_channels} channels")
         try:
             values.append([float(v) for v in fields])
         except ValueError as exc:
             raise MotionFormatError(f"{path}: malformed BVH: frame {i} has a non-numeric value ({exc})") from None
-    frames = np.array(values, dtype=np.float64).reshape(n_frames, n_channels)
-    return BvhMotion(
-        names=tuple(names), parents=tuple(parents), offsets=np.array(offsets, dtype=np.float64),
-        channels=tuple(channels), frames=frames, frame_time=frame_time, end_sites=tuple(end_sites),
-    )
+    return np.array(values, dtype=np.float64).reshape(n_frames, n_channels), frame_time
 
 
 def _elementary(axis: str, angle_deg: np.ndarray) -> np.ndarray:
