@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from ..errors import ConfigError, OutputExistsError
 from ..io import atomic_write_bytes, atomic_write_text
@@ -172,63 +173,17 @@ def write_synthetic_dataset(out: str | os.PathLike, *, sequences: int = 20, seco
     -------
     SynthSummary
     """
-    from tqdm import tqdm
-
-    if not isinstance(sequences, (int, np.integer)) or isinstance(sequences, bool) or sequences < 3:
-        raise ConfigError(f"sequences must be an int >= 3 (one each for train, val and test), got {sequences!r}")
-    if not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds >= 2.0):
-        raise ConfigError(f"seconds must be >= 2, got {seconds!r}")
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
+    _check_arguments(sequences=sequences, seconds=seconds, seed=seed)
     out = Path(out)
     previous = _check_destination(out, overwrite=overwrite)
-
     plan_rng = np.random.default_rng([seed, 0])
     seqs, music = _plan(sequences=int(sequences), rng=plan_rng)
-    n_frames = int(round(seconds * FPS))
     written: list[str] = []
-
-    bar = tqdm(total=len(music) + len(seqs), desc="synth-data", unit="file", disable=not progress)
-    songs = {}
-    for k, mid in enumerate(music):
-        rng = np.random.default_rng([seed, 1, k])
-        sr = SAMPLE_RATES[int(rng.integers(len(SAMPLE_RATES)))]
-        song = synthesize_song(bpm=aist_music_bpm(mid), seconds=float(seconds), sample_rate=sr, rng=rng)
-        songs[mid] = song
-        rel = f"wav/{mid}.wav"
-        atomic_write_bytes(out / rel, _wav_bytes(song.waveform, song.sample_rate))
-        written.append(rel)
-        bar.update(1)
-    for k, seq in enumerate(seqs):
-        rng = np.random.default_rng([seed, 2, k])
-        dance = generate_dance(beat_times=songs[seq["music"]].beat_times, n_frames=n_frames,
-                               genre=seq["genre"], rng=rng)
-        scaling = np.array([rng.uniform(90.0, 100.0)], dtype=np.float32)
-        # AIST++ stores the SMPL translation (pelvis = trans + J0), multiplied by the fitted scale.
-        trans = (dance.pelvis - SMPL_J0) * float(scaling[0])
-        data = {
-            "smpl_poses": dance.poses.reshape(n_frames, 72).astype(np.float32),
-            "smpl_trans": trans.astype(np.float32),
-            "smpl_scaling": scaling,
-            "smpl_loss": float(rng.uniform(0.5, 2.0)),
-        }
-        rel = f"motions/{seq['name']}.pkl"
-        atomic_write_bytes(out / rel, pickle.dumps(data, protocol=_PICKLE_PROTOCOL))
-        written.append(rel)
-        bar.update(1)
-    bar.close()
-
+    with tqdm(total=len(music) + len(seqs), desc="synth-data", unit="file", disable=not progress) as bar:
+        songs = _write_songs(out, music, seconds=float(seconds), seed=seed, written=written, bar=bar)
+        _write_motions(out, seqs, songs, n_frames=int(round(seconds * FPS)), seed=seed, written=written, bar=bar)
     names = [s["name"] for s in seqs]
-    splits = _splits(names, plan_rng)
-    for split, members in splits.items():
-        rel = f"splits/crossmodal_{split}.txt"
-        atomic_write_text(out / rel, "".join(f"{m}\n" for m in members))
-        written.append(rel)
-    # Like the real ignore list, one training sequence is listed once there are enough to spare.
-    ignore = [splits["train"][0]] if len(splits["train"]) >= 8 else []
-    atomic_write_text(out / "ignore_list.txt", "".join(f"{m}\n" for m in ignore))
-    written.append("ignore_list.txt")
-
+    splits, ignore = _write_splits(out, names, plan_rng, written=written)
     # Files of a previous run that this run did not rewrite would be read as part of the
     # dataset; they were written by us (listed in its marker), so they may go.
     for rel in sorted(set(previous) - set(written)):
@@ -246,3 +201,67 @@ def write_synthetic_dataset(out: str | os.PathLike, *, sequences: int = 20, seco
     atomic_write_text(out / MARKER, json.dumps(info, indent=1, sort_keys=True) + "\n")
     return SynthSummary(root=out, sequences=names, music=music, splits=splits, ignore=ignore,
                         seconds=float(seconds))
+
+
+def _check_arguments(*, sequences: Any, seconds: Any, seed: Any) -> None:
+    if not isinstance(sequences, (int, np.integer)) or isinstance(sequences, bool) or sequences < 3:
+        raise ConfigError(f"sequences must be an int >= 3 (one each for train, val and test), got {sequences!r}")
+    if not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds >= 2.0):
+        raise ConfigError(f"seconds must be >= 2, got {seconds!r}")
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
+
+
+def _write_songs(out: Path, music: list[str], *, seconds: float, seed: int, written: list[str],
+                 bar: Any) -> dict[str, Any]:
+    """One procedural song per music id, at a sample rate drawn from its own generator."""
+    songs = {}
+    for k, mid in enumerate(music):
+        rng = np.random.default_rng([seed, 1, k])
+        sr = SAMPLE_RATES[int(rng.integers(len(SAMPLE_RATES)))]
+        songs[mid] = song = synthesize_song(bpm=aist_music_bpm(mid), seconds=seconds, sample_rate=sr, rng=rng)
+        rel = f"wav/{mid}.wav"
+        atomic_write_bytes(out / rel, _wav_bytes(song.waveform, song.sample_rate))
+        written.append(rel)
+        bar.update(1)
+    return songs
+
+
+def _write_motions(out: Path, seqs: list[dict[str, Any]], songs: dict[str, Any], *, n_frames: int,
+                   seed: int, written: list[str], bar: Any) -> None:
+    """One dance per sequence on its song's beats, as an AIST++ motion pickle.
+
+    The pickle has AIST++'s own variation (a fitted scale of 90-100, a fitting loss), which the
+    package's exporter does not write, so it is built here.
+    """
+    for k, seq in enumerate(seqs):
+        rng = np.random.default_rng([seed, 2, k])
+        dance = generate_dance(beat_times=songs[seq["music"]].beat_times, n_frames=n_frames,
+                               genre=seq["genre"], rng=rng)
+        scaling = np.array([rng.uniform(90.0, 100.0)], dtype=np.float32)
+        # AIST++ stores the SMPL translation (pelvis = trans + J0), multiplied by the fitted scale.
+        trans = (dance.pelvis - SMPL_J0) * float(scaling[0])
+        data = {
+            "smpl_poses": dance.poses.reshape(n_frames, 72).astype(np.float32),
+            "smpl_trans": trans.astype(np.float32),
+            "smpl_scaling": scaling,
+            "smpl_loss": float(rng.uniform(0.5, 2.0)),
+        }
+        rel = f"motions/{seq['name']}.pkl"
+        atomic_write_bytes(out / rel, pickle.dumps(data, protocol=_PICKLE_PROTOCOL))
+        written.append(rel)
+        bar.update(1)
+
+
+def _write_splits(out: Path, names: list[str], plan_rng: np.random.Generator, *,
+                  written: list[str]) -> tuple[dict[str, list[str]], list[str]]:
+    splits = _splits(names, plan_rng)
+    for split, members in splits.items():
+        rel = f"splits/crossmodal_{split}.txt"
+        atomic_write_text(out / rel, "".join(f"{m}\n" for m in members))
+        written.append(rel)
+    # Like the real ignore list, one training sequence is listed once there are enough to spare.
+    ignore = [splits["train"][0]] if len(splits["train"]) >= 8 else []
+    atomic_write_text(out / "ignore_list.txt", "".join(f"{m}\n" for m in ignore))
+    written.append("ignore_list.txt")
+    return splits, ignore

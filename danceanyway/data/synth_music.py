@@ -160,12 +160,23 @@ def synthesize_song(*, bpm: float, seconds: float, sample_rate: int = 22050,
         "kick": rng.uniform(0.9, 1.0), "snare": rng.uniform(0.35, 0.55), "hat": rng.uniform(0.08, 0.18),
         "bass": rng.uniform(0.25, 0.4), "chords": rng.uniform(0.12, 0.25),
     }
+    drums = _drums(beat_times, beat=beat, n=n, sr=sr, levels=levels, rng=rng)
+    n_bars = int(np.ceil(len(beat_times) / 4)) + 1
+    music = _harmony(offset=offset, beat=beat, n_bars=n_bars, n=n, sr=sr, levels=levels, rng=rng)
+    y = drums + music
+    peak = float(np.max(np.abs(y))) if n else 0.0
+    y = y * (0.89 / peak) if peak > 0 else y
+    return Song(waveform=y.astype(np.float32), sample_rate=sr, bpm=float(bpm),
+                beat_times=beat_times.astype(np.float64), downbeats=downbeats)
+
+def _drums(beat_times: np.ndarray, *, beat: float, n: int, sr: int, levels: dict[str, float],
+           rng: np.random.Generator) -> np.ndarray:
+    """Kick on every beat, snare on 2 and 4, off-beat hats, a fill every 4 or 8 bars."""
     kick, snare, hat, open_hat = _kick(sr, rng), _snare(sr, rng), _hat(sr, rng), _hat(sr, rng, open_=True)
     drums = np.zeros(n)
     fill_every = int(rng.choice([4, 8]))  # bars between fills
     syncopated_kick = rng.random() < 0.5
     open_hats = rng.random() < 0.4
-    n_bars = int(np.ceil(len(beat_times) / 4)) + 1
     for b, t in enumerate(beat_times):
         at = int(round(t * sr))
         bar, pos = divmod(b, 4)
@@ -181,8 +192,12 @@ def synthesize_song(*, bpm: float, seconds: float, sample_rate: int = 22050,
             # Fill: sixteenth-note snares over the last beat of the phrase, crescendo.
             for k in (1, 2, 3):
                 _add(drums, snare, int(round((t + beat * k / 4) * sr)), levels["snare"] * (0.3 + 0.15 * k))
+    return drums
 
-    # Harmony: a progression, one chord per bar, in a random key and mode.
+
+def _harmony(*, offset: float, beat: float, n_bars: int, n: int, sr: int, levels: dict[str, float],
+             rng: np.random.Generator) -> np.ndarray:
+    """Bass and chord stabs: a progression, one chord per bar, in a random key and mode."""
     prog = _PROGRESSIONS[int(rng.integers(len(_PROGRESSIONS)))]
     scale = _MINOR if prog[1] == 6 or rng.random() < 0.4 else _MAJOR
     root = int(rng.integers(40, 48))  # E2..B2 for the bass
@@ -205,12 +220,7 @@ def synthesize_song(*, bpm: float, seconds: float, sample_rate: int = 22050,
         for s in stabs:
             _add(music, _tone(chord_kind, _midi_hz(np.array(triad, dtype=np.float64)), beat * 1.4, sr, decay=0.4),
                  int(round((bar_start + s * beat) * sr)), levels["chords"])
-
-    y = drums + music
-    peak = float(np.max(np.abs(y))) if n else 0.0
-    y = y * (0.89 / peak) if peak > 0 else y
-    return Song(waveform=y.astype(np.float32), sample_rate=sr, bpm=float(bpm),
-                beat_times=beat_times.astype(np.float64), downbeats=downbeats)
+    return music
 
 
 def aist_music_bpm(music_id: str) -> float:
