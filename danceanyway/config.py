@@ -127,6 +127,14 @@ NO_BPS: Ablation = "no-bps"
 NO_RTC: Ablation = "no-rtc"
 FIXED_REF: Ablation = "fixed-ref"
 ABLATIONS: tuple[Ablation, ...] = (NO_ABLATION, NO_BPS, NO_RTC, FIXED_REF)
+# The three training stages, in order.
+STAGES: tuple[str, ...] = ("bps", "rps", "traj")
+# "dance": the paper's losses plus motion statistics (L_ms, weight 10) in BPS and RPS, which
+# keeps the generator off the mean pose (docs/design.md, "Why the paper's recipe ends at the
+# mean pose"). "paper": exactly the paper's losses.
+RECIPES: tuple[str, ...] = ("dance", "paper")
+# Where the networks run: "auto" is CUDA when it is available.
+DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 
 
 @dataclass(frozen=True)
@@ -139,13 +147,14 @@ class ModelConfig(_Config):
     docs/design.md ("Sizes", "Models") gives the reason for each choice.
     """
 
-    # inputs (AudioConfig: 3 * n_mfcc and n_chroma) and clip geometry (ClipConfig)
+    # inputs (AudioConfig: 3 * n_mfcc and n_chroma) and the clip geometry the networks are built
+    # for: ClipConfig's, defined there once (``clip_config()``)
     mfcc_channels: int = 60
     chroma_channels: int = 12
-    clip_frames: int = 70
-    seed_frames: int = 20
-    max_beats: int = 20
-    seed_beats: int = 3
+    clip_frames: int = ClipConfig.clip_frames
+    seed_frames: int = ClipConfig.seed_frames
+    max_beats: int = ClipConfig.max_beats
+    seed_beats: int = ClipConfig.seed_beats
     max_frames: int = 512  # longest window any forward accepts (inference may exceed T)
     # feature encoders
     d_mfcc: int = 32  # D_M
@@ -191,15 +200,10 @@ class ModelConfig(_Config):
                 raise ConfigError(f"ModelConfig.{name} must be a positive int, got {value!r}")
         if not (isinstance(self.dropout, (int, float)) and 0.0 <= self.dropout < 1.0):
             raise ConfigError(f"ModelConfig.dropout must be in [0, 1), got {self.dropout!r}")
-        if self.seed_frames >= self.clip_frames or self.clip_frames > self.max_frames:
-            raise ConfigError(
-                f"ModelConfig: need seed_frames < clip_frames <= max_frames, got "
-                f"{self.seed_frames}, {self.clip_frames}, {self.max_frames}"
-            )
-        if self.seed_beats >= self.max_beats:
-            raise ConfigError(
-                f"ModelConfig.seed_beats ({self.seed_beats}) must be < max_beats ({self.max_beats})"
-            )
+        self.clip_config()  # the clip geometry, checked where it is defined
+        if self.clip_frames > self.max_frames:
+            raise ConfigError(f"ModelConfig: need clip_frames <= max_frames, got {self.clip_frames}, "
+                              f"{self.max_frames}")
         for name in ("audio_kernel", "pose_temporal_kernel"):
             if getattr(self, name) % 2 == 0:
                 raise ConfigError(f"ModelConfig.{name} must be odd ('same' padding), got {getattr(self, name)}")
@@ -209,6 +213,11 @@ class ModelConfig(_Config):
             w, h = getattr(self, width), getattr(self, heads)
             if w % h:
                 raise ConfigError(f"ModelConfig: {width} = {w} is not divisible by {heads} = {h}")
+
+    def clip_config(self, **overrides: int) -> ClipConfig:
+        """The :class:`ClipConfig` of these networks (T, T_S, |B|, |B_S|; ``overrides`` e.g. the stride)."""
+        return ClipConfig(clip_frames=self.clip_frames, seed_frames=self.seed_frames,
+                          max_beats=self.max_beats, seed_beats=self.seed_beats, **overrides)
 
     @property
     def bps_width(self) -> int:

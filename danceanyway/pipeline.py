@@ -34,7 +34,7 @@ import torch
 from tqdm import tqdm
 
 from . import __version__
-from .config import NO_ABLATION, Ablation, AudioConfig, ClipConfig
+from .config import NO_ABLATION, Ablation, AudioConfig, ClipConfig, ModelConfig
 from .errors import AudioError, CheckpointError, ConfigError, DanceAnyWayError, MotionFormatError
 from .checkpoint import load_checkpoint
 from .models import DanceAnyWayModel
@@ -198,10 +198,7 @@ def _as_loaded(model: Any, device: Any) -> LoadedModel:
         return model
     dev = resolve_device(device)
     cfg = getattr(model, "cfg", None)
-    clip_config = ClipConfig()
-    if cfg is not None and hasattr(cfg, "clip_frames"):
-        clip_config = ClipConfig(clip_frames=cfg.clip_frames, seed_frames=cfg.seed_frames,
-                                 max_beats=cfg.max_beats, seed_beats=cfg.seed_beats)
+    clip_config = cfg.clip_config() if isinstance(cfg, ModelConfig) else ClipConfig()
     model.to(dev).eval()
     return LoadedModel(model=model, audio_config=AudioConfig(), clip_config=clip_config,
                        seed_bank=None, device=dev)
@@ -442,10 +439,10 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
         loaded = _as_loaded(model, device) if model is not None else load_model(checkpoint, device=device)
         factor = upsample_factor(model_fps=loaded.audio_config.fps, fps=int(fps))
     song = song_features(music, loaded, start=start, end=end, clock=clock)
-    with clock("windows"):
+    with clock("windows"), one_cpu_thread(loaded.device):
         seed_src = _first_seed(seed_motion, loaded, seed=int(seed))
         bones = dance_windows(loaded, song, seed_src, seed=int(seed), progress=progress, clock=clock)
-    with clock("trajectory"):
+    with clock("trajectory"), one_cpu_thread(loaded.device):
         root = window_trajectory(loaded, bones, song.starts, seed_root=seed_src.root, total=song.total)
     with clock("upsample"):
         bones = rigidify(bones[:song.n])
@@ -457,6 +454,24 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
                  root=root.astype(np.float32), model_fps=int(loaded.audio_config.fps),
                  beat_times=song.beats.astype(np.float64) / loaded.audio_config.fps,
                  rotations=rotations.astype(np.float32), metadata=metadata, timings=clock.timings)
+
+
+@contextlib.contextmanager
+def one_cpu_thread(device: Any) -> Iterator[None]:
+    """Run torch on one CPU thread for the block (the previous count is restored).
+
+    Batch-1 calls on 70-frame windows are too small for intra-op threads to pay off: on a busy
+    2-core machine 2 threads made BPS 60x slower than 1 (oversubscription). On CUDA: no change.
+    """
+    if torch.device(device).type != "cpu":
+        yield
+        return
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 class StageClock:

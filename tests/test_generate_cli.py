@@ -109,17 +109,16 @@ def test_several_songs_one_bad(env, tmp_path, capsys):
 
 
 def test_a_failing_format_leaves_no_output_for_that_song(env, tmp_path, capsys, monkeypatch):
-    from danceanyway import pipeline
+    import dataclasses
+
     from danceanyway.errors import MotionFormatError
+    from danceanyway.motion.formats import registry
 
-    real_save = pipeline.Dance.save
+    def failing_write(path, dance):
+        path.write_bytes(b"half a file")
+        raise MotionFormatError(f"{path}: simulated writer failure")
 
-    def flaky_save(self, path, *, overwrite=False):
-        if str(path).endswith(".bvh"):
-            raise MotionFormatError(f"{path}: simulated writer failure")
-        return real_save(self, path, overwrite=overwrite)
-
-    monkeypatch.setattr(pipeline.Dance, "save", flaky_save)
+    monkeypatch.setitem(registry(), "bvh", dataclasses.replace(registry()["bvh"], write=failing_write))
     rc, _, err = run_cli(capsys, "generate", env["a"], "-o", tmp_path, "--checkpoint", env["model"],
                          "--format", "npz,bvh", "--quiet")
     assert rc == 1 and "simulated writer failure" in err

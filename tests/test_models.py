@@ -91,7 +91,7 @@ def test_config_json_round_trip_and_rejections():
         ModelConfig(dropout=1.5)
     with pytest.raises(ConfigError, match="audio_kernel must be odd"):
         ModelConfig(audio_kernel=4)
-    with pytest.raises(ConfigError, match="seed_frames < clip_frames <= max_frames"):
+    with pytest.raises(ConfigError, match="need clip_frames <= max_frames"):
         ModelConfig(clip_frames=600)
     with pytest.raises(ConfigError, match="seed_beats \\(20\\) must be < max_beats"):
         ModelConfig(seed_beats=20)

@@ -11,21 +11,23 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
-from ..errors import ConfigError, DanceAnyWayError
-from .generate import _strip_path, _write_outputs, check_targets, parse_formats
+from ..batch import check_out_dir, run_batch
+from ..errors import MotionFormatError
+from ..motion import describe_sources, writable_formats
+from .generate import FPS_CHOICES, parse_formats, report
 
 DEFAULT_FORMATS = "npz,bvh,pkl"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("motions", nargs="+", metavar="MOTION",
-                        help="DWM sequence folder, AIST++ .pkl, danceanyway .npz or .bvh")
+    parser.add_argument("motions", nargs="+", metavar="MOTION", help=describe_sources())
     parser.add_argument("-o", "--out-dir", required=True, metavar="OUTDIR", help="folder for the outputs")
     parser.add_argument("--format", default=DEFAULT_FORMATS, metavar="FMT[,FMT...]",
-                        help=f"comma-separated formats from npz,bvh,pkl,mp4 (default: {DEFAULT_FORMATS}); "
-                             f"mp4 plays the song of a Dance-with-Melody folder")
-    parser.add_argument("--fps", type=int, choices=(10, 30, 60), default=30,
+                        help=f"comma-separated formats from {','.join(writable_formats())} (default: "
+                             f"{DEFAULT_FORMATS}); mp4 plays the song of a Dance-with-Melody folder")
+    parser.add_argument("--fps", type=int, choices=FPS_CHOICES, default=30,
                         help="output frame rate (default: 30); .pkl is always 60 fps")
     parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
     parser.add_argument("--quiet", action="store_true", help="print only errors")
@@ -36,45 +38,22 @@ def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: 
     """Convert every motion; returns the exit status (1 if any failed)."""
     from ..pipeline import dance_from_source
 
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"-o {out}: exists and is not a folder")
-    # 1. plan: names must not collide and outputs must not exist, before any work
-    plans: list[tuple[str, dict[str, Path]]] = []
-    failures: list[tuple[str, str]] = []
-    claimed: dict[Path, str] = {}
-    for item in motions:
-        name = Path(item).name if Path(item).is_dir() else Path(item).stem
-        outputs = {ext: out / f"{name}.{ext}" for ext in formats}
-        try:
-            check_targets(item, outputs, claimed, overwrite=overwrite)
-        except DanceAnyWayError as exc:
-            failures.append((item, str(exc)))
-            continue
-        claimed.update({target: item for target in outputs.values()})
-        plans.append((item, outputs))
-    # 2. convert and write each
-    for item, outputs in plans:
-        try:
-            dance = dance_from_source(item, fps=fps)
-            out.mkdir(parents=True, exist_ok=True)
-            _write_outputs(dance, outputs, overwrite=overwrite)
-        except DanceAnyWayError as exc:
-            failures.append((item, str(exc)))
-            continue
-        if not quiet:
-            print(f"{item} -> {', '.join(str(p) for p in outputs.values())} "
-                  f"({dance.joints.shape[0]} frames at {fps} fps)")
-    # 3. report
-    if len(motions) == 1 and failures:
-        raise DanceAnyWayError(failures[0][1])
-    for item, reason in failures:
-        print(f"{prog}: error: {reason}", file=sys.stderr)
-    if len(motions) > 1 and failures:
-        reasons = "; ".join(f"{Path(n).name} ({_strip_path(r, n)})" for n, r in failures)
-        print(f"{len(motions) - len(failures)} of {len(motions)} motions converted; failed: {reasons}",
-              file=sys.stderr)
-    return 1 if failures else 0
+    def show_error(item: str, reason: str) -> None:
+        print(f"{prog}: error: {reason}", file=sys.stderr) if len(motions) > 1 else None
+
+    def show_done(item: str, outputs: list[Path], dance: Any, seconds: float) -> None:
+        print(f"{item} -> {', '.join(str(p) for p in outputs)} ({dance.joints.shape[0]} frames at {fps} fps)")
+
+    result = run_batch(motions, out_dir=check_out_dir(out_dir), formats=formats, overwrite=overwrite,
+                       name_of=lambda p: p.name if p.is_dir() else p.stem, check=_check_source,
+                       make=lambda p: dance_from_source(p, fps=fps), on_error=show_error,
+                       on_done=None if quiet else show_done)
+    return report(result, inputs=motions, noun="motions", verb="converted", quiet=True)
+
+
+def _check_source(path: Path) -> None:
+    if not path.exists():
+        raise MotionFormatError(f"{path}: motion not found (expected {describe_sources()})")
 
 
 def run(args: argparse.Namespace) -> int:

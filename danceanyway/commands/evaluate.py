@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..config import DEVICES
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--aist", metavar="DIR",
@@ -31,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=20.0,
                         help="seconds generated per song, also the FID/diversity window (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="base seed of the generation noise (default 0)")
-    parser.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"])
+    parser.add_argument("--device", default="auto", choices=DEVICES)
     parser.add_argument("--label", default=None, help="row name in report.md (default: DanceAnyWay)")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace an existing report and regenerate every dance")

@@ -12,28 +12,30 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..config import ABLATIONS, DEVICES, NO_ABLATION, PRESETS, RECIPES, STAGES
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", required=True, metavar="CACHE", help="cache folder from `danceanyway prepare`")
     parser.add_argument("--out", required=True, metavar="RUN",
                         help="run folder: RUN/<stage>/{last,best}.pt, log.jsonl, and RUN/model.pt")
-    parser.add_argument("--stage", default="all", choices=["bps", "rps", "traj", "all"],
+    parser.add_argument("--stage", default="all", choices=[*STAGES, "all"],
                         help="which stage to train (default: all, in order)")
-    parser.add_argument("--preset", default="paper", choices=["paper", "tiny"],
+    parser.add_argument("--preset", default="paper", choices=PRESETS,
                         help="network sizes (default: paper)")
     parser.add_argument("--epochs", type=int, default=None,
                         help="epochs for every stage (default: the paper's 500 / 250 / 700)")
     parser.add_argument("--batch-size", type=int, default=None, help="batch size for every stage (default 8)")
     parser.add_argument("--lr", type=float, default=None,
                         help="learning rate for every net (default: 1e-4, trajectory 1e-5)")
-    parser.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"])
+    parser.add_argument("--device", default="auto", choices=DEVICES)
     parser.add_argument("--resume", action="store_true",
                         help="continue from RUN/<stage>/last.pt; finished stages are skipped")
     parser.add_argument("--overwrite", action="store_true",
                         help="retrain stages that already have checkpoints in RUN, from scratch")
-    parser.add_argument("--ablation", default="none", choices=["none", "no-bps", "no-rtc", "fixed-ref"],
+    parser.add_argument("--ablation", default=NO_ABLATION, choices=ABLATIONS,
                         help="the paper's Table 1 ablations")
-    parser.add_argument("--recipe", default="dance", choices=["dance", "paper"],
+    parser.add_argument("--recipe", default=RECIPES[0], choices=RECIPES,
                         help="losses: 'dance' (default) adds motion statistics to BPS and RPS so "
                              "the model does not settle on the mean pose; 'paper' is exactly the "
                              "paper's recipe")

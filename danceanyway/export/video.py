@@ -16,7 +16,9 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import imageio_ffmpeg
 import numpy as np
+from tqdm import tqdm
 
 from ..errors import AudioError, ConfigError, MotionFormatError
 from ..io import atomic_path, check_writable
@@ -159,25 +161,35 @@ def render_video(path: str | os.PathLike, *, joints: np.ndarray, fps: float,
     Path
         ``path``.
     """
-    import imageio_ffmpeg
-    from tqdm import tqdm
-
     path = Path(path)
     joints = _check_inputs(path, joints, fps, audio_path, audio_start, size, overwrite)
+    with atomic_path(path, suffix=".mp4", overwrite=overwrite) as tmp:
+        encode_video(tmp, joints=joints, fps=fps, audio_path=audio_path, audio_start=audio_start,
+                     title=title, size=size, progress=progress, name=path)
+    return path
+
+
+def encode_video(target: Path, *, joints: np.ndarray, fps: float, audio_path: str | os.PathLike | None,
+                 audio_start: float, title: str | None, size: tuple[int, int] = (640, 480),
+                 progress: bool = False, name: Path | None = None) -> None:
+    """Render into ``target`` directly (arguments as :func:`render_video`, already checked).
+
+    An interruption (Ctrl-C, SIGTERM) kills ffmpeg at once: it would otherwise wait for the rest
+    of its input forever.
+    """
+    name = name or target
     n = len(joints)
     centre = _smooth(joints[:, 0, [0, 2]], max(1, int(round(fps * 0.5))))
     scene = _StickFigure(size=size, title=title)
     width, height = scene.canvas.get_width_height()
-    duration = n / fps
-
-    with atomic_path(path, suffix=".mp4") as tmp, tempfile.TemporaryFile() as err:
-        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error",
-               "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{float(fps):g}", "-i", "-"]
-        if audio_path is not None:
-            cmd += ["-ss", f"{audio_start:.6f}", "-i", str(audio_path), "-map", "0:v:0", "-map", "1:a:0",
-                    "-c:a", "aac", "-b:a", "128k"]
-        cmd += ["-c:v", "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p",
-                "-t", f"{duration:.6f}", "-movflags", "+faststart", "-f", "mp4", str(tmp)]
+    cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error",
+           "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{float(fps):g}", "-i", "-"]
+    if audio_path is not None:
+        cmd += ["-ss", f"{audio_start:.6f}", "-i", str(audio_path), "-map", "0:v:0", "-map", "1:a:0",
+                "-c:a", "aac", "-b:a", "128k"]
+    cmd += ["-c:v", "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p",
+            "-t", f"{n / fps:.6f}", "-movflags", "+faststart", "-f", "mp4", str(target)]
+    with tempfile.TemporaryFile() as err:
         proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=err)
         try:
             for i in tqdm(range(n), desc="render", unit="frame", disable=not progress, leave=False):
@@ -185,16 +197,18 @@ def render_video(path: str | os.PathLike, *, joints: np.ndarray, fps: float,
             proc.stdin.close()  # type: ignore[union-attr]
         except BrokenPipeError:
             pass  # ffmpeg exited early; its message is reported below
-        finally:
-            rc = proc.wait()
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        rc = proc.wait()
         if rc != 0:
             err.seek(0)
             message = err.read().decode("utf-8", "replace").strip().splitlines()[-3:]
             detail = " | ".join(message) or f"exit code {rc}"
             if audio_path is not None:
-                raise AudioError(f"{audio_path}: ffmpeg could not encode {path} with this audio: {detail}")
-            raise RuntimeError(f"ffmpeg failed to encode {path}: {detail}")
-    return path
+                raise AudioError(f"{audio_path}: ffmpeg could not encode {name} with this audio: {detail}")
+            raise RuntimeError(f"ffmpeg failed to encode {name}: {detail}")
 
 
 def render_filmstrip(path: str | os.PathLike, rows: list[tuple[str, np.ndarray]], *, fps: float,

@@ -128,6 +128,45 @@ class _Frames:
         return _norm(self.pos(j) - self.prev_pos(j)) / GEOMETRIC_DT > t
 
 
+# The 32 features in the reference's order: (test, joints, thresholds). A threshold is
+# (factor, length): factor x the skeleton length named (hl humerus, sw shoulder width, hw hip
+# width), or a plain number (degrees) when the length is None.
+_FEATURES: tuple[tuple[str, tuple[str, ...], tuple[tuple[float, str | None], ...]], ...] = (
+    ("nmove", ("neck", "rhip", "lhip", "rwrist"), ((1.8, "hl"),)),
+    ("nmove", ("neck", "lhip", "rhip", "lwrist"), ((1.8, "hl"),)),
+    ("nplane", ("chest", "neck", "neck", "rwrist"), ((0.2, "hl"),)),
+    ("nplane", ("chest", "neck", "neck", "lwrist"), ((0.2, "hl"),)),
+    ("move", ("belly", "chest", "chest", "rwrist"), ((1.8, "hl"),)),
+    ("move", ("belly", "chest", "chest", "lwrist"), ((1.8, "hl"),)),
+    ("angle", ("relbow", "rshoulder", "relbow", "rwrist"), ((0, None), (110, None))),
+    ("angle", ("lelbow", "lshoulder", "lelbow", "lwrist"), ((0, None), (110, None))),
+    ("nplane", ("lshoulder", "rshoulder", "lwrist", "rwrist"), ((2.5, "sw"),)),
+    ("move", ("lwrist", "rwrist", "rwrist", "lwrist"), ((1.4, "hl"),)),
+    ("move", ("rwrist", "root", "lwrist", "root"), ((1.4, "hl"),)),
+    ("move", ("lwrist", "root", "rwrist", "root"), ((1.4, "hl"),)),
+    ("fast", ("rwrist",), ((2.5, "hl"),)),
+    ("fast", ("lwrist",), ((2.5, "hl"),)),
+    ("plane", ("root", "lhip", "ltoes", "rankle"), ((0.38, "hl"),)),
+    ("plane", ("root", "rhip", "rtoes", "lankle"), ((0.38, "hl"),)),
+    ("nplane", ("zero", "y_unit", "y_min", "rankle"), ((1.2, "hl"),)),
+    ("nplane", ("zero", "y_unit", "y_min", "lankle"), ((1.2, "hl"),)),
+    ("nplane", ("lhip", "rhip", "lankle", "rankle"), ((2.1, "hw"),)),
+    ("angle", ("rknee", "rhip", "rknee", "rankle"), ((0, None), (110, None))),
+    ("angle", ("lknee", "lhip", "lknee", "lankle"), ((0, None), (110, None))),
+    ("fast", ("rankle",), ((2.5, "hl"),)),
+    ("fast", ("lankle",), ((2.5, "hl"),)),
+    ("angle", ("neck", "root", "rshoulder", "relbow"), ((25, None), (180, None))),
+    ("angle", ("neck", "root", "lshoulder", "lelbow"), ((25, None), (180, None))),
+    ("angle", ("neck", "root", "rhip", "rknee"), ((50, None), (180, None))),
+    ("angle", ("neck", "root", "lhip", "lknee"), ((50, None), (180, None))),
+    ("plane", ("rankle", "neck", "lankle", "root"), ((0.5, "hl"),)),
+    ("angle", ("neck", "root", "zero", "y_unit"), ((70, None), (110, None))),
+    ("nplane", ("zero", "minus_y_unit", "y_min", "rwrist"), ((-1.2, "hl"),)),
+    ("nplane", ("zero", "minus_y_unit", "y_min", "lwrist"), ((-1.2, "hl"),)),
+    ("fast", ("root",), ((2.3, "hl"),)),
+)
+
+
 def geometric_frame_features(joints: np.ndarray) -> np.ndarray:
     """Per-frame boolean geometric features.
 
@@ -142,43 +181,12 @@ def geometric_frame_features(joints: np.ndarray) -> np.ndarray:
         Row r is frame r + 1; columns in the order of :data:`FEATURE_NAMES`.
     """
     p = check_joints(joints, min_frames=2)
-    hl, sw, hw = HUMERUS_LENGTH, SHOULDER_WIDTH, HIP_WIDTH
+    lengths = {"hl": HUMERUS_LENGTH, "sw": SHOULDER_WIDTH, "hw": HIP_WIDTH}
     f = _Frames(p)
     with np.errstate(divide="ignore", invalid="ignore"):
-        cols = [
-            f.nmove("neck", "rhip", "lhip", "rwrist", 1.8 * hl),
-            f.nmove("neck", "lhip", "rhip", "lwrist", 1.8 * hl),
-            f.nplane("chest", "neck", "neck", "rwrist", 0.2 * hl),
-            f.nplane("chest", "neck", "neck", "lwrist", 0.2 * hl),
-            f.move("belly", "chest", "chest", "rwrist", 1.8 * hl),
-            f.move("belly", "chest", "chest", "lwrist", 1.8 * hl),
-            f.angle("relbow", "rshoulder", "relbow", "rwrist", 0, 110),
-            f.angle("lelbow", "lshoulder", "lelbow", "lwrist", 0, 110),
-            f.nplane("lshoulder", "rshoulder", "lwrist", "rwrist", 2.5 * sw),
-            f.move("lwrist", "rwrist", "rwrist", "lwrist", 1.4 * hl),
-            f.move("rwrist", "root", "lwrist", "root", 1.4 * hl),
-            f.move("lwrist", "root", "rwrist", "root", 1.4 * hl),
-            f.fast("rwrist", 2.5 * hl),
-            f.fast("lwrist", 2.5 * hl),
-            f.plane("root", "lhip", "ltoes", "rankle", 0.38 * hl),
-            f.plane("root", "rhip", "rtoes", "lankle", 0.38 * hl),
-            f.nplane("zero", "y_unit", "y_min", "rankle", 1.2 * hl),
-            f.nplane("zero", "y_unit", "y_min", "lankle", 1.2 * hl),
-            f.nplane("lhip", "rhip", "lankle", "rankle", 2.1 * hw),
-            f.angle("rknee", "rhip", "rknee", "rankle", 0, 110),
-            f.angle("lknee", "lhip", "lknee", "lankle", 0, 110),
-            f.fast("rankle", 2.5 * hl),
-            f.fast("lankle", 2.5 * hl),
-            f.angle("neck", "root", "rshoulder", "relbow", 25, 180),
-            f.angle("neck", "root", "lshoulder", "lelbow", 25, 180),
-            f.angle("neck", "root", "rhip", "rknee", 50, 180),
-            f.angle("neck", "root", "lhip", "lknee", 50, 180),
-            f.plane("rankle", "neck", "lankle", "root", 0.5 * hl),
-            f.angle("neck", "root", "zero", "y_unit", 70, 110),
-            f.nplane("zero", "minus_y_unit", "y_min", "rwrist", -1.2 * hl),
-            f.nplane("zero", "minus_y_unit", "y_min", "lwrist", -1.2 * hl),
-            f.fast("root", 2.3 * hl),
-        ]
+        cols = [getattr(f, kind)(*joints, *(factor * (lengths[unit] if unit else 1.0)
+                                            for factor, unit in thresholds))
+                for kind, joints, thresholds in _FEATURES]
     return np.stack(cols, axis=-1)
 
 

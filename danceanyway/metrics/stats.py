@@ -12,22 +12,15 @@ from scipy import linalg
 from scipy.spatial.distance import pdist
 
 from ..errors import MotionFormatError
+from ..motion import check_array
 
 NORM_EPS = 1e-10
 FID_RETRY_EPS = 1e-6
 
 
 def _check_set(features: np.ndarray, name: str, *, min_rows: int = 1) -> np.ndarray:
-    arr = np.asarray(features, dtype=np.float64)
-    if arr.ndim != 2:
-        raise MotionFormatError(f"{name}: feature set has shape {arr.shape}, expected (n, c)")
-    if arr.shape[0] < min_rows:
-        raise MotionFormatError(
-            f"{name}: feature set has {arr.shape[0]} rows, expected at least {min_rows} motions"
-        )
-    if not np.isfinite(arr).all():
-        raise MotionFormatError(f"{name}: feature set contains NaN or infinite values")
-    return arr
+    return check_array(features, name=name, what="feature set", shape=(None, None), expected="(n, c)",
+                       min_rows=min_rows, rows="feature set has {n} rows")
 
 
 def _check_pair(a: np.ndarray, b: np.ndarray, names: tuple[str, str], min_rows: int) -> tuple[np.ndarray, np.ndarray]:

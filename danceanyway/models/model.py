@@ -41,8 +41,7 @@ class DanceAnyWayModel(nn.Module):
         """
         cfg = self.cfg
         if clip_config is None:
-            clip_config = ClipConfig(clip_frames=cfg.clip_frames, seed_frames=cfg.seed_frames,
-                                     max_beats=cfg.max_beats, seed_beats=cfg.seed_beats)
+            clip_config = cfg.clip_config()
         payload: dict[str, Any] = {
             "kind": "model",
             "model_config": cfg.to_dict(),

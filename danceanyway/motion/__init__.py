@@ -16,23 +16,25 @@ import dataclasses
 import math
 import os
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
 from ..errors import ConfigError, MotionFormatError
+from ..io import atomic_files, check_writable
 from ..skeleton import joints_to_bones
 from ..upsample import resample_motion
 from .core import (
-    SMPL_FPS, Exportable, Motion, check_fps, check_joints, check_positive, check_rotations,
+    SMPL_FPS, Exportable, Motion, check_array, check_fps, check_joints, check_positive, check_rotations,
     resample_joints, up_axis,
 )
 from .formats import MotionFormat, registry
 from .safe_pickle import read_pickle
 
 __all__ = [
-    "SMPL_FPS", "Exportable", "Motion", "MotionFormat", "check_fps", "check_joints", "check_positive",
+    "SMPL_FPS", "Exportable", "Motion", "MotionFormat", "check_array", "check_fps", "check_joints", "check_positive",
     "check_rotations", "describe_sources", "format_for", "motion_bones", "read_motion", "read_pickle",
-    "readable_suffixes", "resample_joints", "up_axis", "writable_formats", "write_motion",
+    "readable_suffixes", "resample_joints", "up_axis", "writable_formats", "write_motion", "write_motions",
 ]
 
 
@@ -102,18 +104,32 @@ def read_motion(path: str | os.PathLike, *, fps: float | None = None, min_frames
 
 
 def write_motion(path: str | os.PathLike, dance: Exportable, *, overwrite: bool = False) -> Path:
-    """Write ``dance`` in the format of ``path``'s suffix, atomically.
+    """Write ``dance`` in the format of ``path``'s suffix, atomically (:func:`write_motions`)."""
+    return write_motions(dance, [path], overwrite=overwrite)[0]
+
+
+def write_motions(dance: Exportable, paths: Sequence[str | os.PathLike], *,
+                  overwrite: bool = False) -> list[Path]:
+    """Write ``dance`` once per path, each in the format of its suffix: all files or none.
+
+    Every file is written to a temporary name beside it and the names are put in place at the
+    end (``io.atomic_files``); if any format fails, nothing of this call is left.
 
     Raises
     ------
     ConfigError
-        For a suffix no format writes.
+        For a suffix no format writes (before anything is written).
     OutputExistsError
-        If ``path`` exists and ``overwrite`` is false.
+        If a path exists and ``overwrite`` is false (also one that appears while writing).
     """
-    path = Path(path)
-    format_for(path, reading=False).write(path, dance, overwrite=overwrite)
-    return path
+    finals = [Path(p) for p in paths]
+    formats = [format_for(p, reading=False) for p in finals]
+    for final in finals:
+        check_writable(final, overwrite=overwrite)
+    with atomic_files(finals, overwrite=overwrite) as temps:
+        for fmt, tmp in zip(formats, temps):
+            fmt.write(tmp, dance)
+    return finals
 
 
 def motion_bones(motion: Motion, *, fps: int, floor: str = "constant") -> tuple[np.ndarray, np.ndarray]:

@@ -122,18 +122,27 @@ def check_joints(
     num_joints : int or None
         Required J; ``None`` accepts any.
     """
-    arr = _numeric(joints, name=name, what="joint positions")
     want_j = "J" if num_joints is None else str(num_joints)
-    if arr.ndim != 3 or arr.shape[-1] != 3 or (num_joints is not None and arr.shape[1] != num_joints):
-        raise MotionFormatError(
-            f"{name}: joint positions have shape {tuple(arr.shape)}, expected (T, {want_j}, 3)"
-        )
-    if arr.shape[0] < min_frames:
-        raise MotionFormatError(
-            f"{name}: motion has {arr.shape[0]} frames, expected at least {min_frames}"
-        )
+    return check_array(joints, name=name, what="joint positions", shape=(None, num_joints, 3),
+                       expected=f"(T, {want_j}, 3)", min_rows=min_frames, rows="motion has {n} frames")
+
+
+def check_array(value: Any, *, name: str, what: str, shape: tuple[int | None, ...], expected: str,
+                min_rows: int = 0, rows: str = "{n} rows") -> np.ndarray:
+    """``value`` as a finite float64 array of ``shape`` (None: any length) with >= ``min_rows`` rows.
+
+    Raises :class:`MotionFormatError` naming ``name``: not numeric, not of ``shape`` (``expected``
+    words it), too few rows (``rows`` words it, ``{n}`` the count) or NaN / inf. ``what`` is
+    the array's name in the messages; a plural ("joint positions") takes plural verbs.
+    """
+    arr = _numeric(value, name=name, what=what)
+    has, contains = ("have", "contain") if what.endswith("s") else ("has", "contains")
+    if arr.ndim != len(shape) or any(want is not None and got != want for got, want in zip(arr.shape, shape)):
+        raise MotionFormatError(f"{name}: {what} {has} shape {tuple(arr.shape)}, expected {expected}")
+    if arr.shape[0] < min_rows:
+        raise MotionFormatError(f"{name}: {rows.format(n=arr.shape[0])}, expected at least {min_rows}")
     if not np.isfinite(arr).all():
-        raise MotionFormatError(f"{name}: joint positions contain NaN or infinite values")
+        raise MotionFormatError(f"{name}: {what} {contains} NaN or infinite values")
     return arr
 
 
@@ -157,26 +166,28 @@ def check_rotations(rotations: np.ndarray, root: np.ndarray) -> tuple[np.ndarray
 
 def check_fps(fps: float, *, name: str = "fps") -> float:
     """Return ``fps`` as a float, or raise :class:`MotionFormatError` unless it is positive."""
-    if isinstance(fps, (str, bytes, bool)):
-        raise MotionFormatError(f"{name}: frame rate {fps!r} is not a number")
-    try:
-        value = float(fps)
-    except (TypeError, ValueError):
-        raise MotionFormatError(f"{name}: frame rate {fps!r} is not a number") from None
-    if not np.isfinite(value) or value <= 0:
-        raise MotionFormatError(f"{name}: frame rate {fps!r}, expected a positive number")
-    return value
+    return _positive(fps, name=name, error=MotionFormatError,
+                     not_number="{name}: frame rate {value!r} is not a number",
+                     not_positive="{name}: frame rate {value!r}, expected a positive number")
 
 
 def check_positive(value: float, *, name: str) -> float:
     """``value`` as a float; :class:`ConfigError` naming ``name`` unless positive and finite."""
+    return _positive(value, name=name, error=ConfigError,
+                     not_number="{name}: expected a positive number, got {value!r}",
+                     not_positive="{name}: expected a positive finite number, got {value!r}")
+
+
+def _positive(value: Any, *, name: str, error: type[Exception], not_number: str, not_positive: str) -> float:
+    if isinstance(value, (str, bytes, bool)) or value is None:
+        raise error(not_number.format(name=name, value=value))
     try:
-        v = float(value)
+        number = float(value)
     except (TypeError, ValueError):
-        raise ConfigError(f"{name}: expected a positive number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise ConfigError(f"{name}: expected a positive finite number, got {value!r}")
-    return v
+        raise error(not_number.format(name=name, value=value)) from None
+    if not math.isfinite(number) or number <= 0:
+        raise error(not_positive.format(name=name, value=value))
+    return number
 
 
 def as_finite(value: Any, *, name: str, what: str) -> np.ndarray:
@@ -193,7 +204,7 @@ def _numeric(value: Any, *, name: str, what: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise MotionFormatError(f"{name}: {what} are not a numeric array") from None
+        raise MotionFormatError(f"{name}: {what} {'are' if what.endswith('s') else 'is'} not a numeric array") from None
     return arr
 
 

@@ -13,14 +13,8 @@ from typing import TYPE_CHECKING, NamedTuple
 if TYPE_CHECKING:
     from ..losses import LossWeights
 
-from ..config import ABLATIONS, _Config
+from ..config import ABLATIONS, RECIPES, STAGES, _Config
 from ..errors import ConfigError
-
-STAGES: tuple[str, ...] = ("bps", "rps", "traj")
-# "dance": the paper's losses plus motion statistics (L_ms, weight 10) in BPS and RPS, which
-# keeps the generator off the mean pose (docs/design.md, "Why the paper's recipe ends at the
-# mean pose"). "paper": exactly the paper's losses.
-RECIPES: tuple[str, ...] = ("dance", "paper")
 DANCE_MS_WEIGHT = 10.0
 # "dance": the share of RPS training clips that get the ground-truth beat poses instead of the
 # frozen BPS's, so RPS learns to pass through the beat poses it is given (docs/design.md).

@@ -2,8 +2,9 @@
 
 A format module defines ``FORMAT = MotionFormat(...)``: the suffixes it owns (or, for a folder
 source, a ``folder`` test), a ``read(path, fps) -> Motion`` and, if it can be written, a
-``write(path, dance, *, overwrite) -> Path`` taking a generated dance
-(:class:`~danceanyway.motion.core.Exportable`). Every module in this package is imported by
+``write(path, dance)`` that writes a generated dance (:class:`~danceanyway.motion.core.Exportable`)
+to ``path`` directly: :func:`danceanyway.motion.write_motions` gives it a temporary path and
+makes the result atomic, all of a dance's files together. Every module in this package is imported by
 :func:`registry` and must define one; nothing else needs to change to add a format.
 """
 
@@ -33,8 +34,7 @@ class MotionFormat:
         ``read(path, fps) -> Motion``; ``fps`` is the rate for files that store none (``None``:
         the file must state it).
     write : callable or None
-        ``write(path, dance, *, overwrite) -> Path``, atomic, refusing an existing file unless
-        ``overwrite``.
+        ``write(path, dance)``: the dance's bytes into ``path`` (a temporary file).
     describe : str
         One phrase for messages: "a .bvh with the SMPL-24 joint names".
     folder : callable or None

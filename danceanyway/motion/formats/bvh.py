@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError, MotionFormatError
-from ...io import atomic_write_text, check_writable
+from ...io import atomic_path, check_writable
 from ...skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_matrix
 from ..core import Exportable, Motion, check_positive, check_rotations
 from . import MotionFormat
@@ -115,6 +115,16 @@ def write_bvh(
     path : Path
     """
     path = check_writable(path, overwrite=overwrite)
+    text = bvh_text(rotations=rotations, root=root, fps=fps, offsets=offsets, joint_names=joint_names,
+                    scale=scale)
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return path
+
+
+def bvh_text(*, rotations: np.ndarray, root: np.ndarray, fps: float, offsets: np.ndarray = REST_OFFSETS,
+             joint_names: tuple[str, ...] = JOINT_NAMES, scale: float = 100.0) -> str:
+    """The BVH file of a motion (arguments as :func:`write_bvh`)."""
     rotations, root = check_rotations(rotations, root)
     fps = check_positive(fps, name="fps")
     scale = check_positive(scale, name="scale")
@@ -137,8 +147,7 @@ def write_bvh(
     data = np.concatenate([root * scale, np.degrees(euler).reshape(len(root), -1)], axis=1)
     lines += ["MOTION", f"Frames: {len(root)}", f"Frame Time: {1.0 / fps:.8f}"]
     lines += [" ".join(f"{x:.6f}" for x in row) for row in data]
-    atomic_write_text(path, "\n".join(lines) + "\n")
-    return path
+    return "\n".join(lines) + "\n"
 
 
 def _hierarchy_lines(order: list[int], names: tuple[str, ...], offsets: np.ndarray) -> list[str]:
@@ -459,10 +468,10 @@ def read(path: Path, fps: float | None) -> Motion:
     return Motion(name=path.stem, fps=1.0 / float(bvh.frame_time), positions=joints, path=path)
 
 
-def write(path: Path, dance: Exportable, *, overwrite: bool) -> Path:
-    """A dance as BVH at its output rate (rotations and the pelvis path)."""
-    return write_bvh(path, rotations=dance.rotations, root=dance.joints[:, 0], fps=dance.fps,
-                     overwrite=overwrite)
+def write(path: Path, dance: Exportable) -> None:
+    """A dance as BVH at its output rate (rotations and the pelvis path), written directly."""
+    path.write_text(bvh_text(rotations=dance.rotations, root=dance.joints[:, 0], fps=dance.fps),
+                    encoding="utf-8")
 
 
 FORMAT = MotionFormat(name="bvh", suffixes=(".bvh",), read=read, write=write,

@@ -8,19 +8,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ...export.video import render_video
-from ..core import Exportable
+import numpy as np
+
+from ...errors import AudioError
+from ...export.video import encode_video
+from ..core import Exportable, check_joints
 from . import MotionFormat
 
 
-def write(path: Path, dance: Exportable, *, overwrite: bool) -> Path:
-    """Render ``dance`` at its output rate, with the song cut at the dance's start."""
+def write(path: Path, dance: Exportable) -> None:
+    """Render ``dance`` at its output rate into ``path``, with the song cut at the dance's start."""
     music = dance.metadata.get("music")
-    render_video(path, joints=dance.joints, fps=dance.fps,
-                 audio_path=None if music is None else Path(music),
+    if music is not None and not Path(music).is_file():
+        raise AudioError(f"{music}: audio file not found")
+    encode_video(path, joints=check_joints(np.asarray(dance.joints), name=str(path), min_frames=1),
+                 fps=dance.fps, audio_path=None if music is None else Path(music),
                  audio_start=float(dance.metadata.get("start") or 0.0),
-                 title=None if music is None else Path(music).stem, overwrite=overwrite)
-    return path
+                 title=None if music is None else Path(music).stem)
 
 
 FORMAT = MotionFormat(name="mp4", suffixes=(".mp4",), read=None, write=write,

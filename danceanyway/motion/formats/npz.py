@@ -51,21 +51,22 @@ def write_npz(path: str | os.PathLike, *, joints: np.ndarray, bones: np.ndarray,
         If an array has the wrong shape or ``metadata`` lacks a required key.
     """
     path = check_writable(path, overwrite=overwrite)
-    arrays = _validate(
-        {
-            "joints": np.asarray(joints, dtype=np.float32),
-            "bones": np.asarray(bones, dtype=np.float32),
-            "root": np.asarray(root, dtype=np.float32),
-            "beat_times": np.asarray(beat_times, dtype=np.float64),
-        },
-        dict(metadata),
-        where=f"{path}",
-    )
-    text = json.dumps(metadata, sort_keys=True)
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:  # a file object: np.savez would append '.npz' to a name
-            np.savez(fh, metadata=np.array(text), **arrays)
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        _save(tmp, joints=joints, bones=bones, root=root, beat_times=beat_times, metadata=metadata,
+              where=str(path))
     return path
+
+
+def _save(target: Path, *, joints: np.ndarray, bones: np.ndarray, root: np.ndarray,
+          beat_times: np.ndarray, metadata: dict[str, Any], where: str) -> None:
+    """Check the layout, then write it to ``target`` directly."""
+    arrays = _validate({"joints": np.asarray(joints, dtype=np.float32),
+                        "bones": np.asarray(bones, dtype=np.float32),
+                        "root": np.asarray(root, dtype=np.float32),
+                        "beat_times": np.asarray(beat_times, dtype=np.float64)}, dict(metadata), where=where)
+    text = json.dumps(metadata, sort_keys=True)
+    with open(target, "wb") as fh:  # a file object: np.savez would append '.npz' to a name
+        np.savez(fh, metadata=np.array(text), **arrays)
 
 
 def read_npz(path: str | os.PathLike) -> dict[str, Any]:
@@ -138,10 +139,10 @@ def read(path: Path, fps: float | None) -> Motion:
     return Motion(name=path.stem, fps=fps, positions=contents["joints"], path=path)
 
 
-def write(path: Path, dance: Exportable, *, overwrite: bool) -> Path:
-    """A dance in the layout of the module docstring."""
-    return write_npz(path, joints=dance.joints, bones=dance.bones, root=dance.root,
-                     beat_times=dance.beat_times, metadata=dance.metadata, overwrite=overwrite)
+def write(path: Path, dance: Exportable) -> None:
+    """A dance in the layout of the module docstring, written to ``path`` directly."""
+    _save(path, joints=dance.joints, bones=dance.bones, root=dance.root, beat_times=dance.beat_times,
+          metadata=dance.metadata, where=str(path))
 
 
 def _load(path: Path) -> dict[str, np.ndarray]:

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import ConfigError, MotionFormatError
-from ...io import atomic_write_bytes, check_writable
+from ...io import atomic_path, check_writable
 from ...skeleton import NUM_JOINTS, SMPL_J0
 from ...upsample import output_motion
 from ..core import SMPL_FPS, Exportable, Motion, as_finite, check_fps, check_positive, check_rotations
@@ -146,6 +146,14 @@ def write_aist_pkl(path: str | os.PathLike, *, rotations: np.ndarray, root: np.n
         Replace an existing file instead of raising :class:`OutputExistsError`.
     """
     path = check_writable(path, overwrite=overwrite)
+    data = aist_pkl_bytes(rotations=rotations, root=root, scaling=scaling)
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        tmp.write_bytes(data)
+    return path
+
+
+def aist_pkl_bytes(*, rotations: np.ndarray, root: np.ndarray, scaling: float = 1.0) -> bytes:
+    """The AIST++ pickle of a motion (see :func:`write_aist_pkl`)."""
     rotations, root = check_rotations(rotations, root)
     scaling = check_positive(scaling, name="scaling")
     payload = {
@@ -154,11 +162,12 @@ def write_aist_pkl(path: str | os.PathLike, *, rotations: np.ndarray, root: np.n
         "smpl_scaling": np.array([scaling], dtype=np.float32),
         "smpl_loss": 0.0,
     }
-    return atomic_write_bytes(path, pickle.dumps(payload, protocol=_PICKLE_PROTOCOL))
+    return pickle.dumps(payload, protocol=_PICKLE_PROTOCOL)
 
 
-def write(path: Path, dance: Exportable, *, overwrite: bool) -> Path:
-    """A dance as an AIST++ pickle at 60 fps (re-upsampled from the model rate if needed)."""
+def write(path: Path, dance: Exportable) -> None:
+    """A dance as an AIST++ pickle at 60 fps (re-upsampled from the model rate if needed),
+    written to ``path`` directly."""
     rotations, root = dance.rotations, dance.joints[:, 0]
     if dance.fps != SMPL_FPS:
         if SMPL_FPS % dance.model_fps:
@@ -167,7 +176,7 @@ def write(path: Path, dance: Exportable, *, overwrite: bool) -> Path:
                                           np.asarray(dance.root, dtype=np.float64),
                                           factor=SMPL_FPS // dance.model_fps)
         root = joints[:, 0]
-    return write_aist_pkl(path, rotations=rotations, root=root, overwrite=overwrite)
+    path.write_bytes(aist_pkl_bytes(rotations=rotations, root=root))
 
 
 FORMAT = MotionFormat(name="pkl", suffixes=(".pkl",), read=read, write=write,
