@@ -48,7 +48,8 @@ def bench(args: argparse.Namespace) -> tuple[list[tuple[str, int, float, float]]
     from danceanyway.config import ModelConfig
     from danceanyway.training import TrainConfig
     from danceanyway.training.distributed import DistInfo, resolve_device
-    from danceanyway.training.trainer import BEST, TRAINERS
+    from danceanyway.training.loop import BEST
+    from danceanyway.training.stages import TRAINERS
     from danceanyway.training.state import save_train_state
 
     cfg = ModelConfig.preset(args.preset)

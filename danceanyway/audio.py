@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import soundfile as sf
 
 from .config import AudioConfig, ClipConfig
 from .errors import AudioError
@@ -151,7 +152,7 @@ def load_audio(path: str | os.PathLike, *, sample_rate: int) -> np.ndarray:
 
     y = data.mean(axis=1, dtype=np.float64).astype(np.float32)
     if file_rate != sample_rate:
-        import librosa
+        import librosa  # heavy (numba); only where audio is analysed
 
         y = librosa.resample(y, orig_sr=file_rate, target_sr=sample_rate, res_type="soxr_hq")
         y = np.ascontiguousarray(y, dtype=np.float32)
@@ -162,7 +163,6 @@ def load_audio(path: str | os.PathLike, *, sample_rate: int) -> np.ndarray:
 
 def _read_soundfile_or_ffmpeg(path: Path, *, sample_rate: int) -> tuple[np.ndarray, int]:
     """Return ``(data (n, channels) float32, rate)``, trying soundfile first, then ffmpeg."""
-    import soundfile as sf
 
     try:
         data, rate = sf.read(str(path), dtype="float32", always_2d=True)
@@ -235,7 +235,7 @@ def extract_features(y: np.ndarray, *, config: AudioConfig) -> AudioFeatures:
         If ``y`` is not a 1-D finite real array of at least one hop, or a librosa feature does
         not have the expected number of frames.
     """
-    import librosa
+    import librosa  # heavy (numba); only where audio is analysed
 
     y = _check_signal(y, config=config)
     sr, hop = config.sample_rate, config.hop_length
@@ -305,7 +305,7 @@ def _fit_frames(x: np.ndarray, n_frames: int, *, name: str) -> np.ndarray:
 
 def _track_beats(y: np.ndarray, *, config: AudioConfig, n_frames: int) -> tuple[np.ndarray, float]:
     """Beat frames at ``config.fps`` (int64, sorted, unique, < n_frames) and tempo in BPM."""
-    import librosa
+    import librosa  # heavy (numba); only where audio is analysed
 
     if float(np.max(np.abs(y))) < SILENCE_PEAK:
         return np.zeros(0, dtype=np.int64), 0.0

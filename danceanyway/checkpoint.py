@@ -13,6 +13,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+import torch
+
 from . import __version__
 from .errors import CheckpointError
 from .io import atomic_write_bytes
@@ -26,8 +28,6 @@ def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any]) -> Path:
 
     ``format``, ``format_version`` and ``package_version`` are added.
     """
-    import torch
-
     payload = dict(payload)
     payload.setdefault("format", FORMAT)
     payload.setdefault("format_version", FORMAT_VERSION)
@@ -44,8 +44,6 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: Any = "cpu",
     Raises :class:`CheckpointError` naming the file if it is missing, unreadable, truncated, not
     a danceanyway checkpoint, of a newer format, or lacks any key in ``require``.
     """
-    import torch
-
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"{path}: checkpoint not found")

@@ -40,9 +40,7 @@ from .audio import load_audio
 from .checkpoint import load_checkpoint
 from .data import SPLITS, AistDataset, parse_sequence_name
 from .data.dwm import DwmDataset
-from .errors import (
-    AudioError, CheckpointError, ConfigError, DatasetError, MotionFormatError, OutputExistsError,
-)
+from .errors import CheckpointError, ConfigError, DatasetError, MotionFormatError, OutputExistsError
 from .io import atomic_write_text, check_writable
 from .metrics import (
     PROTOCOL_FPS, BeatCache, MotionScores, aggregate_scores, markdown_table, motion_scores,

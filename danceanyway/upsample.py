@@ -15,9 +15,10 @@ seconds); the ``factor - 1`` frames after the last model frame hold that last fr
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from .errors import ConfigError
-from .skeleton import bones_to_joints, bones_to_rotations, rigidify
+from .skeleton import bones_to_joints, bones_to_rotations, rigidify, slerp_directions
 
 
 def upsample_factor(*, model_fps: int, fps: int) -> int:
@@ -53,7 +54,6 @@ def upsample_bones(bones: np.ndarray, *, factor: int) -> np.ndarray:
     np.ndarray [shape=(n * factor, k, 3)]
         Unit directions; frame ``factor * t`` equals ``bones[t]``.
     """
-    from .skeleton import slerp_directions
 
     bones = np.asarray(bones, dtype=np.float64)
     if factor == 1:
@@ -94,7 +94,6 @@ def upsample_root(root: np.ndarray, *, factor: int, method: str = "cubic") -> np
     if method == "linear" or n < 3:
         out = root[lo] * (1.0 - w[:, None]) + root[hi] * w[:, None]
     else:
-        from scipy.interpolate import CubicSpline
 
         t = np.minimum(np.arange(n * factor) / factor, n - 1)
         out = CubicSpline(np.arange(n), root, axis=0)(t)
@@ -116,7 +115,6 @@ def resample_motion(bones: np.ndarray, root: np.ndarray, *, src_fps: float, dst_
     bones : np.ndarray [shape=(frames, k, 3)] unit directions
     root : np.ndarray [shape=(frames, 3)]
     """
-    from .skeleton import slerp_directions
 
     bones = np.asarray(bones, dtype=np.float64)
     root = np.asarray(root, dtype=np.float64)

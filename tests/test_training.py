@@ -15,14 +15,9 @@ from danceanyway.config import ClipConfig
 from danceanyway.errors import CheckpointError, ConfigError, OutputExistsError
 from danceanyway.training import TrainConfig, train
 from danceanyway.training.state import load_train_state, rng_state, set_rng_state
-from danceanyway.training.trainer import (
-    BPSTrainer,
-    RPSTrainer,
-    derive_seed,
-    gather_beats,
-    local_root,
-    stages_to_run,
-)
+from danceanyway.training.loop import derive_seed
+from danceanyway.training.stages import BPSTrainer, RPSTrainer, gather_beats, local_root
+from danceanyway.training.trainer import stages_to_run
 
 from _training_fixtures import REPO, cli, tiny_cache, weights
 

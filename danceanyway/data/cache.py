@@ -30,6 +30,7 @@ from ..config import AudioConfig
 from ..errors import DatasetError
 from ..io import atomic_path, atomic_write_text
 from .aist import SPLITS, AistDataset
+from .dwm import DwmDataset
 
 CACHE_FORMAT = "danceanyway-cache"
 CACHE_VERSION = 1
@@ -216,7 +217,6 @@ def build_entry(bones: np.ndarray, root: np.ndarray, motion_frames: int, feature
 def _datasets(aist_dir: Any, music_dir: Any, dwm_dir: Any) -> list[Any]:
     """The dataset readers asked for; each has ``sequences``, ``ignore_list``, ``music_id``,
     ``music_path``, ``music_start`` and ``motion``."""
-    from .dwm import DwmDataset
 
     if aist_dir is None and dwm_dir is None:
         raise DatasetError("no dataset given: pass an AIST++ folder (--aist with --music) "

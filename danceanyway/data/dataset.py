@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..audio import clip_beats
 from ..config import AudioConfig, ClipConfig
 from ..errors import DatasetError
 from .aist import SPLITS
@@ -119,7 +120,6 @@ class ClipDataset(Dataset):
         return len(self._items)
 
     def __getitem__(self, i: int) -> dict[str, Any]:
-        from ..audio import clip_beats
 
         if not -len(self) <= i < len(self):
             raise IndexError(f"clip {i} out of range for {len(self)} clips")

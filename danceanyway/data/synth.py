@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import soundfile as sf
 from tqdm import tqdm
 
 from ..errors import ConfigError, OutputExistsError
@@ -58,7 +59,6 @@ class SynthSummary:
 
 
 def _wav_bytes(y: np.ndarray, sample_rate: int) -> bytes:
-    import soundfile as sf
 
     buf = io.BytesIO()
     sf.write(buf, y, sample_rate, format="WAV", subtype="PCM_16")

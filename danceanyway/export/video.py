@@ -72,7 +72,7 @@ class _StickFigure:
     """
 
     def __init__(self, *, size: tuple[int, int], title: str | None) -> None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib: only when rendering
         from matplotlib.figure import Figure
 
         dpi = 100
@@ -223,7 +223,7 @@ def render_filmstrip(path: str | os.PathLike, rows: list[tuple[str, np.ndarray]]
     times : list of float
         Seconds of the columns; a time past a motion's end shows its last frame.
     """
-    from matplotlib.image import imsave
+    from matplotlib.image import imsave  # matplotlib: only when rendering
 
     path = check_writable(Path(path), overwrite=overwrite)
     scene = _StickFigure(size=size, title=None)
@@ -236,7 +236,7 @@ def render_filmstrip(path: str | os.PathLike, rows: list[tuple[str, np.ndarray]]
             i = min(int(round(t * fps)), joints.shape[0] - 1)
             rgb = np.frombuffer(scene.frame(joints[i], joints[i, 0, [0, 2]], t), dtype=np.uint8)
             grid[r * h:(r + 1) * h, label_w + c * w:label_w + (c + 1) * w] = rgb.reshape(h, w, 3)
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib: only when rendering
     from matplotlib.figure import Figure
 
     # Row labels, drawn once as a strip of text.

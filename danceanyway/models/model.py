@@ -6,6 +6,7 @@ from typing import Any
 
 import torch
 from torch import nn
+from torch.utils.flop_counter import FlopCounterMode
 
 from ..config import NO_ABLATION, NO_BPS, Ablation, AudioConfig, ClipConfig, ModelConfig
 from ..errors import CheckpointError, DanceAnyWayError
@@ -218,7 +219,6 @@ def forward_flops(cfg: ModelConfig, *, batch: int = 1, frames: int | None = None
     plus an analytic count for the discriminator's GRU. The trajectory predictor counts its
     autoregressive ``generate``.
     """
-    from torch.utils.flop_counter import FlopCounterMode
 
     x = example_inputs(cfg, batch=batch, frames=frames, generator=torch.Generator().manual_seed(0))
     seed_frames = min(cfg.seed_frames, x["mfcc"].shape[1] - 1)

@@ -10,16 +10,9 @@ The objects here work without the CLI::
 """
 
 from .config import ABLATIONS, STAGES, StageHyper, TrainConfig
-from .trainer import (
-    BPSTrainer,
-    RPSTrainer,
-    StageResult,
-    StageTrainer,
-    TrajectoryTrainer,
-    build_seed_bank,
-    train,
-    write_model_file,
-)
+from .loop import StageResult, StageTrainer
+from .stages import BPSTrainer, RPSTrainer, TrajectoryTrainer
+from .trainer import build_seed_bank, train, write_model_file
 
 __all__ = [
     "ABLATIONS", "STAGES", "StageHyper", "TrainConfig", "StageTrainer", "BPSTrainer", "RPSTrainer",

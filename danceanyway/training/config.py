@@ -8,13 +8,11 @@ BPS and RPS (generator and discriminator) use Adam with β = (0.5, 0.99), lr 1e-
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
-
-if TYPE_CHECKING:
-    from ..losses import LossWeights
+from typing import NamedTuple
 
 from ..config import ABLATIONS, RECIPES, STAGES, _Config
 from ..errors import ConfigError
+from ..losses import LossWeights
 DANCE_MS_WEIGHT = 10.0
 # "dance": the share of RPS training clips that get the ground-truth beat poses instead of the
 # frozen BPS's, so RPS learns to pass through the beat poses it is given (docs/design.md).
@@ -94,7 +92,6 @@ class TrainConfig(_Config):
     @property
     def loss_weights(self) -> "LossWeights":
         """The loss weights of the recipe: the paper's, plus L_ms for ``"dance"``."""
-        from ..losses import LossWeights
 
         return LossWeights(ms=DANCE_MS_WEIGHT if self.recipe == "dance" else 0.0)
 

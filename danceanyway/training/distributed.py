@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import torch
 import torch.distributed as dist
+from torch.nn.parallel import DistributedDataParallel
 
 from ..errors import ConfigError
 
@@ -72,7 +73,6 @@ def wrap(module: torch.nn.Module, info: DistInfo) -> torch.nn.Module:
     """DDP-wrap ``module`` when running distributed; the module itself otherwise."""
     if not info.distributed:
         return module
-    from torch.nn.parallel import DistributedDataParallel
 
     ids = [info.device.index] if info.device.type == "cuda" else None
     return DistributedDataParallel(module, device_ids=ids)

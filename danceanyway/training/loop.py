@@ -1,0 +1,444 @@
+"""The loop every training stage shares: epochs, validation, best/last checkpoints, logging,
+resume, SIGINT/SIGTERM, DDP.
+
+Reproducibility: data order, dropout, RPS noise and the RTC reference segment all come from
+RNGs re-seeded from ``(seed, stage, epoch, rank)`` at the start of every epoch, so a run resumed
+from an epoch-boundary checkpoint is bit-identical to one that never stopped (on CPU).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import math
+import os
+import random
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import torch
+from torch import nn
+from torch.utils.data import DataLoader
+from torch.utils.data.distributed import DistributedSampler
+from tqdm.auto import tqdm
+
+from ..data import ClipDataset, read_cache_index
+from ..config import AudioConfig, ClipConfig
+from ..errors import CheckpointError, ConfigError, DatasetError, OutputExistsError
+from ..io import atomic_write_text
+from . import distributed as ddp
+from .config import TrainConfig
+from .state import load_train_state, restore_nets, restore_optimizers, save_train_state
+
+#: The nets each stage trains; names are the attributes of ``DanceAnyWayModel``.
+STAGE_NETS: dict[str, tuple[str, ...]] = {"bps": ("bps",), "rps": ("rps", "disc"), "traj": ("traj",)}
+LAST, BEST, LOG = "last.pt", "best.pt", "log.jsonl"
+
+
+def derive_seed(seed: int, *parts: object) -> int:
+    """A 63-bit seed from ``seed`` and any labels, stable across Python runs (no ``hash()``)."""
+    digest = hashlib.sha256(repr((int(seed),) + parts).encode()).digest()
+    return int.from_bytes(digest[:8], "little") & (2**63 - 1)
+
+
+def resolve_clip_config(model_config: Any, clip_config: ClipConfig | None) -> ClipConfig:
+    """The clip geometry of ``model_config`` (T, T_S, |B|, |B_S|), checked against ``clip_config``.
+
+    The networks are built for one window size, so the training clips must have it; only the
+    stride between clips is free.
+    """
+    geometry = {k: getattr(model_config, k) for k in ("clip_frames", "seed_frames", "max_beats", "seed_beats")
+                if hasattr(model_config, k)}
+    if clip_config is None:
+        return ClipConfig(**geometry)
+    clash = {k: (getattr(clip_config, k), v) for k, v in geometry.items() if getattr(clip_config, k) != v}
+    if clash:
+        raise ConfigError("clip_config does not match the model config: "
+                          + ", ".join(f"{k} {a} != {b}" for k, (a, b) in clash.items()))
+    return clip_config
+
+
+@dataclass
+class StageResult:
+    """What one call of :meth:`StageTrainer.fit` did."""
+
+    stage: str
+    epochs_done: int
+    steps: int
+    best_val: float
+    best_epoch: int
+    skipped: bool = False  # already finished, nothing trained
+    interrupted: bool = False
+
+
+@dataclass
+class _RunState:
+    """Where a stage's loop stands: finished epochs, optimiser steps, the best validation."""
+
+    epochs_done: int = 0
+    step: int = 0
+    best_val: float = math.inf
+    best_epoch: int = 0
+    epoch: int = 0  # the epoch being trained (0-based)
+    epoch_start: float = 0.0
+    skipped: bool = False
+
+
+class _GracefulInterrupt:
+    """First Ctrl-C asks the loop to stop after the current step; a second one aborts at once.
+
+    Only installed in the main thread of a single-process run: under torchrun every rank would
+    see the signal at a different step and deadlock in the next all-reduce.
+    """
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled and threading.current_thread() is threading.main_thread()
+        self.requested = False
+        self._previous: Any = None
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print("\ninterrupt: stopping after this step; last.pt keeps the last finished epoch "
+              "(continue with --resume; Ctrl-C again to abort now)", file=sys.stderr)
+
+    def __enter__(self) -> "_GracefulInterrupt":
+        if self.enabled:
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.enabled:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+class _Log:
+    """``log.jsonl`` (one JSON object a line) plus TensorBoard when it is installed; rank 0 only."""
+
+    def __init__(self, stage_dir: Path, *, enabled: bool, keep_until_step: int | None) -> None:
+        self.enabled = enabled
+        self.path = stage_dir / LOG
+        self.tb = None
+        if not enabled:
+            return
+        stage_dir.mkdir(parents=True, exist_ok=True)
+        kept: list[str] = []
+        if keep_until_step is not None and self.path.is_file():
+            # Resuming: drop records written after the checkpoint, they are about to be redone.
+            for line in self.path.read_text(encoding="utf-8").splitlines():
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # a line cut short by a kill
+                if rec.get("step", 0) <= keep_until_step:
+                    kept.append(line)
+        atomic_write_text(self.path, "".join(f"{line}\n" for line in kept))
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:  # tensorboard is optional
+            SummaryWriter = None  # type: ignore[assignment]
+        if SummaryWriter is not None:
+            self.tb = SummaryWriter(str(stage_dir / "tb"))
+
+    def write(self, record: dict[str, Any]) -> None:
+        if not self.enabled:
+            return
+        with open(self.path, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(record, sort_keys=True) + "\n")
+        if self.tb is not None:
+            step = record.get("step", 0)
+            for key, value in record.items():
+                if isinstance(value, (int, float)) and key not in ("step", "epoch"):
+                    self.tb.add_scalar(f"{record.get('type', 'x')}/{key}", value, step)
+
+    def close(self) -> None:
+        if self.tb is not None:
+            self.tb.close()
+
+
+def _to_device(batch: Mapping[str, Any], device: torch.device) -> dict[str, Any]:
+    return {k: v.to(device, non_blocking=True) if torch.is_tensor(v) else v for k, v in batch.items()}
+
+
+class StageTrainer:
+    """The loop shared by the three stages.
+
+    Subclasses set :attr:`stage`, build their nets in :meth:`build` and implement
+    :meth:`train_step` (one optimiser update on a batch, returns float losses) and
+    :meth:`val_loss` (a scalar tensor on a batch, nets in eval mode, no grad).
+
+    Parameters
+    ----------
+    cache_dir : path-like
+        A cache written by ``danceanyway prepare`` (never re-extracts audio).
+    run_dir : path-like
+        The run folder; this stage writes ``run_dir/<stage>/``.
+    model_config : ModelConfig
+    train_config : TrainConfig
+    clip_config : ClipConfig, optional
+    dist : DistInfo, optional
+        From :func:`danceanyway.training.distributed.setup_distributed`; single CPU process if None.
+    max_steps : int, optional
+        Stop the stage after this many optimiser steps (tests, benchmarks).
+    quiet : bool
+        No progress bar.
+    """
+
+    stage = ""
+
+    def __init__(self, *, cache_dir: str | os.PathLike, run_dir: str | os.PathLike, model_config: Any,
+                 train_config: TrainConfig, clip_config: ClipConfig | None = None,
+                 dist: ddp.DistInfo | None = None, max_steps: int | None = None,
+                 quiet: bool = False) -> None:
+
+        if max_steps is not None and (not isinstance(max_steps, int) or max_steps <= 0):
+            raise ConfigError(f"max_steps must be a positive integer, got {max_steps!r}")
+        self.cache_dir = Path(cache_dir)
+        self.run_dir = Path(run_dir)
+        self.stage_dir = self.run_dir / self.stage
+        self.model_config = model_config
+        self.train_config = train_config
+        self.clip_config = resolve_clip_config(model_config, clip_config)
+        self.dist = dist or ddp.DistInfo()
+        self.device = self.dist.device
+        self.max_steps = max_steps
+        self.quiet = quiet
+        self.hyper = train_config.stage(self.stage)
+        index = read_cache_index(self.cache_dir)
+        self.audio_config = AudioConfig.from_dict(index["audio_config"])
+
+        self.train_set = ClipDataset(self.cache_dir, "train", clip=self.clip_config)
+        if len(self.train_set) == 0:
+            raise DatasetError(f"{self.cache_dir}: the train split has no clips of "
+                               f"{self.clip_config.clip_frames} frames")
+        self.val_set = ClipDataset(self.cache_dir, "val", clip=self.clip_config)
+
+        # Initial weights depend only on the seed and the stage, never on what ran before.
+        torch.manual_seed(derive_seed(train_config.seed, self.stage, "init"))
+        self.nets: dict[str, nn.Module] = {}
+        self.build()
+        for net in self.nets.values():
+            net.to(self.device)
+        self.bare = dict(self.nets)  # unwrapped, for eval and checkpoints
+        self.nets = {name: ddp.wrap(net, self.dist) for name, net in self.nets.items()}
+        self.optimizers = self.build_optimizers()
+        # Per-epoch RNGs for noise and the RTC reference; devices follow the data.
+        self.noise_gen = torch.Generator(device=self.device)
+        self.cpu_gen = torch.Generator()
+
+    # -- to override ---------------------------------------------------------------------------
+    def build(self) -> None:
+        raise NotImplementedError
+
+    def build_optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        name = STAGE_NETS[self.stage][0]
+        return {name: torch.optim.Adam(self.nets[name].parameters(), lr=self.hyper.lr,
+                                       betas=self.hyper.betas)}
+
+    def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
+        raise NotImplementedError
+
+    def val_loss(self, batch: dict[str, Any]) -> torch.Tensor:
+        raise NotImplementedError
+
+    # -- helpers -------------------------------------------------------------------------------
+    def autocast(self) -> contextlib.AbstractContextManager:
+        """bf16 autocast on CUDA (where supported); a no-op on CPU."""
+        if self.device.type == "cuda" and torch.cuda.is_bf16_supported():
+            return torch.autocast(device_type="cuda", dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+    def load_frozen(self, stage: str, net: nn.Module) -> nn.Module:
+        """Load ``net`` from the best checkpoint of an earlier stage, in eval mode, no grad."""
+        path = self.run_dir / stage / BEST
+        if not path.is_file():
+            raise CheckpointError(
+                f"{path}: not found; stage {self.stage!r} trains on the outputs of stage "
+                f"{stage!r}: train it first (--stage {stage}) or use --stage all")
+        payload = load_train_state(path, stage=stage, model_config=self.model_config.to_dict())
+        restore_nets(payload, {STAGE_NETS[stage][0]: net}, path=path)
+        net.to(self.device).eval().requires_grad_(False)
+        return net
+
+    def _configs(self) -> dict[str, dict]:
+        return {"model_config": self.model_config.to_dict(), "train_config": self.train_config.to_dict(),
+                "clip_config": self.clip_config.to_dict(), "audio_config": self.audio_config.to_dict()}
+
+    def _seed_epoch(self, epoch: int) -> None:
+        base = derive_seed(self.train_config.seed, self.stage, epoch, self.dist.rank)
+        torch.manual_seed(base)
+        np.random.seed(base % 2**32)
+        random.seed(base)
+        self.noise_gen.manual_seed(derive_seed(base, "noise"))
+        self.cpu_gen.manual_seed(derive_seed(base, "cpu"))
+
+    def _loader(self, dataset: Any, *, shuffle: bool) -> tuple[torch.utils.data.DataLoader, Any]:
+        # One sampler class for 1 and N processes: the shuffle order is a function of
+        # (seed, epoch) only, which is what makes resuming bit-exact.
+        sampler = DistributedSampler(dataset, num_replicas=self.dist.world_size, rank=self.dist.rank,
+                                     shuffle=shuffle, seed=derive_seed(self.train_config.seed, self.stage) % 2**31)
+        loader = DataLoader(dataset, batch_size=self.hyper.batch_size, sampler=sampler,
+                            num_workers=self.train_config.num_workers,
+                            pin_memory=self.device.type == "cuda", drop_last=False)
+        return loader, sampler
+
+    def train_mode(self) -> None:
+        for net in self.nets.values():
+            net.train()
+
+    @torch.no_grad()
+    def validate(self) -> float:
+        """Mean validation loss over the val split (train split if val is empty), all ranks."""
+        dataset = self.val_set if len(self.val_set) else self.train_set
+        loader, _ = self._loader(dataset, shuffle=False)
+        for net in self.bare.values():
+            net.eval()
+        # Fixed noise so that epochs are compared on the same draws.
+        self.noise_gen.manual_seed(derive_seed(self.train_config.seed, self.stage, "val"))
+        self.cpu_gen.manual_seed(derive_seed(self.train_config.seed, self.stage, "val-cpu"))
+        total, count = 0.0, 0
+        for batch in loader:
+            batch = _to_device(batch, self.device)
+            n = batch["bones"].shape[0]
+            total += float(self.val_loss(batch)) * n
+            count += n
+        mean = total / max(count, 1)
+        return ddp.all_reduce_mean(mean, self.dist)
+
+    # -- the loop ------------------------------------------------------------------------------
+    def fit(self, *, resume: bool = False, overwrite: bool = False) -> StageResult:
+        """Train this stage to ``epochs`` (or ``max_steps``), writing last/best checkpoints.
+
+        Raises
+        ------
+        OutputExistsError
+            If ``RUN/<stage>/last.pt`` exists and neither ``resume`` nor ``overwrite`` is set.
+        CheckpointError
+            If the checkpoint to resume is corrupt or from another configuration.
+        """
+        run = self._start(resume=resume, overwrite=overwrite)
+        if run.skipped:
+            return StageResult(self.stage, run.epochs_done, run.step, run.best_val, run.best_epoch, skipped=True)
+        log = _Log(self.stage_dir, enabled=self.dist.is_main,
+                   keep_until_step=run.step if run.epochs_done > 0 else None)
+        train_loader, sampler = self._loader(self.train_set, shuffle=True)
+        interrupted = False
+        try:
+            with _GracefulInterrupt(enabled=not self.dist.distributed) as stop:
+                for epoch in range(run.epochs_done, self.hyper.epochs):
+                    run.epoch = epoch
+                    interrupted = stop.requested  # arrived during the last validation or save
+                    if not interrupted:
+                        sums = self._train_epoch(epoch, train_loader, sampler, run, log, stop)
+                        interrupted = stop.requested
+                    if interrupted or self._end_epoch(epoch, run, sums, log):
+                        break
+        finally:
+            log.close()
+        return self._finish(run, interrupted)
+
+    def _start(self, *, resume: bool, overwrite: bool) -> "_RunState":
+        """Where this stage starts: from scratch, or from ``last.pt`` (or already finished)."""
+        last_path, epochs = self.stage_dir / LAST, self.hyper.epochs
+        run = _RunState()
+        if last_path.exists() and resume:
+            payload = load_train_state(last_path, stage=self.stage, model_config=self.model_config.to_dict())
+            previous = payload["train_config"].get("ablation", "none")
+            if previous != self.train_config.ablation:
+                raise CheckpointError(
+                    f"{last_path}: trained with ablation {previous!r}, resuming with "
+                    f"{self.train_config.ablation!r}; pass the same --ablation")
+            restore_nets(payload, self.bare, path=last_path)
+            restore_optimizers(payload, self.optimizers, path=last_path)
+            run.epochs_done, run.step = int(payload["epoch"]), int(payload["step"])
+            run.best_val, run.best_epoch = float(payload["best_val"]), int(payload.get("best_epoch", 0))
+            run.skipped = run.epochs_done >= epochs or self._steps_done(run.step)
+            self._say(f"{self.stage}: already trained ({run.epochs_done} epochs, {run.step} steps); skipping"
+                      if run.skipped else f"{self.stage}: resuming {last_path} at epoch {run.epochs_done + 1}/{epochs}")
+        elif last_path.exists() and not overwrite:
+            raise OutputExistsError(
+                f"{last_path}: stage {self.stage!r} of this run was already started; pass --resume "
+                f"to continue it or --overwrite to train it again from scratch")
+        elif resume:
+            self._say(f"{self.stage}: nothing to resume in {self.stage_dir}; starting from scratch")
+        return run
+
+    def _steps_done(self, step: int) -> bool:
+        return self.max_steps is not None and step >= self.max_steps
+
+    def _train_epoch(self, epoch: int, loader: Any, sampler: Any, run: "_RunState", log: "_Log",
+                     stop: "_GracefulInterrupt") -> dict[str, float]:
+        """One pass over the training clips; returns the summed losses (``"_batches"``: count)."""
+        self._seed_epoch(epoch)
+        sampler.set_epoch(epoch)
+        self.train_mode()
+        run.epoch_start = time.perf_counter()
+        sums: dict[str, float] = {"_batches": 0.0}
+        bar = self._progress(loader, desc=f"{self.stage} {epoch + 1}/{self.hyper.epochs}")
+        for batch in bar:
+            losses = self.train_step(_to_device(batch, self.device))
+            run.step += 1
+            sums["_batches"] += 1
+            for k, v in losses.items():
+                sums[k] = sums.get(k, 0.0) + v
+            if hasattr(bar, "set_postfix"):
+                bar.set_postfix({k: f"{v:.4f}" for k, v in losses.items()}, refresh=False)
+            if run.step == 1 or run.step % self.train_config.log_every == 0:
+                log.write({"type": "step", "stage": self.stage, "epoch": epoch + 1, "step": run.step, **losses})
+            if stop.requested or self._steps_done(run.step):
+                break
+        return sums
+
+    def _end_epoch(self, epoch: int, run: "_RunState", sums: dict[str, float], log: "_Log") -> bool:
+        """Validate, log and checkpoint a finished epoch; True when the stage is done."""
+        val = self.validate()
+        is_best = val < run.best_val
+        if is_best:
+            run.best_val, run.best_epoch = val, epoch + 1
+        done = epoch + 1 >= self.hyper.epochs or self._steps_done(run.step)
+        n_batches = max(sums.pop("_batches"), 1)
+        log.write({"type": "epoch", "stage": self.stage, "epoch": epoch + 1, "step": run.step,
+                   "val": val, "best": is_best, "seconds": time.perf_counter() - run.epoch_start,
+                   **{f"train_{k}": v / n_batches for k, v in sums.items()}})
+        if self.dist.is_main:
+            kwargs = dict(stage=self.stage, configs=self._configs(), nets=self.bare,
+                          optimizers=self.optimizers, epoch=epoch + 1, step=run.step,
+                          best_val=run.best_val, best_epoch=run.best_epoch, finished=done)
+            # best first: a kill between the two writes never leaves last ahead of best.
+            if is_best:
+                save_train_state(self.stage_dir / BEST, **kwargs)
+            save_train_state(self.stage_dir / LAST, **kwargs)
+        run.epochs_done = epoch + 1
+        return done
+
+    def _finish(self, run: "_RunState", interrupted: bool) -> StageResult:
+        if interrupted:
+            self._say(f"{self.stage}: interrupted in epoch {run.epoch + 1}; {self.stage_dir / LAST} holds "
+                      f"{run.epochs_done} finished epochs")
+        if os.environ.get(ddp.RANK_SHA_ENV) == "1" and not interrupted:
+            self.stage_dir.mkdir(parents=True, exist_ok=True)
+            shas = {name: ddp.weights_sha(net) for name, net in sorted(self.bare.items())}
+            atomic_write_text(self.stage_dir / f"rank{self.dist.rank}.sha", json.dumps(shas, sort_keys=True))
+        ddp.barrier(self.dist)
+        return StageResult(self.stage, run.epochs_done, run.step, run.best_val, run.best_epoch,
+                           interrupted=interrupted)
+
+    def _progress(self, loader: Any, *, desc: str) -> Any:
+        if self.quiet or not self.dist.is_main:
+            return loader
+
+        return tqdm(loader, desc=desc, leave=False, dynamic_ncols=True)
+
+    def _say(self, message: str) -> None:
+        if self.dist.is_main and not self.quiet:
+            print(message, file=sys.stderr)
+
+
