@@ -42,7 +42,7 @@ from .audio import clip_beats, extract_features, grid_beats, load_audio
 from .motion import motion_bones, read_motion, write_motion
 from .seeds import SeedMotion, load_seed
 from .skeleton import bones_to_joints, bones_to_rotations, rigidify, rotation_between, slerp_directions
-from .upsample import lift_above_floor, output_motion, upsample_factor
+from .upsample import OUTPUT_FPS, lift_above_floor, output_motion, upsample_factor
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 BUNDLED_CHECKPOINT = ASSETS / "demo.pt"
@@ -378,8 +378,8 @@ def dance_from_source(source: str | os.PathLike, *, fps: int = 30) -> Dance:
     Dance-with-Melody folder brings its song (``metadata["music"]``, ``"start"``), so the mp4
     plays it.
     """
-    if not isinstance(fps, int) or isinstance(fps, bool) or fps not in (10, 30, 60):
-        raise ConfigError(f"fps={fps!r}: expected 10, 30 or 60")
+    if not isinstance(fps, int) or isinstance(fps, bool) or fps not in OUTPUT_FPS:
+        raise ConfigError(f"fps={fps!r}: expected one of {', '.join(map(str, OUTPUT_FPS))}")
     motion = read_motion(source)
     bones, root = motion_bones(motion, fps=fps)
     bones = rigidify(bones)

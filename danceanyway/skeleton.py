@@ -58,6 +58,10 @@ REST_OFFSETS.setflags(write=False)
 SMPL_J0 = np.array([-0.00217, -0.24079, 0.02858], dtype=np.float64)
 SMPL_J0.setflags(write=False)
 
+# The SMPL / AIST++ frame rate: AIST++ pickles carry no rate and every SMPL tool reads them as
+# 60 fps, and every metric of the evaluation protocol is defined at it.
+SMPL_FPS = 60
+
 # Scale constants of the geometric features (REFERENCE §2).
 HUMERUS_LENGTH = 0.25684  # hl: left shoulder-elbow
 SHOULDER_WIDTH = 0.39085  # sw

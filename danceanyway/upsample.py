@@ -18,7 +18,10 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from .errors import ConfigError
-from .skeleton import bones_to_joints, bones_to_rotations, rigidify, slerp_directions
+from .skeleton import SMPL_FPS, bones_to_joints, bones_to_rotations, rigidify, slerp_directions
+
+# Output rates: multiples of the model's 10 fps that divide the SMPL rate (the AIST++ pkl export).
+OUTPUT_FPS: tuple[int, ...] = (10, 30, SMPL_FPS)
 
 
 def upsample_factor(*, model_fps: int, fps: int) -> int:

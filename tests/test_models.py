@@ -152,11 +152,11 @@ def test_shapes_and_unit_norms_tiny(nets, batch):
     out = bps_call(nets["bps"], batch)
     assert out.shape == (b, TINY.max_beats, 23, 3)
     assert torch.allclose(out.norm(dim=-1), torch.ones(()), atol=1e-5)
-    bones, z = rps_call(nets["rps_generator"], batch)
+    bones, z = rps_call(nets["rps"], batch)
     assert bones.shape == (b, T, 23, 3) and z.shape == (b, T, TINY.d_z)
     assert torch.allclose(bones.norm(dim=-1), torch.ones(()), atol=1e-5)
-    assert nets["discriminator"](batch["bones"]).shape == (b,)
-    traj = nets["trajectory"]
+    assert nets["disc"](batch["bones"]).shape == (b,)
+    traj = nets["traj"]
     assert traj(bones=batch["bones"], root=batch["root"]).shape == (b, T, 3)
     assert traj.generate(bones=batch["bones"], seed_root=batch["root"][:, :TS]).shape == (b, T, 3)
 
@@ -164,8 +164,8 @@ def test_shapes_and_unit_norms_tiny(nets, batch):
 def test_shapes_paper_preset():
     cfg = ModelConfig.preset("paper")
     x = example_inputs(cfg, batch=1, frames=30, generator=torch.Generator().manual_seed(0))
-    shapes = {"bps": (1, 20, 23, 3), "rps_generator": (1, 30, 23, 3), "discriminator": (1,),
-              "trajectory": (1, 30, 3)}
+    shapes = {"bps": (1, 20, 23, 3), "rps": (1, 30, 23, 3), "disc": (1,),
+              "traj": (1, 30, 3)}
     torch.manual_seed(0)
     for name, net in build_networks(cfg).items():
         out = network_call(name, net.eval(), x, seed_frames=10)
@@ -176,11 +176,11 @@ def test_shapes_paper_preset():
 
 def test_longer_windows_up_to_max_frames(nets):
     x = example_inputs(TINY, batch=1, frames=150, generator=torch.Generator().manual_seed(2))
-    bones, _ = rps_call(nets["rps_generator"], x)
+    bones, _ = rps_call(nets["rps"], x)
     assert bones.shape == (1, 150, 23, 3)
     too_long = example_inputs(TINY, batch=1, frames=TINY.max_frames + 1)
     with pytest.raises(AudioError, match="513 frames; the model accepts 1..512"):
-        rps_call(nets["rps_generator"], too_long)
+        rps_call(nets["rps"], too_long)
 
 
 # ------------------------------------------------------------------------------- masks
@@ -214,7 +214,7 @@ def test_bps_without_any_beat_is_finite(nets, batch):
 
 
 def test_rps_ignores_padded_slots_and_uses_beats(nets, batch):
-    net = nets["rps_generator"]
+    net = nets["rps"]
     mask = batch["beat_mask"].clone()
     mask[:, 5:] = False
     base, z = rps_call(net, batch, beat_mask=mask)
@@ -237,7 +237,7 @@ def test_rps_ignores_padded_slots_and_uses_beats(nets, batch):
 
 
 def test_eval_deterministic_and_noise_from_generator(nets, batch):
-    net = nets["rps_generator"]
+    net = nets["rps"]
     a = rps_call(net, batch)[0]
     assert torch.equal(a, rps_call(net, batch)[0])
     g = lambda s: torch.Generator().manual_seed(s)  # noqa: E731
@@ -253,26 +253,26 @@ def test_batched_equals_per_sample(nets, batch):
     one = lambda i: {k: v[i:i + 1] for k, v in batch.items()}  # noqa: E731
     full = {
         "bps": bps_call(nets["bps"], batch),
-        "rps": rps_call(nets["rps_generator"], batch, noise=noise)[0],
-        "disc": nets["discriminator"](batch["bones"]),
-        "traj": nets["trajectory"](bones=batch["bones"], root=batch["root"]),
-        "gen": nets["trajectory"].generate(bones=batch["bones"], seed_root=batch["root"][:, :TS]),
+        "rps": rps_call(nets["rps"], batch, noise=noise)[0],
+        "disc": nets["disc"](batch["bones"]),
+        "traj": nets["traj"](bones=batch["bones"], root=batch["root"]),
+        "gen": nets["traj"].generate(bones=batch["bones"], seed_root=batch["root"][:, :TS]),
     }
     for i in range(b):
         x = one(i)
         single = {
             "bps": bps_call(nets["bps"], x),
-            "rps": rps_call(nets["rps_generator"], x, noise=noise[i:i + 1])[0],
-            "disc": nets["discriminator"](x["bones"]),
-            "traj": nets["trajectory"](bones=x["bones"], root=x["root"]),
-            "gen": nets["trajectory"].generate(bones=x["bones"], seed_root=x["root"][:, :TS]),
+            "rps": rps_call(nets["rps"], x, noise=noise[i:i + 1])[0],
+            "disc": nets["disc"](x["bones"]),
+            "traj": nets["traj"](bones=x["bones"], root=x["root"]),
+            "gen": nets["traj"].generate(bones=x["bones"], seed_root=x["root"][:, :TS]),
         }
         for k in full:
             assert torch.allclose(full[k][i:i + 1], single[k], atol=1e-5), (k, i)
 
 
 def test_generate_matches_teacher_forcing_on_its_own_output(nets, batch):
-    traj = nets["trajectory"]
+    traj = nets["traj"]
     seed = batch["root"][:, :TS]
     gen = traj.generate(bones=batch["bones"], seed_root=seed)
     assert torch.equal(gen[:, :TS], seed)
@@ -293,9 +293,9 @@ def test_gradients_reach_every_parameter(batch):
     nets = build_networks(TINY.replace(dropout=0.1))
     outs = {
         "bps": bps_call(nets["bps"].train(), batch).sum(),
-        "rps_generator": sum(o.square().sum() for o in rps_call(nets["rps_generator"].train(), batch)),
-        "discriminator": nets["discriminator"].train()(batch["bones"]).sum(),
-        "trajectory": nets["trajectory"].train()(bones=batch["bones"], root=batch["root"]).square().sum(),
+        "rps": sum(o.square().sum() for o in rps_call(nets["rps"].train(), batch)),
+        "disc": nets["disc"].train()(batch["bones"]).sum(),
+        "traj": nets["traj"].train()(bones=batch["bones"], root=batch["root"]).square().sum(),
     }
     for name, loss in outs.items():
         loss.backward()
@@ -352,10 +352,10 @@ def test_summary_command_json(capsys):
     assert main(["summary", "--preset", "tiny", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data == model_summary(TINY)
-    assert set(data) == {"bps", "rps_generator", "discriminator", "trajectory"}
+    assert set(data) == {"bps", "rps", "disc", "traj"}
     assert main(["summary", "--preset", "tiny"]) == 0
     table = capsys.readouterr().out
-    assert "rps_generator" in table and "total" in table
+    assert "rps" in table and "total" in table
 
 
 # ------------------------------------------------------------------------------- input errors
@@ -381,16 +381,16 @@ def test_input_errors_name_the_argument(nets, batch):
     with pytest.raises(MotionFormatError, match="beat_bones: 19 frames, expected 20"):
         bps_call(nets["bps"], batch, beat_bones=batch["beat_bones"][:, 1:])
     with pytest.raises(MotionFormatError, match="seed_bones: 70 frames, expected 1..69"):
-        rps_call(nets["rps_generator"], batch, seed_bones=batch["bones"])
+        rps_call(nets["rps"], batch, seed_bones=batch["bones"])
     with pytest.raises(MotionFormatError, match="seed_bones: batch size 1, expected 3"):
-        rps_call(nets["rps_generator"], batch, seed_bones=batch["bones"][:1, :TS])
+        rps_call(nets["rps"], batch, seed_bones=batch["bones"][:1, :TS])
     with pytest.raises(MotionFormatError, match="noise: expected shape \\(3, 70, 4\\)"):
-        rps_call(nets["rps_generator"], batch, noise=torch.zeros(3, 70, 5))
+        rps_call(nets["rps"], batch, noise=torch.zeros(3, 70, 5))
     with pytest.raises(MotionFormatError, match="bones: expected a \\(b, t, 23, 3\\) tensor, got \\(3, 70, 69\\)"):
-        nets["discriminator"](batch["bones"].flatten(2))
+        nets["disc"](batch["bones"].flatten(2))
     with pytest.raises(MotionFormatError, match="root: expected shape \\(3, 70, 3\\)"):
-        nets["trajectory"](bones=batch["bones"], root=batch["root"][:, :5])
+        nets["traj"](bones=batch["bones"], root=batch["root"][:, :5])
     with pytest.raises(MotionFormatError, match="seed_root: expected shape \\(3, T_S, 3\\) with 1 <= T_S <= 70"):
-        nets["trajectory"].generate(bones=batch["bones"], seed_root=batch["root"][:, :0])
+        nets["traj"].generate(bones=batch["bones"], seed_root=batch["root"][:, :0])
     with pytest.raises(MotionFormatError, match="the model accepts at most 512"):
-        nets["trajectory"].generate(bones=torch.ones(1, 513, 23, 3), seed_root=torch.zeros(1, 2, 3))
+        nets["traj"].generate(bones=torch.ones(1, 513, 23, 3), seed_root=torch.zeros(1, 2, 3))

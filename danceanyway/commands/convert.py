@@ -16,7 +16,8 @@ from typing import Any
 from ..batch import check_out_dir, run_batch
 from ..errors import MotionFormatError
 from ..motion import describe_sources, writable_formats
-from .generate import FPS_CHOICES, parse_formats, report
+from ..upsample import OUTPUT_FPS
+from .generate import parse_formats, report
 
 DEFAULT_FORMATS = "npz,bvh,pkl"
 
@@ -27,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--format", default=DEFAULT_FORMATS, metavar="FMT[,FMT...]",
                         help=f"comma-separated formats from {','.join(writable_formats())} (default: "
                              f"{DEFAULT_FORMATS}); mp4 plays the song of a Dance-with-Melody folder")
-    parser.add_argument("--fps", type=int, choices=FPS_CHOICES, default=30,
+    parser.add_argument("--fps", type=int, choices=OUTPUT_FPS, default=30,
                         help="output frame rate (default: 30); .pkl is always 60 fps")
     parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
     parser.add_argument("--quiet", action="store_true", help="print only errors")

@@ -16,11 +16,11 @@ from typing import Any, Sequence
 
 from ..batch import BatchResult, check_out_dir, run_batch
 from ..config import DEVICES
+from ..upsample import OUTPUT_FPS
 from ..errors import AudioError, ConfigError, DanceAnyWayError
 from ..motion import writable_formats
 
 DEFAULT_FORMATS = "npz,bvh,mp4"
-FPS_CHOICES = (10, 30, 60)  # multiples of the model's 10 fps that divide the SMPL rate
 
 
 def add_output_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +30,7 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--format", default=DEFAULT_FORMATS, metavar="FMT[,FMT...]",
                         help=f"comma-separated output formats from {','.join(writable_formats())} "
                              f"(default: {DEFAULT_FORMATS})")
-    parser.add_argument("--fps", type=int, choices=FPS_CHOICES, default=30,
+    parser.add_argument("--fps", type=int, choices=OUTPUT_FPS, default=30,
                         help="output frame rate (default: 30)")
     parser.add_argument("--seed", type=int, default=0, metavar="K",
                         help="random seed; the same seed gives the same dance (default: 0)")

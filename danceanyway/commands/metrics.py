@@ -7,6 +7,8 @@ import json
 import math
 import sys
 
+from ..skeleton import SMPL_FPS
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gt", required=True, metavar="DIR",
@@ -14,7 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pred", required=True, metavar="DIR", help="folder of generated motions")
     parser.add_argument("--music", metavar="DIR", default=None,
                         help="folder of music (NAME.wav, or the AIST++ music id mBR0.wav); enables BAS")
-    parser.add_argument("--fps", type=float, default=60.0,
+    parser.add_argument("--fps", type=float, default=float(SMPL_FPS),
                         help="frame rate of files that do not state their own (default 60); "
                              "every motion is measured at 60 fps")
     parser.add_argument("--max-seconds", type=float, default=20.0,

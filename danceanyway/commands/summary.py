@@ -12,7 +12,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", choices=PRESETS, default="paper",
                         help="model size preset (default: paper)")
     parser.add_argument("--json", action="store_true",
-                        help='print {"bps", "rps_generator", "discriminator", "trajectory"} parameter counts as JSON')
+                        help='print {"bps", "rps", "disc", "traj"} parameter counts as JSON')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..skeleton import (
+    SMPL_FPS,
     JOINT_INDEX,
     REST_OFFSETS,
     axis_angle_to_matrix,
@@ -32,7 +33,7 @@ from ..skeleton import (
     rotation_between,
 )
 
-FPS = 60
+FPS = SMPL_FPS  # like AIST++
 GENRES: tuple[str, ...] = ("gBR", "gPO", "gLO", "gMH", "gLH", "gHO", "gWA", "gKR", "gJS", "gJB")
 FOOT_JOINTS = (7, 8, 10, 11)  # ankles and toes: the joints that may touch the floor
 ARENA_RADIUS = 1.5  # metres: steps that would leave this disc are reversed

@@ -15,8 +15,9 @@ from .bps import BPS
 from .rps import Discriminator, RPSGenerator
 from .trajectory import TrajectoryPredictor
 
-#: summary keys, in the order of the pipeline
-NETWORKS: tuple[str, ...] = ("bps", "rps_generator", "discriminator", "trajectory")
+#: The four networks, in the order of the pipeline; each name is the network's attribute of
+#: DanceAnyWayModel, its stage's net name in training checkpoints, and its row in summaries.
+NETWORKS: tuple[str, ...] = ("bps", "rps", "disc", "traj")
 
 
 class DanceAnyWayModel(nn.Module):
@@ -136,8 +137,7 @@ def beat_poses(bps: nn.Module | None, *, mfcc: torch.Tensor, chroma: torch.Tenso
 
 def build_networks(cfg: ModelConfig) -> dict[str, nn.Module]:
     """The four networks of :data:`NETWORKS`, freshly initialised."""
-    return {"bps": BPS(cfg), "rps_generator": RPSGenerator(cfg), "discriminator": Discriminator(cfg),
-            "trajectory": TrajectoryPredictor(cfg)}
+    return {"bps": BPS(cfg), "rps": RPSGenerator(cfg), "disc": Discriminator(cfg), "traj": TrajectoryPredictor(cfg)}
 
 
 def count_parameters(module: nn.Module) -> int:
@@ -145,7 +145,7 @@ def count_parameters(module: nn.Module) -> int:
 
 
 def model_summary(cfg: ModelConfig) -> dict[str, int]:
-    """Parameter counts ``{"bps", "rps_generator", "discriminator", "trajectory"}``."""
+    """Parameter counts ``{"bps", "rps", "disc", "traj"}``."""
     return {name: count_parameters(net) for name, net in build_networks(cfg).items()}
 
 
@@ -193,13 +193,13 @@ def network_call(name: str, net: nn.Module, x: dict[str, torch.Tensor], *,
     if name == "bps":
         return net(mfcc=x["mfcc"], chroma=x["chroma"], beat_frames=x["beat_frames"],
                    beat_mask=x["beat_mask"], seed_beat_mask=x["seed_beat_mask"], beat_bones=x["beat_bones"])
-    if name == "rps_generator":
+    if name == "rps":
         return net(mfcc=x["mfcc"], chroma=x["chroma"], seed_bones=x["bones"][:, :seed_frames],
                    beat_bones=x["beat_bones"], beat_frames=x["beat_frames"], beat_mask=x["beat_mask"],
                    noise=torch.zeros(x["mfcc"].shape[0], x["mfcc"].shape[1], net.cfg.rps_noise_dim))
-    if name == "discriminator":
+    if name == "disc":
         return net(x["bones"])
-    if name == "trajectory":
+    if name == "traj":
         return net.generate(bones=x["bones"], seed_root=x["root"][:, :seed_frames])
     raise DanceAnyWayError(f"unknown network {name!r}; expected one of {list(NETWORKS)}")
 

@@ -24,8 +24,9 @@ from ..errors import ConfigError, MotionFormatError
 from ..io import atomic_files, check_writable
 from ..skeleton import joints_to_bones
 from ..upsample import resample_motion
+from ..skeleton import SMPL_FPS
 from .core import (
-    SMPL_FPS, Exportable, Motion, check_array, check_fps, check_joints, check_positive, check_rotations,
+    Exportable, Motion, check_array, check_fps, check_joints, check_positive, check_rotations,
     resample_joints, up_axis,
 )
 from .formats import MotionFormat, registry

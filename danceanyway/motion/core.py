@@ -21,10 +21,6 @@ import numpy as np
 from ..errors import ConfigError, MotionFormatError
 from ..skeleton import NUM_JOINTS, forward_kinematics, joints_to_bones
 
-# The SMPL / AIST++ rate: AIST++ pickles carry no rate and every SMPL tool reads them as 60 fps,
-# and every metric of the evaluation protocol is defined at it.
-SMPL_FPS = 60
-
 
 @dataclass(frozen=True, eq=False)
 class Motion:

@@ -30,9 +30,9 @@ import numpy as np
 
 from ...errors import ConfigError, MotionFormatError
 from ...io import atomic_path, check_writable
-from ...skeleton import NUM_JOINTS, SMPL_J0
+from ...skeleton import NUM_JOINTS, SMPL_FPS, SMPL_J0
 from ...upsample import output_motion
-from ..core import SMPL_FPS, Exportable, Motion, as_finite, check_fps, check_positive, check_rotations
+from ..core import Exportable, Motion, as_finite, check_fps, check_positive, check_rotations
 from ..safe_pickle import read_pickle
 from . import MotionFormat
 
