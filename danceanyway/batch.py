@@ -46,10 +46,14 @@ def output_paths(name: str, out_dir: Path, formats: Sequence[str]) -> list[Path]
 
 
 def check_out_dir(out_dir: str | os.PathLike) -> Path:
-    """The output folder; ConfigError if it exists as something other than a folder."""
+    """The output folder; ConfigError, before any work, if it or a folder above it is a file."""
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"-o {out}: exists and is not a folder")
+    for folder in (out, *out.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                what = "exists and is not a folder" if folder == out else f"{folder} is a file, not a folder"
+                raise ConfigError(f"-o {out}: {what}")
+            break
     return out
 
 

@@ -57,7 +57,10 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: Any = "cpu",
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a danceanyway checkpoint")
     version = payload.get("format_version")
-    if not isinstance(version, int) or version > FORMAT_VERSION:
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise CheckpointError(f"{path}: checkpoint format version {version!r} is not a positive integer; "
+                              f"the file is damaged or was not written by danceanyway")
+    if version > FORMAT_VERSION:
         raise CheckpointError(
             f"{path}: checkpoint format version {version!r} is newer than this package supports "
             f"({FORMAT_VERSION}); upgrade danceanyway"

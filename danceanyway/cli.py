@@ -9,10 +9,25 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
+import traceback
+from typing import Any
 
 from . import __version__
+from .batch import describe_error
 from .errors import DanceAnyWayError
+
+DEBUG_ENV = "DANCEANYWAY_DEBUG"
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the command is, so it unwinds (and cleans up) as Ctrl-C does."""
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise Terminated()
 
 # name -> (module, one-line help). Order is the order shown in --help.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -41,6 +56,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         description="Turn any piece of music into a beat-aligned 3D dance (DanceAnyWay, AAAI'24).",
     )
     parser.add_argument("--version", action="version", version=f"danceanyway {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help=f"show the traceback of an error (also {DEBUG_ENV}=1); anywhere on the line")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
@@ -57,21 +74,55 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; every failure is one line on stderr and an exit status.
+
+    1: an error (this package's, or an OS error naming the path and the cause); 2: a usage
+    mistake; 130: Ctrl-C; 143: SIGTERM. Only ``--debug`` (or ``DANCEANYWAY_DEBUG=1``) shows a
+    traceback.
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    argv = [a for a in argv if a != "--debug"]
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(only=command if command in COMMANDS else None)
     args = parser.parse_args(argv)
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 0 if args.command is None else 2
+    prog = f"danceanyway {args.command}"
+    previous = _on_sigterm(_terminate)
     try:
         return int(args._run(args) or 0)
-    except DanceAnyWayError as exc:
-        print(f"danceanyway {args.command}: error: {exc}", file=sys.stderr)
-        return 1
+    except Terminated:
+        print(f"{prog}: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
-        print(f"danceanyway {args.command}: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except (DanceAnyWayError, OSError) as exc:
+        _show(prog, f"error: {describe_error(exc)}", debug)
+        return 1
+    except Exception as exc:  # a bug: one line, the traceback on request
+        _show(prog, f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", debug)
+        return 1
+    finally:
+        _on_sigterm(previous)
+
+
+def _on_sigterm(handler: Any) -> Any:
+    """Install ``handler`` for SIGTERM (main thread only); returns the previous one."""
+    if handler is None:
+        return None
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (an embedding application): leave it alone
+        return None
+
+
+def _show(prog: str, line: str, debug: bool) -> None:
+    if debug:
+        traceback.print_exc()
+    print(f"{prog}: {line}", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -65,6 +65,10 @@ def _positive(cfg: object, *names: str) -> None:
             raise ConfigError(f"{type(cfg).__name__}.{name} must be > 0, got {value!r}")
 
 
+# No recording is sampled faster (fps x hop_length beyond it is a damaged config, not audio).
+MAX_SAMPLE_RATE = 384_000
+
+
 @dataclass(frozen=True)
 class AudioConfig(_Config):
     """Audio feature extraction, aligned to the motion frame rate.
@@ -83,6 +87,9 @@ class AudioConfig(_Config):
 
     def __post_init__(self) -> None:
         _positive(self, "fps", "hop_length", "n_mfcc", "n_chroma", "beat_hop_length", "delta_width")
+        if self.sample_rate > MAX_SAMPLE_RATE:
+            raise ConfigError(f"AudioConfig: sample rate fps x hop_length = {self.sample_rate} Hz, more than "
+                              f"{MAX_SAMPLE_RATE} Hz (hop_length {self.hop_length!r})")
         if self.delta_width < 3 or self.delta_width % 2 == 0:
             raise ConfigError(f"AudioConfig.delta_width must be odd and >= 3, got {self.delta_width}")
 

@@ -5,7 +5,10 @@ the destination folder and renamed into place, so an interrupted run never leave
 file behind: the destination either has the old content, the new content, or does not exist.
 
 Temporary files are named ``.<destination name>.<random><suffix>`` (hidden, beside the
-destination). Without ``overwrite`` the last step is a no-replace rename (a hard link, then the
+destination) and hold an exclusive ``flock`` for as long as their writer lives. A run killed
+with SIGKILL (or a power cut) leaves its temporary files behind, unlocked: the next write to the
+same destination, or :func:`remove_stale_temps` on its folder, deletes them, while a temporary
+file still locked by a live writer is never touched. Without ``overwrite`` the last step is a no-replace rename (a hard link, then the
 temporary name is removed), so a file that appeared while we were writing is never replaced:
 there is no window between "it does not exist" and the rename.
 """
@@ -13,12 +16,18 @@ there is no window between "it does not exist" and the rename.
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import tempfile
 from pathlib import Path
 from typing import Iterator, Sequence
 
 from .errors import OutputExistsError
+
+try:
+    import fcntl
+except ImportError:  # Windows: no flock; stale temporary files are then left for the user
+    fcntl = None  # type: ignore[assignment]
 
 
 def check_writable(path: str | os.PathLike, *, overwrite: bool) -> Path:
@@ -51,14 +60,18 @@ def atomic_files(paths: Sequence[str | os.PathLike], *, overwrite: bool = True,
     """
     finals = [Path(p) for p in paths]
     temps: list[Path] = []
+    locks: list[int] = []
     placed: list[Path] = []
     existed = {final for final in finals if final.exists()}
     try:
         for final, suffix in zip(finals, suffixes or [None] * len(finals)):
             final.parent.mkdir(parents=True, exist_ok=True)
+            remove_stale_temps(final.parent, name=final.name)
             fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", dir=final.parent,
                                        suffix=final.suffix if suffix is None else suffix)
-            os.close(fd)
+            locks.append(fd)
+            if fcntl is not None:
+                fcntl.flock(fd, fcntl.LOCK_EX)  # ours while we live (a fresh file: never blocks)
             temps.append(Path(tmp))
         yield temps
         for tmp, final in zip(temps, finals):
@@ -73,6 +86,33 @@ def atomic_files(paths: Sequence[str | os.PathLike], *, overwrite: bool = True,
     finally:
         for tmp in temps:
             tmp.unlink(missing_ok=True)
+        for fd in locks:
+            os.close(fd)
+
+
+def remove_stale_temps(folder: str | os.PathLike, *, name: str | None = None) -> list[Path]:
+    """Delete the temporary files a killed writer left in ``folder`` (of destination ``name``, or
+    of any); returns them. A file whose lock a live writer still holds is kept."""
+    folder = Path(folder)
+    if fcntl is None or not folder.is_dir():
+        return []
+    pattern = f".{glob.escape(name)}.*" if name is not None else ".*.*"
+    removed = []
+    for candidate in folder.glob(pattern):
+        try:
+            fd = os.open(candidate, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            continue  # a live writer holds it
+        else:
+            candidate.unlink(missing_ok=True)
+            removed.append(candidate)
+        finally:
+            os.close(fd)
+    return removed
 
 
 @contextlib.contextmanager

@@ -34,7 +34,7 @@ import torch
 from tqdm import tqdm
 
 from . import __version__
-from .config import NO_ABLATION, Ablation, AudioConfig, ClipConfig, ModelConfig
+from .config import NO_ABLATION, NO_BPS, STAGES, Ablation, AudioConfig, ClipConfig, ModelConfig
 from .errors import AudioError, CheckpointError, ConfigError, DanceAnyWayError, MotionFormatError
 from .checkpoint import load_checkpoint
 from .models import DanceAnyWayModel
@@ -184,12 +184,32 @@ def load_model(checkpoint: str | os.PathLike | None = None, *, device: Any = "au
     except (RuntimeError, KeyError, TypeError, ValueError) as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise CheckpointError(f"{path}: weights do not match the model config ({reason[:200]})") from None
+    _check_trained(payload, path)
     model.to(dev).eval()
     bank = payload.get("seed_bank")
     return LoadedModel(model=model, audio_config=audio_config, clip_config=clip_config,
                        seed_bank=bank, device=dev, checkpoint=str(path),
                        checkpoint_sha256=file_sha256(path),
                        ablation=str(payload.get("ablation", "none")))
+
+
+def _check_trained(payload: dict[str, Any], path: Path) -> None:
+    """Refuse a model file whose networks were not all trained, or whose weights are not finite.
+
+    ``RUN/model.pt`` is written after every stage, so after an interrupted run it may hold only
+    BPS: its untrained RPS and trajectory would dance (badly, with metres of jitter) without a
+    word. Finish the run with ``danceanyway train --resume``.
+    """
+    ablation = str(payload.get("ablation", NO_ABLATION))
+    needed = [s for s in STAGES if not (s == "bps" and ablation == NO_BPS)]
+    stages = payload.get("stages")
+    missing = [s for s in needed if s not in (stages or [])] if stages is not None else []
+    if missing:
+        raise CheckpointError(f"{path}: stage(s) {', '.join(missing)} not trained (the file has "
+                              f"{', '.join(stages) or 'none'}); finish it with `danceanyway train --resume`")
+    for name, tensor in payload["state_dict"].items():
+        if torch.is_tensor(tensor) and tensor.is_floating_point() and not torch.isfinite(tensor).all():
+            raise CheckpointError(f"{path}: weights {name} contain NaN or infinite values")
 
 
 def _as_loaded(model: Any, device: Any) -> LoadedModel:

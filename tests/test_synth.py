@@ -206,7 +206,12 @@ def test_destination_rules(tmp_path):
     ours = tmp_path / "ours"
     write_synthetic_dataset(ours, sequences=6, seconds=2, seed=0, progress=False)
     (ours / "motions" / "user_file.pkl").write_bytes(b"x")
-    write_synthetic_dataset(ours, sequences=3, seconds=2, seed=1, progress=False)  # a previous run: allowed
+    write_synthetic_dataset(ours, sequences=6, seconds=2, seed=0, progress=False)  # the same again: allowed
+    with pytest.raises(OutputExistsError, match="holds another synthetic dataset .seed 0, 6 sequences of 2 s.; "
+                                                "pass --overwrite"):
+        write_synthetic_dataset(ours, sequences=3, seconds=2, seed=1, progress=False)
+    assert len(_names(ours)) == 7  # nothing was deleted
+    write_synthetic_dataset(ours, sequences=3, seconds=2, seed=1, overwrite=True, progress=False)
     info = json.loads((ours / "synth.json").read_text())
     listed = {Path(f).stem for f in info["files"] if f.startswith("motions/")}
     assert set(_names(ours)) == listed | {"user_file"}  # stale synth files gone, user file kept

@@ -66,8 +66,9 @@ def run(args: argparse.Namespace) -> int:
                     model_config=ModelConfig.preset(args.preset), train_config=config,
                     clip_config=None, device=args.device, resume=args.resume,
                     overwrite=args.overwrite, max_steps=args.max_steps, quiet=args.quiet)
-    if any(r.interrupted for r in results):
-        return 130
+    stopped = [r for r in results if r.interrupted]
+    if stopped:
+        return 128 + (stopped[-1].signum or 2)  # 130 for Ctrl-C, 143 for SIGTERM
     if not args.quiet:
         for r in results:
             state = "already trained" if r.skipped else "trained"

@@ -28,7 +28,7 @@ from tqdm.auto import tqdm
 from ..audio import load_features
 from ..config import AudioConfig
 from ..errors import DatasetError
-from ..io import atomic_path, atomic_write_text
+from ..io import atomic_path, atomic_write_text, remove_stale_temps
 from .aist import SPLITS, AistDataset
 from .dwm import DwmDataset
 
@@ -173,13 +173,6 @@ def _check_out_dir(out_dir: Path, audio_config: AudioConfig) -> None:
         )
 
 
-def _remove_stale_temps(seq_dir: Path) -> None:
-    # A killed run (SIGKILL, power loss) can leave atomic_path's ".<name>.npz.<random>.npz".
-    if seq_dir.is_dir():
-        for tmp in seq_dir.glob(".*.npz.*"):
-            tmp.unlink(missing_ok=True)
-
-
 def build_entry(bones: np.ndarray, root: np.ndarray, motion_frames: int, features: Any, *,
                 audio_config: AudioConfig, where: str) -> dict[str, np.ndarray]:
     """Arrays of one cache entry from a motion at the model rate and its song's features.
@@ -284,7 +277,7 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
     for seq in ordered:  # every sequence's files, before anything is written
         owner[seq].check(seq)
     _check_out_dir(out_dir, audio_config)
-    _remove_stale_temps(out_dir / SEQ_DIR)
+    remove_stale_temps(out_dir / SEQ_DIR)  # a killed run's (SIGKILL, power loss)
     report = PrepareReport(cache_dir=out_dir, index={})
     song_features: dict[Any, Any] = {}  # many sequences share a song: extract it once
     sequences: dict[str, dict[str, Any]] = {}

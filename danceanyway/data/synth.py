@@ -127,8 +127,13 @@ def _splits(names: list[str], rng: np.random.Generator) -> dict[str, list[str]]:
     }
 
 
-def _check_destination(out: Path, *, overwrite: bool) -> list[str]:
-    """Refuse a non-empty foreign folder; return the files a previous synth run wrote there."""
+def _check_destination(out: Path, *, overwrite: bool, settings: dict[str, Any]) -> list[str]:
+    """Refuse a non-empty foreign folder, or another synthetic dataset (other seed, count or
+    length), unless ``overwrite``; return the files a previous synth run wrote there.
+
+    The same settings again write the same bytes, so a rerun (an interrupted one included) needs
+    no ``overwrite``.
+    """
     if out.exists() and not out.is_dir():
         raise OutputExistsError(f"{out}: exists and is not a folder")
     if not out.exists() or not any(out.iterdir()):
@@ -140,6 +145,11 @@ def _check_destination(out: Path, *, overwrite: bool) -> list[str]:
             info = json.loads(marker.read_text(encoding="utf-8"))
             if info.get("format") == MARKER_FORMAT:
                 previous = [str(f) for f in info.get("files", [])]
+                theirs = {k: info.get(k) for k in settings}
+                if theirs != settings and not overwrite:
+                    raise OutputExistsError(
+                        f"{out}: holds another synthetic dataset (seed {theirs['seed']}, {theirs['sequences']} "
+                        f"sequences of {theirs['seconds']:g} s); pass --overwrite to replace it")
                 return previous
         except (OSError, ValueError):
             pass
@@ -175,7 +185,8 @@ def write_synthetic_dataset(out: str | os.PathLike, *, sequences: int = 20, seco
     """
     _check_arguments(sequences=sequences, seconds=seconds, seed=seed)
     out = Path(out)
-    previous = _check_destination(out, overwrite=overwrite)
+    previous = _check_destination(out, overwrite=overwrite, settings={
+        "seed": int(seed), "sequences": int(sequences), "seconds": float(seconds)})
     plan_rng = np.random.default_rng([seed, 0])
     seqs, music = _plan(sequences=int(sequences), rng=plan_rng)
     written: list[str] = []

@@ -76,6 +76,7 @@ class StageResult:
     best_epoch: int
     skipped: bool = False  # already finished, nothing trained
     interrupted: bool = False
+    signum: int = 0  # the signal that interrupted it (SIGINT 2, SIGTERM 15)
 
 
 @dataclass
@@ -89,6 +90,7 @@ class _RunState:
     epoch: int = 0  # the epoch being trained (0-based)
     epoch_start: float = 0.0
     skipped: bool = False
+    signum: int = 0
 
 
 class _GracefulInterrupt:
@@ -98,26 +100,30 @@ class _GracefulInterrupt:
     see the signal at a different step and deadlock in the next all-reduce.
     """
 
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled and threading.current_thread() is threading.main_thread()
         self.requested = False
-        self._previous: Any = None
+        self.signum = 0  # the signal that asked to stop
+        self._previous: dict[int, Any] = {}
 
     def _handler(self, signum: int, frame: Any) -> None:
         if self.requested:
             raise KeyboardInterrupt
-        self.requested = True
+        self.requested, self.signum = True, signum
         print("\ninterrupt: stopping after this step; last.pt keeps the last finished epoch "
               "(continue with --resume; Ctrl-C again to abort now)", file=sys.stderr)
 
     def __enter__(self) -> "_GracefulInterrupt":
         if self.enabled:
-            self._previous = signal.signal(signal.SIGINT, self._handler)
+            self._previous = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
         return self
 
     def __exit__(self, *exc: Any) -> None:
         if self.enabled:
-            signal.signal(signal.SIGINT, self._previous)
+            for s, handler in self._previous.items():
+                signal.signal(s, handler)
 
 
 class _Log:
@@ -341,6 +347,7 @@ class StageTrainer:
                         interrupted = stop.requested
                     if interrupted or self._end_epoch(epoch, run, sums, log):
                         break
+                run.signum = stop.signum
         finally:
             log.close()
         return self._finish(run, interrupted)
@@ -429,7 +436,7 @@ class StageTrainer:
             atomic_write_text(self.stage_dir / f"rank{self.dist.rank}.sha", json.dumps(shas, sort_keys=True))
         ddp.barrier(self.dist)
         return StageResult(self.stage, run.epochs_done, run.step, run.best_val, run.best_epoch,
-                           interrupted=interrupted)
+                           interrupted=interrupted, signum=run.signum if interrupted else 0)
 
     def _progress(self, loader: Any, *, desc: str) -> Any:
         if self.quiet or not self.dist.is_main:
