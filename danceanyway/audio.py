@@ -15,13 +15,15 @@ rounded to the nearest motion frame.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import subprocess
+import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 import soundfile as sf
@@ -161,11 +163,35 @@ def load_audio(path: str | os.PathLike, *, sample_rate: int) -> np.ndarray:
     return y
 
 
+@contextlib.contextmanager
+def quiet_c_stderr() -> Iterator[None]:
+    """Silence what C libraries print straight to file descriptor 2 for the block.
+
+    libsndfile's mp3 decoder (mpg123) writes notes such as "Warning: Xing stream size off by more
+    than 1%" to fd 2 on many real files; they are not errors (a real error raises), and a user
+    should see only the package's own lines. Python's ``sys.stderr`` is left alone.
+    """
+    try:
+        saved = os.dup(2)
+    except OSError:  # no fd 2 (a detached process): nothing to silence
+        yield
+        return
+    sys.stderr.flush()
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(devnull)
+        os.close(saved)
+
+
 def _read_soundfile_or_ffmpeg(path: Path, *, sample_rate: int) -> tuple[np.ndarray, int]:
     """Return ``(data (n, channels) float32, rate)``, trying soundfile first, then ffmpeg."""
-
     try:
-        data, rate = sf.read(str(path), dtype="float32", always_2d=True)
+        with quiet_c_stderr():
+            data, rate = sf.read(str(path), dtype="float32", always_2d=True)
         return data, int(rate)
     except (sf.SoundFileError, RuntimeError) as exc:
         # soundfile prefixes "Error opening '<path>': "; the path already leads our message.

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import signal
 import sys
@@ -90,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0 if args.command is None else 2
     prog = f"danceanyway {args.command}"
+    # matplotlib logs cache-folder and font-cache notes through `logging`: not the user's business
+    logging.getLogger("matplotlib").setLevel(logging.ERROR)
     previous = _on_sigterm(_terminate)
     try:
         return int(args._run(args) or 0)

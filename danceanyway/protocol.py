@@ -36,7 +36,7 @@ import soundfile as sf
 from tqdm import tqdm
 
 from . import __version__
-from .audio import load_audio
+from .audio import load_audio, quiet_c_stderr
 from .checkpoint import load_checkpoint
 from .data import SPLITS, AistDataset, parse_sequence_name
 from .data.dwm import DwmDataset
@@ -142,7 +142,8 @@ def gt_joints(dataset: Any, seq: str) -> np.ndarray:
 
 def _song_seconds(path: Path) -> float:
     try:
-        return float(sf.info(str(path)).duration)
+        with quiet_c_stderr():
+            return float(sf.info(str(path)).duration)
     except Exception:  # formats soundfile cannot read: decode with the package's loader
         rate = 8000  # only the length is needed
         return float(load_audio(path, sample_rate=rate).shape[0]) / rate

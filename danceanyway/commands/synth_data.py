@@ -11,7 +11,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=20.0, help="length of each sequence in seconds (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="random seed; the same seed writes identical files")
     parser.add_argument("--overwrite", action="store_true",
-                        help="write into a non-empty folder that is not a synthetic dataset (nothing is deleted)")
+                        help="replace another synthetic dataset in OUT, or write into a non-empty folder that is "
+                             "not one (files that are not ours are never deleted)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 

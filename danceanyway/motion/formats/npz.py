@@ -111,6 +111,11 @@ def _validate(arrays: dict[str, np.ndarray], metadata: dict[str, Any], *, where:
         raise MotionFormatError(f"{where}: root has shape {root.shape}; expected ({bones.shape[0]}, 3)")
     for key in ("fps", "model_fps"):
         check_fps(metadata[key], name=f"{where}: metadata {key!r}")
+    for key, arr in arrays.items():
+        if not np.issubdtype(arr.dtype, np.number):
+            raise MotionFormatError(f"{where}: {key} holds {arr.dtype} values, expected numbers")
+        if not np.isfinite(arr).all():
+            raise MotionFormatError(f"{where}: {key} contain NaN or infinite values")
     if arrays["beat_times"].ndim != 1:
         raise MotionFormatError(f"{where}: beat_times has shape {arrays['beat_times'].shape}; expected (nb,)")
     return arrays
