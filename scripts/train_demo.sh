@@ -3,14 +3,22 @@
 # paper's sizes, trained on Dance with Melody (Tang et al. 2018) with the "dance" recipe.
 #
 #   1. the training cache (danceanyway prepare --dwm)
-#   2. BPS, RPS and the trajectory predictor, one stage after the other (danceanyway train)
-#   3. RUN/model.pt -> danceanyway/assets/demo.pt (refused if over 25 MB)
+#   2. BPS, RPS (seed 0) and the trajectory predictor on that RPS, one stage after the other
+#   3. RPS again with seed 2, on the same BPS (RUN2)
+#   4. RUN2/model.pt = BPS + RPS seed 2 + the trajectory predictor of step 2
+#   5. -> danceanyway/assets/demo.pt (refused if over 25 MB)
 #
-# Sized for 2 CPU cores: under 50 min, measured while sharing the cores with other trainings (BPS 20 epochs, RPS 8,
-# trajectory 20; docs/benchmarks.md has the per-stage times of the run that made the bundled
-# model, which shared the cores with three other trainings). Every step resumes: rerunning the
-# script after an interruption continues where it stopped. Override any setting from the
-# environment, e.g. the paper's exact losses, or the procedural dataset instead of DWM:
+# Why two RPS trainings: at 8 epochs the RPS seed decides how often the dancer lifts a leg into
+# poses ballroom dancers never take, the largest part of FID_g. Three RPS seeds were trained on the
+# same BPS and the one with the best FID_k and FID_g on the *validation* songs (seed 2) was kept;
+# its trajectory predictor is the one trained against seed 0's RPS (also the better of the two
+# on validation). docs/results.md has every candidate on the val and test songs.
+#
+# Sized for 2 CPU cores: about 75 min (BPS 20 epochs ~11 min, each RPS 8 epochs ~15-23 min,
+# trajectory 20 epochs ~16 min; docs/benchmarks.md). One intra-op thread per process: the runs
+# are then bit-reproducible on CPU. Every step resumes: rerunning the script after an
+# interruption continues where it stopped. Override any setting from the environment, e.g. the
+# paper's exact losses, or the procedural dataset instead of DWM:
 #
 #   RECIPE=paper WORK=runs/demo-paper scripts/train_demo.sh
 #   DATA=synth WORK=runs/demo-synth scripts/train_demo.sh
@@ -36,6 +44,8 @@ if [ "$RECIPE" = "paper" ]; then RPS_LR=${RPS_LR:-1e-4}; else RPS_LR=${RPS_LR:-3
 # lr barely moves it, so the demo uses 3e-4 for this stage (20 epochs: FID_k 82 -> 62 over 10).
 TRAJ_LR=${TRAJ_LR:-3e-4}
 SEED=${SEED:-0}
+RPS_SEED=${RPS_SEED:-2}        # the RPS kept (chosen on the val split, see above); = SEED: one RPS only
+export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} MKL_NUM_THREADS=${MKL_NUM_THREADS:-1}
 INSTALL=${INSTALL:-1}          # 1: copy the model file to danceanyway/assets/demo.pt
 MAX_MB=25
 
@@ -56,16 +66,27 @@ common=(--data "$WORK/cache" --out "$WORK/run" --preset "$PRESET" --recipe "$REC
 dance train "${common[@]}" --stage bps  --epochs "$BPS_EPOCHS"
 dance train "${common[@]}" --stage rps  --epochs "$RPS_EPOCHS" --lr "$RPS_LR"
 dance train "${common[@]}" --stage traj --epochs "$TRAJ_EPOCHS" --lr "$TRAJ_LR"
+MODEL="$WORK/run/model.pt"
+if [ "$RPS_SEED" != "$SEED" ]; then
+    mkdir -p "$WORK/run2"
+    [ -d "$WORK/run2/bps" ] || cp -r "$WORK/run/bps" "$WORK/run2/"
+    dance train --data "$WORK/cache" --out "$WORK/run2" --preset "$PRESET" --recipe "$RECIPE" --seed "$RPS_SEED" \
+        --device cpu --resume --stage rps --epochs "$RPS_EPOCHS" --lr "$RPS_LR"
+    rm -rf "$WORK/final"
+    "$PY" scripts/assemble_model.py --data "$WORK/cache" --out "$WORK/final" --recipe "$RECIPE" \
+        bps="$WORK/run" rps="$WORK/run2" traj="$WORK/run"
+    MODEL="$WORK/final/model.pt"
+fi
 
-size=$(stat -c %s "$WORK/run/model.pt")
+size=$(stat -c %s "$MODEL")
 if [ "$size" -gt $((MAX_MB * 1024 * 1024)) ]; then
-    echo "train_demo: $WORK/run/model.pt is $((size / 1024 / 1024)) MB, over the ${MAX_MB} MB limit of the bundled model" >&2
+    echo "train_demo: $MODEL is $((size / 1024 / 1024)) MB, over the ${MAX_MB} MB limit of the bundled model" >&2
     exit 1
 fi
 "$PY" scripts/plot_losses.py "$WORK/run" --out "$WORK/run/losses.png" >/dev/null
 if [ "$INSTALL" = "1" ]; then
     tmp=$(mktemp danceanyway/assets/.demo.pt.XXXXXX)
-    cp "$WORK/run/model.pt" "$tmp" && mv "$tmp" danceanyway/assets/demo.pt
+    cp "$MODEL" "$tmp" && mv "$tmp" danceanyway/assets/demo.pt
     echo "installed danceanyway/assets/demo.pt ($((size / 1024)) KB)"
 fi
-echo "train_demo: done in $(( ($(date +%s) - start) / 60 )) min; run folder $WORK/run"
+echo "train_demo: done in $(( ($(date +%s) - start) / 60 )) min; model file $MODEL"
