@@ -73,7 +73,7 @@ if [ "$RPS_SEED" != "$SEED" ]; then
     dance train --data "$WORK/cache" --out "$WORK/run2" --preset "$PRESET" --recipe "$RECIPE" --seed "$RPS_SEED" \
         --device cpu --resume --stage rps --epochs "$RPS_EPOCHS" --lr "$RPS_LR"
     rm -rf "$WORK/final"
-    "$PY" scripts/assemble_model.py --data "$WORK/cache" --out "$WORK/final" --recipe "$RECIPE" \
+    "$PY" scripts/assemble_model.py --data "$WORK/cache" --out "$WORK/final" --preset "$PRESET" --recipe "$RECIPE" \
         bps="$WORK/run" rps="$WORK/run2" traj="$WORK/run"
     MODEL="$WORK/final/model.pt"
 fi
