@@ -14,7 +14,7 @@
 # its trajectory predictor is the one trained against seed 0's RPS (also the better of the two
 # on validation). docs/results.md has every candidate on the val and test songs.
 #
-# Sized for 2 CPU cores: about 75 min (BPS 20 epochs ~11 min, each RPS 8 epochs ~15-23 min,
+# Sized for 2 CPU cores: about 70 min (BPS 20 epochs ~11 min, each RPS 8 epochs ~16-23 min,
 # trajectory 20 epochs ~16 min; docs/benchmarks.md). One intra-op thread per process: the runs
 # are then bit-reproducible on CPU. Every step resumes: rerunning the script after an
 # interruption continues where it stopped. Override any setting from the environment, e.g. the

@@ -56,7 +56,7 @@ def test_one_motion_type_and_one_pickle_reader():
 
 def test_every_format_module_registers_itself():
     modules = {p.stem for p in Path(formats_pkg.__file__).parent.glob("*.py") if p.stem != "__init__"}
-    assert {f.name for f in registry().values()} == modules == {"bvh", "dwm", "mp4", "npz", "pkl"}
+    assert {f.name for f in registry().values()} == modules == {"bvh", "dwm", "html", "mp4", "npz", "pkl"}
 
 
 class _Evil:

@@ -14,7 +14,6 @@ import errno
 import json
 import os
 import pickle
-import signal
 import subprocess
 import sys
 import textwrap

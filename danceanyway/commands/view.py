@@ -1,0 +1,40 @@
+"""``danceanyway view DANCE [MORE ...] [--music SONG] [-o page.html]``: dances in the browser.
+
+Writes one self-contained HTML page (three.js, the dances and the music embedded; it opens from
+``file://`` with no network) showing every dance side by side, in lock step with the music.
+Any motion the package reads can be shown: this package's npz, AIST++ / EDGE / Bailando pkl,
+BVH, a Dance-with-Melody folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..motion import describe_sources, read_motion
+from ..viewer import dance_for_viewer, write_page
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dances", nargs="+", metavar="DANCE", help=f"motions to show: {describe_sources()}")
+    parser.add_argument("--music", default=None, metavar="SONG",
+                        help="the music to play (default: the first dance's song, from its start)")
+    parser.add_argument("--start", type=float, default=None, metavar="SEC",
+                        help="with --music: the song time of the dances' first frame (default 0)")
+    parser.add_argument("-o", "--out", default=None, metavar="PAGE",
+                        help="the page to write (default: <first dance>.html in the current folder)")
+    parser.add_argument("--title", default=None, help="page title (default: the page's name)")
+    parser.add_argument("--fps", type=float, default=None,
+                        help="frame rate of files that do not state their own (EDGE, Bailando pkl)")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing page")
+    parser.add_argument("--quiet", action="store_true", help="print only errors")
+
+
+def run(args: argparse.Namespace) -> int:
+    shown = [dance_for_viewer(read_motion(p, fps=args.fps)) for p in args.dances]
+    out = Path(args.out) if args.out else Path(f"{shown[0].label}.html")
+    write_page(out, shown, title=args.title, music=args.music,
+               music_start=args.start if args.music is not None else None, overwrite=args.overwrite)
+    if not args.quiet:
+        print(f"{out} ({len(shown)} dance{'s' if len(shown) > 1 else ''}; open it in a browser)")
+    return 0

@@ -1,0 +1,159 @@
+"""The browser viewer: one self-contained page, and what a real headless Chromium makes of it.
+
+The browser tests need Debian's ``chromium`` and ``chromium-driver`` and the ``selenium``
+package; without them they skip with the reason.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from danceanyway.cli import main
+from danceanyway.motion.formats.npz import read_npz
+from danceanyway.viewer import ViewerDance, build_page
+from test_pipeline import click_track, make_model_file
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMEDRIVER = shutil.which("chromedriver")
+
+
+@pytest.fixture(scope="module")
+def dances(tmp_path_factory):
+    root = tmp_path_factory.mktemp("viewer")
+    model = make_model_file(root / "tiny.pt")
+    song = click_track(root / "song.wav", seconds=4.0)
+    out = root / "out"
+    assert main(["generate", str(song), "--checkpoint", str(model), "-o", str(out), "--format", "npz,html",
+                 "--fps", "30", "--quiet"]) == 0
+    assert main(["generate", str(song), "--checkpoint", str(model), "-o", str(root / "out2"), "--format", "npz",
+                 "--fps", "30", "--seed", "3", "--quiet"]) == 0
+    return {"root": root, "song": song, "a": out / "song.npz", "b": root / "out2" / "song.npz",
+            "html": out / "song.html"}
+
+
+def _page_data(page: str) -> dict:
+    match = re.search(r'<script id="dance-data" type="application/json">(.*?)</script>', page, re.S)
+    return json.loads(match.group(1))
+
+
+def test_the_page_is_self_contained_and_holds_the_dance_exactly(dances):
+    page = dances["html"].read_text(encoding="utf-8")
+    assert not re.search(r'<(script|link|img|audio)[^>]+(src|href)="(https?:)?//', page)  # nothing fetched
+    assert '<audio id="music" preload="auto" src="data:audio/' in page
+    imports = json.loads(re.search(r'<script type="importmap">(.*?)</script>', page, re.S).group(1))["imports"]
+    assert set(imports) == {"three", "three/core", "three/addons/OrbitControls.js"}
+    assert all(uri.startswith("data:text/javascript;base64,") for uri in imports.values())
+    data = _page_data(page)
+    (dance,) = data["dances"]
+    joints = np.frombuffer(base64.b64decode(dance["joints"]), dtype="<f4").reshape(-1, 24, 3)
+    np.testing.assert_array_equal(joints, read_npz(dances["a"])["joints"])
+    assert dance["fps"] == 30 and len(data["parents"]) == 24 and data["beats"]
+
+
+def test_view_shows_several_dances_and_keeps_pages(dances, tmp_path, capsys):
+    page = tmp_path / "both.html"
+    assert main(["view", str(dances["a"]), str(dances["b"]), "-o", str(page), "--quiet"]) == 0
+    assert [d["label"] for d in _page_data(page.read_text())["dances"]] == ["song", "song"]
+    capsys.readouterr()
+    assert main(["view", str(dances["a"]), "-o", str(page)]) == 1
+    assert capsys.readouterr().err.strip() == f"danceanyway view: error: {page}: already exists (pass --overwrite to replace it)"
+    assert main(["view", str(tmp_path / "none.npz"), "-o", str(tmp_path / "x.html")]) == 1
+    assert not (tmp_path / "x.html").exists()
+
+
+def test_build_page_refuses_broken_joints():
+    from danceanyway.errors import MotionFormatError
+
+    bad = ViewerDance(label="bad", joints=np.full((3, 24, 3), np.nan, np.float32), fps=30.0)
+    with pytest.raises(MotionFormatError, match="bad: joints must be finite"):
+        build_page([bad], title="x")
+
+
+# ----------------------------------------------------------------------------- the browser
+
+def _browser():
+    if CHROMIUM is None or CHROMEDRIVER is None:
+        pytest.skip("needs Debian's chromium and chromium-driver (apt install chromium chromium-driver)")
+    webdriver = pytest.importorskip("selenium.webdriver", reason="needs selenium (pip install selenium)")
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for arg in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--enable-unsafe-swiftshader",
+                "--use-angle=swiftshader", "--window-size=1000,640", "--autoplay-policy=no-user-gesture-required"):
+        options.add_argument(arg)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+
+
+def _open(driver, page: Path) -> None:
+    driver.get(page.resolve().as_uri())
+    for _ in range(100):
+        if driver.execute_script("return document.body.dataset.ready === '1'"):
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"the viewer never became ready; console: {driver.get_log('browser')}")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    driver = _browser()
+    yield driver
+    driver.quit()
+
+
+def test_the_page_plays_in_a_real_browser(browser, dances, tmp_path):
+    page = tmp_path / "both.html"
+    assert main(["view", str(dances["a"]), str(dances["b"]), "-o", str(page), "--quiet"]) == 0
+    _open(browser, page)
+    errors = [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "WARNING")]
+    assert errors == [], errors
+    # the pose the page holds at a time is the npz's frame at that time, for both dancers
+    for t in (0.0, 1.25, 3.3):
+        browser.execute_script(f"window.danceViewer.seek({t})")
+        for i, path in enumerate((dances["a"], dances["b"])):
+            joints = read_npz(path)["joints"]
+            frame = min(int(np.floor(t * 30 + 1e-6)), len(joints) - 1)
+            assert browser.execute_script(f"return window.danceViewer.frame({i})") == frame
+            pose = np.array(browser.execute_script(f"return window.danceViewer.pose({i})"))
+            np.testing.assert_allclose(pose, joints[frame], atol=1e-6)
+    # the canvas is not blank (at the start, where the camera looks: the test model's dance drifts)
+    browser.execute_script("window.danceViewer.seek(0)")
+    shot = tmp_path / "viewer.png"
+    browser.find_element("id", "stage").screenshot(str(shot))
+    from matplotlib.image import imread
+
+    pixels = imread(shot)[..., :3].reshape(-1, 3)
+    assert len(np.unique((pixels * 255).astype(int), axis=0)) > 50 and pixels.std() > 0.02
+    # play advances the time (the audio clock), pause holds it
+    browser.execute_script("window.danceViewer.seek(0); return window.danceViewer.play()")
+    time.sleep(1.0)
+    t1 = browser.execute_script("return window.danceViewer.time()")
+    assert 0.3 < t1 < 3.0
+    browser.execute_script("window.danceViewer.pause()")
+    held = browser.execute_script("return window.danceViewer.time()")
+    time.sleep(0.3)
+    assert browser.execute_script("return window.danceViewer.time()") == pytest.approx(held, abs=1e-3)
+
+
+def test_keyboard_and_speed(browser, dances):
+    _open(browser, dances["html"])
+    body = browser.find_element("tag name", "body")
+    body.send_keys("\ue014")  # → : one second on
+    assert browser.execute_script("return window.danceViewer.time()") == pytest.approx(1.0, abs=0.05)
+    body.send_keys("\ue012")  # ←
+    assert browser.execute_script("return window.danceViewer.time()") == pytest.approx(0.0, abs=0.05)
+    browser.execute_script("window.danceViewer.setRate(2)")
+    body.send_keys(" ")  # space: play
+    time.sleep(0.8)
+    body.send_keys(" ")  # space: pause
+    assert not browser.execute_script("return window.danceViewer.playing()")
+    assert browser.execute_script("return window.danceViewer.time()") > 0.9  # twice as fast as the clock
