@@ -42,6 +42,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "summary": ("summary", "parameter counts of every network for a preset"),
     "metrics": ("metrics", "FID_k, FID_g, diversity, BAS and PFC for folders of motions"),
     "evaluate": ("evaluate", "the paper's Table 1 protocol: generate for a split and score it"),
+    "study": ("study", "the paper's perceptual study as a web app: create, serve, results"),
 }
 
 

@@ -1,0 +1,314 @@
+"""The perceptual study: create, a live server (bad input, 20 participants at once, SIGKILL),
+the results against hand-computed numbers, and a participant in headless Chromium."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("starlette", reason="the study server needs danceanyway[study] (starlette, uvicorn)")
+pytest.importorskip("uvicorn", reason="the study server needs danceanyway[study] (starlette, uvicorn)")
+
+from danceanyway.cli import main  # noqa: E402
+from danceanyway.study.manifest import load_manifest  # noqa: E402
+from danceanyway.study.results import holm, write_results  # noqa: E402
+from danceanyway.study.store import DB_NAME, Store  # noqa: E402
+from test_pipeline import click_track, make_model_file  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+TOKEN = "test-token-0123456789"
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("study")
+    model = make_model_file(root / "tiny.pt")
+    music = root / "music"
+    music.mkdir()
+    for i, bpm in enumerate((100, 120, 140)):
+        click_track(music / f"song{i}.wav", seconds=3.0, bpm=bpm)
+    for name, seed in (("ours", 0), ("other", 5), ("gt", 9)):
+        assert main(["generate", *[str(p) for p in sorted(music.iterdir())], "--checkpoint", str(model), "-o",
+                     str(root / name), "--format", "npz", "--seed", str(seed), "--quiet"]) == 0
+    folder = root / "S"
+    assert main(["study", "create", str(folder), "--method", f"DanceAnyWay={root / 'ours'}", "--method",
+                 f"Baseline={root / 'other'}", "--gt", str(root / "gt"), "--music", str(music), "--songs", "2",
+                 "--seconds", "2", "--min-watch", "0.5"]) == 0
+    return folder
+
+
+def test_create_writes_blinded_media_and_a_manifest(study):
+    manifest = load_manifest(study)
+    assert manifest["methods"] == ["DanceAnyWay", "Baseline", "Ground Truth"] and len(manifest["songs"]) == 2
+    media = sorted(p.name for p in (study / "media").iterdir())
+    assert len(media) == 6 and all(len(Path(m).stem) == 16 for m in media)
+    for page in (study / "media").iterdir():
+        text = page.read_text()
+        assert "DanceAnyWay" not in text and "Baseline" not in text and "Ground Truth" not in text
+
+
+def test_create_refuses_missing_dances_and_an_existing_study(study, tmp_path, capsys):
+    empty = tmp_path / "empty_method"
+    empty.mkdir()
+    (empty / "song0.npz").write_bytes((study.parent / "ours" / "song0.npz").read_bytes())
+    rc = main(["study", "create", str(tmp_path / "T"), "--method", f"A={empty}", "--method",
+               f"B={study.parent / 'other'}", "--music", str(study.parent / "music"), "--songs", "2"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 1 and err.startswith("danceanyway study: error: method A: no dance for song(s) song1")
+    assert main(["study", "create", str(study), "--method", f"A={study.parent / 'ours'}", "--music",
+                 str(study.parent / "music"), "--songs", "1"]) == 1
+    assert "already holds a study" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- a live server
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    def __init__(self, folder: Path) -> None:
+        self.folder, self.port = folder, _free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc: subprocess.Popen | None = None
+
+    def start(self) -> "Server":
+        env = {**os.environ, "PYTHONPATH": str(REPO)}
+        self.proc = subprocess.Popen([sys.executable, "-m", "danceanyway", "study", "serve", str(self.folder),
+                                      "--port", str(self.port), "--token", TOKEN],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                with socket.create_connection(("127.0.0.1", self.port), timeout=0.5):
+                    return self
+            except OSError:
+                time.sleep(0.2)
+        raise AssertionError(f"the server did not start: {self.proc.stderr.read().decode()}")
+
+    def kill(self) -> None:
+        self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait(timeout=10)
+
+    def stop(self) -> None:
+        if self.proc and self.proc.poll() is None:
+            self.proc.terminate()
+            self.proc.wait(timeout=10)
+
+    def call(self, path: str, body: object | None = None, raw: bytes | None = None) -> tuple[int, object]:
+        data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
+        req = urllib.request.Request(self.url + path, data=data, headers={"Content-Type": "application/json"})
+        try:
+            with urllib.request.urlopen(req, timeout=30) as r:
+                payload = r.read()
+                return r.status, json.loads(payload) if r.headers.get_content_type() == "application/json" else payload
+        except urllib.error.HTTPError as e:
+            payload = e.read()
+            try:
+                return e.code, json.loads(payload or b"{}")
+            except ValueError:  # the framework's own plain-text 404 for a path no route has
+                return e.code, payload
+
+
+@pytest.fixture()
+def server(study, tmp_path):
+    folder = tmp_path / "S"
+    import shutil
+
+    shutil.copytree(study, folder)
+    s = Server(folder).start()
+    yield s
+    s.stop()
+
+
+def _items(state: dict) -> list[str]:
+    return [item for page in state["pages"] for item in page["items"]]
+
+
+def _complete(server: Server, *, quality: int = 4) -> str:
+    status, state = server.call("/api/join", {"consent": True})
+    assert status == 200
+    pid = state["participant"]
+    assert server.call("/api/attention", {"participant": pid, "value": state["attention"]["answer"]})[0] == 200
+    for item in _items(state):
+        assert server.call("/api/answer", {"participant": pid, "item": item, "quality": quality, "sync": 3,
+                                           "watched": 2.0})[0] == 200
+    return pid
+
+
+def test_bad_input_is_refused_and_nothing_is_stored(server):
+    status, state = server.call("/api/join", {"consent": True})
+    pid, item = state["participant"], _items(state)[0]
+    assert "method" not in json.dumps(state) and "Baseline" not in json.dumps(state)
+    good = {"participant": pid, "item": item, "quality": 3, "sync": 3, "watched": 1.0}
+    for change, code in (({"quality": 0}, 422), ({"quality": 6}, 422), ({"sync": "3"}, 422), ({"quality": 3.5}, 422),
+                         ({"quality": True}, 422), ({"watched": -1}, 422), ({"item": "0" * 16}, 404),
+                         ({"participant": "nobody-at-all-here"}, 404), ({"item": "../manifest"}, 404)):
+        assert server.call("/api/answer", {**good, **change})[0] == code, change
+    assert server.call("/api/answer", raw=b"{not json")[0] == 400
+    assert server.call("/api/answer", {"participant": pid})[0] == 422
+    assert server.call("/api/join", {"consent": False})[0] == 422
+    assert server.call("/api/demographics", {"participant": pid, "gender": "robot"})[0] == 422
+    assert Store(server.folder / DB_NAME).answers() == []
+    assert server.call("/api/answer", good)[0] == 200
+    assert server.call("/api/answer", good)[0] == 409  # a replay
+    assert len(Store(server.folder / DB_NAME).answers()) == 1
+    for path in ("/media/../manifest.json", "/media/%2e%2e%2fmanifest.json", "/media/manifest.json",
+                 "/media/" + "0" * 16 + ".html", "/static/../manifest.json"):
+        assert server.call(path)[0] == 404, path
+    assert server.call(f"/media/{item}.html")[0] == 200
+    assert server.call("/api/results")[0] == 403 and server.call("/admin?token=wrong")[0] == 403
+    assert server.call(f"/api/results?token={TOKEN}")[0] == 200
+
+
+def test_twenty_participants_at_once_store_every_answer_once(server):
+    pids, errors = [], []
+
+    def participant():
+        try:
+            pids.append(_complete(server))
+        except Exception as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=participant) for _ in range(20)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    assert errors == [] and len(pids) == 20
+    rows = Store(server.folder / DB_NAME).answers()
+    assert len(rows) == 20 * 6 and len({(r[0], r[1]) for r in rows}) == 20 * 6
+
+
+def test_a_killed_server_loses_no_answer_and_participants_resume(server):
+    status, state = server.call("/api/join", {"consent": True})
+    pid, items = state["participant"], _items(state)
+    for item in items[:3]:
+        assert server.call("/api/answer", {"participant": pid, "item": item, "quality": 5, "sync": 5,
+                                           "watched": 2.0})[0] == 200
+    server.kill()
+    server.start()
+    status, resumed = server.call(f"/api/state/{pid}")
+    assert status == 200 and sorted(resumed["answered"]) == sorted(items[:3]) and resumed["pages"] == state["pages"]
+    for item in items[3:]:
+        assert server.call("/api/answer", {"participant": pid, "item": item, "quality": 2, "sync": 2,
+                                           "watched": 2.0})[0] == 200
+    assert len(Store(server.folder / DB_NAME).answers()) == 6
+
+
+# ----------------------------------------------------------------------------- results
+
+def test_results_match_hand_computed_numbers(study, tmp_path):
+    import shutil
+
+    folder = tmp_path / "R"
+    shutil.copytree(study, folder)
+    manifest = load_manifest(folder)
+    store = Store(folder / DB_NAME)
+    by_method = {m: [it["id"] for s in manifest["songs"] for it in s["items"] if it["method"] == m]
+                 for m in manifest["methods"]}
+    # six participants; each rates the same way on both songs: ours q=5/4, baseline q=3/2, GT q=5
+    plan = [{"items": [it["id"] for it in s["items"]]} for s in manifest["songs"]]
+    ratings = {"DanceAnyWay": [5, 4, 5, 4, 5, 4], "Baseline": [3, 2, 3, 2, 3, 1], "Ground Truth": [5, 5, 5, 5, 5, 5]}
+    for p in range(6):
+        pid = f"participant-{p:02d}-xxxxxxxx"
+        store.add_participant(pid, plan=plan, attention_page=0, attention_answer=3)
+        store.set_attention(pid, 3)
+        store.set_demographics(pid, gender="female" if p < 2 else "male", age="18-24")
+        for method, items in by_method.items():
+            for item in items:
+                store.add_answer(pid, item, quality=ratings[method][p], sync=3, watched=2.0)
+    failed = "participant-99-attention"
+    store.add_participant(failed, plan=plan, attention_page=0, attention_answer=3)
+    store.set_attention(failed, 1)
+    for items in by_method.values():
+        for item in items:
+            store.add_answer(failed, item, quality=1, sync=1, watched=2.0)
+    summary = write_results(folder)
+    table = summary["table"]
+    assert table["DanceAnyWay"]["quality"]["mean"] == pytest.approx(4.5)
+    assert table["DanceAnyWay"]["quality"]["sd"] == pytest.approx(np.std([5, 4] * 6, ddof=1))
+    assert table["Baseline"]["quality"]["mean"] == pytest.approx(14 / 6)
+    assert table["Baseline"]["quality"]["share_3_or_more"] == pytest.approx(0.5)
+    assert table["Ground Truth"]["quality"]["counts"] == [0, 0, 0, 0, 12]
+    assert summary["excluded"] == [{"participant": failed, "reason": "failed the attention check"}]
+    assert summary["demographics"] == {"gender": {"female": 2, "male": 4}, "age": {"18-24": 6}}
+    tests = {(t["a"], t["b"]): t for t in summary["tests"]["quality"]}
+    # ours - baseline: 12 pairs, all positive -> exact two-sided p = 2 / 2**12
+    assert tests[("DanceAnyWay", "Baseline")]["p"] == pytest.approx(2 / 2**12)
+    assert tests[("DanceAnyWay", "Baseline")]["p_holm"] == pytest.approx(3 * 2 / 2**12)
+    assert tests[("DanceAnyWay", "Baseline")]["pairs"] == 12
+    assert all(t["p"] == 1.0 for t in summary["tests"]["sync"])  # every sync rating equal
+    csv = (folder / "results" / "answers.csv").read_text().splitlines()
+    assert csv[0] == "participant,song,method,item,quality,sync,watched_s,excluded" and len(csv) == 1 + 7 * 6
+    assert (folder / "results" / "distributions.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "| DanceAnyWay | 4.50 ±" in (folder / "results" / "results.md").read_text()
+
+
+def test_holm_by_hand():
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.5, 0.2]) == pytest.approx([0.5, 0.4])
+
+
+# ----------------------------------------------------------------------------- a participant
+
+def test_a_participant_completes_the_study_in_a_real_browser(server):
+    from test_viewer import _browser
+
+    driver = _browser()
+    try:
+        driver.get(server.url + "/")
+        wait = lambda js, t=30: _until(driver, js, t)  # noqa: E731
+        wait("return !!document.getElementById('consent')")
+        driver.find_element("id", "consent").click()
+        driver.find_element("id", "start").click()
+        wait("return !!document.getElementById('gender')")
+        driver.execute_script("document.getElementById('gender').value = 'female'")
+        driver.find_element("id", "go").click()
+        wait("return document.querySelector('table.guide') !== null")
+        driver.find_element("id", "go").click()
+        for n in range(6):
+            wait("const f = document.getElementById('viewer'); return !!(f && f.contentWindow.danceViewer)")
+            if n == 2:  # a reload in the middle: the page resumes where it was
+                driver.refresh()
+                wait("const f = document.getElementById('viewer'); return !!(f && f.contentWindow.danceViewer)")
+            driver.execute_script("document.getElementById('viewer').contentWindow.danceViewer.play()")
+            wait("return Number(document.getElementById('watched').textContent) >= 0.6", 20)
+            answer = driver.execute_script("""
+                const m = document.querySelector('#attention legend');
+                return m ? Number(m.textContent.match(/select (\\d)/)[1]) : null""")
+            for name, value in (("quality", 4), ("sync", 3), ("attention", answer)):
+                if value is not None:
+                    driver.find_element("css selector", f"input[name={name}][value='{value}']").click()
+            driver.find_element("id", "go").click()
+            wait(f"return document.getElementById('count').textContent.startsWith('{n + 1} /')"
+                 if n < 5 else "return document.body.dataset.finished === '1'")
+    finally:
+        driver.quit()
+    summary = write_results(server.folder)
+    assert summary["participants"] == 1 and summary["included"] == 1, summary["excluded"]
+    assert summary["table"]["DanceAnyWay"]["quality"]["mean"] == 4.0
+    assert summary["demographics"]["gender"] == {"female": 1}
+
+
+def _until(driver, js: str, seconds: float) -> None:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        if driver.execute_script(js):
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for: {js}; console: {driver.get_log('browser')}")
