@@ -17,17 +17,30 @@ from __future__ import annotations
 
 import contextlib
 import glob
+import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Any, Iterator, Sequence
 
-from .errors import OutputExistsError
+from .errors import DatasetError, OutputExistsError
 
 try:
     import fcntl
 except ImportError:  # Windows: no flock; stale temporary files are then left for the user
     fcntl = None  # type: ignore[assignment]
+
+
+def read_json(path: str | os.PathLike, *, what: str, missing: str) -> Any:
+    """The JSON in ``path``; :class:`DatasetError` naming the file if it is absent (``missing`` says
+    what to do) or not readable JSON (``what`` names the kind of file)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"{path}: {missing}")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{path}: not a readable {what} ({exc})") from None
 
 
 def check_writable(path: str | os.PathLike, *, overwrite: bool) -> Path:

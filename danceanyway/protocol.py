@@ -41,7 +41,7 @@ from .checkpoint import load_checkpoint
 from .data import SPLITS, AistDataset, parse_sequence_name
 from .data.dwm import DwmDataset
 from .errors import CheckpointError, ConfigError, DatasetError, MotionFormatError, OutputExistsError
-from .io import atomic_write_text, check_writable
+from .io import atomic_write_text, check_writable, read_json
 from .metrics import (
     PROTOCOL_FPS, BeatCache, MotionScores, aggregate_scores, markdown_table, motion_scores,
     plot_beat_alignment,
@@ -369,12 +369,7 @@ def read_report(path: str | os.PathLike) -> dict[str, Any]:
     path = Path(path)
     if path.is_dir():
         path = path / REPORT_JSON
-    if not path.is_file():
-        raise DatasetError(f"{path}: report not found (run `danceanyway evaluate` first)")
-    try:
-        report = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{path}: not a readable report.json ({exc})") from None
+    report = read_json(path, what="report.json", missing="report not found (run `danceanyway evaluate` first)")
     if not isinstance(report, dict) or not all(k in report for k in ("pred", "gt", "protocol")):
         raise DatasetError(f"{path}: expected a report with keys pred, gt and protocol")
     return report

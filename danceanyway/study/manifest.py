@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError, DatasetError
-from ..io import atomic_write_text
+from ..io import atomic_write_text, read_json
 from ..metrics.evaluate import find_music, list_motion_files
 from ..motion import read_motion
 from ..viewer import ViewerDance, write_page
@@ -77,13 +77,9 @@ def create_study(study: str | os.PathLike, *, methods: dict[str, str | os.PathLi
 def load_manifest(study: str | os.PathLike) -> dict[str, Any]:
     """The manifest of ``study``; DatasetError naming the folder if it is not a study."""
     path = Path(study) / MANIFEST
-    if not path.is_file():
-        raise DatasetError(f"{study}: not a study folder (no {MANIFEST}; run `danceanyway study create`)")
-    try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{path}: not a readable study manifest ({exc})") from None
-    if manifest.get("version") != MANIFEST_VERSION or not manifest.get("songs"):
+    manifest = read_json(path, what="study manifest",
+                         missing="not found: not a study folder (run `danceanyway study create`)")
+    if not isinstance(manifest, dict) or manifest.get("version") != MANIFEST_VERSION or not manifest.get("songs"):
         raise DatasetError(f"{path}: not a study manifest of this version")
     return manifest
 
