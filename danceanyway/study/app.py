@@ -51,140 +51,142 @@ class _Refused(Exception):
 
 def build_app(study: str | Path, *, token: str | None = None) -> Starlette:
     """The app of ``study``; ``token`` guards the results and admin routes (random if None)."""
-    study = Path(study)
-    manifest = load_manifest(study)
-    items = item_index(manifest)
-    store = Store(study / DB_NAME)
-    token = token or secrets.token_urlsafe(18)
+    handlers = _Study(Path(study), token=token or secrets.token_urlsafe(18))
+    get, post = ["GET"], ["POST"]
+    table = [("/", handlers.index, get), ("/static/{name}", handlers.static, get),
+             ("/media/{name}", handlers.media, get), ("/api/join", handlers.join, post),
+             ("/api/state/{pid}", handlers.state, get), ("/api/demographics", handlers.demographics, post),
+             ("/api/answer", handlers.answer, post), ("/api/attention", handlers.attention, post),
+             ("/api/finish", handlers.finish, post), ("/api/results", handlers.results, get),
+             ("/admin", handlers.admin, get)]
+    app = Starlette(routes=[Route(path, _guarded(fn), methods=methods) for path, fn, methods in table])
+    app.state.token = handlers.token
+    return app
 
-    def body(request_json: Any, *keys: str) -> dict[str, Any]:
-        if not isinstance(request_json, dict) or any(k not in request_json for k in keys):
-            raise _Refused(422, f"expected a JSON object with {', '.join(keys)}")
-        return request_json
 
-    def known(pid: Any) -> dict[str, Any]:
-        record = store.participant(pid) if isinstance(pid, str) and _ID.match(pid) else None
+def _guarded(handler: Any) -> Any:
+    """A refused request is its status and one JSON line; nothing was stored."""
+    async def run(request: Request) -> Response:
+        try:
+            return await handler(request)
+        except _Refused as exc:
+            return JSONResponse({"error": str(exc)}, status_code=exc.status)
+    return run
+
+
+async def _json_of(request: Request, *keys: str) -> dict[str, Any]:
+    try:
+        data = await request.json()
+    except ValueError:
+        raise _Refused(400, "the body is not JSON") from None
+    if not isinstance(data, dict) or any(k not in data for k in keys):
+        raise _Refused(422, f"expected a JSON object with {', '.join(keys)}")
+    return data
+
+
+def _likert(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 5:
+        raise _Refused(422, f"{name} must be an integer from 1 to 5")
+    return value
+
+
+class _Study:
+    """The route handlers of one study (its manifest, its answers, its token)."""
+
+    def __init__(self, study: Path, *, token: str) -> None:
+        self.study, self.token = study, token
+        self.manifest = load_manifest(study)
+        self.items = item_index(self.manifest)
+        self.store = Store(study / DB_NAME)
+
+    def known(self, pid: Any) -> dict[str, Any]:
+        record = self.store.participant(pid) if isinstance(pid, str) and _ID.match(pid) else None
         if record is None:
             raise _Refused(404, "unknown participant")
         return record
 
-    def likert(value: Any, name: str) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 5:
-            raise _Refused(422, f"{name} must be an integer from 1 to 5")
-        return value
+    def authorised(self, request: Request) -> None:
+        given = request.query_params.get("token", "")
+        if not hmac.compare_digest(given.encode(), self.token.encode()):
+            raise _Refused(403, "this page needs the token printed when the server started")
 
-    async def json_of(request: Request) -> Any:
-        try:
-            return await request.json()
-        except ValueError:
-            raise _Refused(400, "the body is not JSON") from None
-
-    async def index(request: Request) -> Response:
+    async def index(self, request: Request) -> Response:
         return FileResponse(STATIC / "study.html", media_type="text/html")
 
-    async def static(request: Request) -> Response:
+    async def static(self, request: Request) -> Response:
         name = request.path_params["name"]
         if name not in ("study.js", "study.css"):
             return JSONResponse({"error": "not found"}, status_code=404)
         return FileResponse(STATIC / name, media_type="text/javascript" if name.endswith(".js") else "text/css")
 
-    async def media(request: Request) -> Response:
+    async def media(self, request: Request) -> Response:
         name = request.path_params["name"]
-        if not _MEDIA_NAME.match(name) or name[:-5] not in items:
+        if not _MEDIA_NAME.match(name) or name[:-5] not in self.items:
             return JSONResponse({"error": "not found"}, status_code=404)
-        return FileResponse(study / MEDIA / name, media_type="text/html")
+        return FileResponse(self.study / MEDIA / name, media_type="text/html")
 
-    async def join(request: Request) -> Response:
-        data = body(await json_of(request), "consent")
-        if data["consent"] is not True:
+    async def join(self, request: Request) -> Response:
+        if (await _json_of(request, "consent"))["consent"] is not True:
             raise _Refused(422, "consent is required to take part")
         pid = secrets.token_urlsafe(18)
         rng = np.random.default_rng(int.from_bytes(secrets.token_bytes(8), "little"))
         pages = [{"items": [it["id"] for it in rng.permutation(song["items"]).tolist()]}
-                 for song in rng.permutation(manifest["songs"]).tolist()]
-        store.add_participant(pid, plan=pages, attention_page=int(rng.integers(len(pages))),
-                              attention_answer=int(rng.integers(1, 6)))
-        return JSONResponse(_state(known(pid), manifest))
+                 for song in rng.permutation(self.manifest["songs"]).tolist()]
+        self.store.add_participant(pid, plan=pages, attention_page=int(rng.integers(len(pages))),
+                                   attention_answer=int(rng.integers(1, 6)))
+        return JSONResponse(_state(self.known(pid), self.manifest))
 
-    async def state(request: Request) -> Response:
-        return JSONResponse(_state(known(request.path_params["pid"]), manifest))
+    async def state(self, request: Request) -> Response:
+        return JSONResponse(_state(self.known(request.path_params["pid"]), self.manifest))
 
-    async def demographics(request: Request) -> Response:
-        data = body(await json_of(request), "participant")
-        record = known(data["participant"])
+    async def demographics(self, request: Request) -> Response:
+        data = await _json_of(request, "participant")
+        record = self.known(data["participant"])
         gender, age = data.get("gender") or None, data.get("age") or None
         if gender is not None and gender not in GENDERS or age is not None and age not in AGES:
             raise _Refused(422, f"gender must be one of {list(GENDERS)}, age one of {list(AGES)} (or empty)")
-        store.set_demographics(record["id"], gender=gender, age=age)
+        self.store.set_demographics(record["id"], gender=gender, age=age)
         return JSONResponse({"ok": True})
 
-    async def answer(request: Request) -> Response:
-        data = body(await json_of(request), "participant", "item", "quality", "sync", "watched")
-        record = known(data["participant"])
-        item = data["item"]
+    async def answer(self, request: Request) -> Response:
+        data = await _json_of(request, "participant", "item", "quality", "sync", "watched")
+        record = self.known(data["participant"])
+        item, watched = data["item"], data["watched"]
         if not isinstance(item, str) or all(item not in page["items"] for page in record["plan"]):
             raise _Refused(404, "unknown item")
-        watched = data["watched"]
         if isinstance(watched, bool) or not isinstance(watched, (int, float)) or not 0 <= watched < 1e6:
             raise _Refused(422, "watched must be a number of seconds")
         try:
-            store.add_answer(record["id"], item, quality=likert(data["quality"], "quality"),
-                             sync=likert(data["sync"], "sync"), watched=float(watched))
+            self.store.add_answer(record["id"], item, quality=_likert(data["quality"], "quality"),
+                                  sync=_likert(data["sync"], "sync"), watched=float(watched))
         except Duplicate:
             raise _Refused(409, "this dance was already rated") from None
         return JSONResponse({"ok": True})
 
-    async def attention(request: Request) -> Response:
-        data = body(await json_of(request), "participant", "value")
-        record = known(data["participant"])
+    async def attention(self, request: Request) -> Response:
+        data = await _json_of(request, "participant", "value")
+        record = self.known(data["participant"])
         if record["attention_given"] is not None:
             raise _Refused(409, "already answered")
-        store.set_attention(record["id"], likert(data["value"], "value"))
+        self.store.set_attention(record["id"], _likert(data["value"], "value"))
         return JSONResponse({"ok": True})
 
-    async def finish(request: Request) -> Response:
-        record = known(body(await json_of(request), "participant")["participant"])
-        store.finish(record["id"])
+    async def finish(self, request: Request) -> Response:
+        self.store.finish(self.known((await _json_of(request, "participant"))["participant"])["id"])
         return JSONResponse({"ok": True})
 
-    def authorised(request: Request) -> None:
-        given = request.query_params.get("token", "")
-        if not hmac.compare_digest(given.encode(), token.encode()):
-            raise _Refused(403, "this page needs the token printed when the server started")
+    async def results(self, request: Request) -> Response:
+        self.authorised(request)
+        return JSONResponse(summarize(self.manifest, self.store))
 
-    async def results(request: Request) -> Response:
-        authorised(request)
-        return JSONResponse(summarize(manifest, store))
-
-    async def admin(request: Request) -> Response:
-        authorised(request)
-        people = list(store.participants())
+    async def admin(self, request: Request) -> Response:
+        self.authorised(request)
+        people = list(self.store.participants())
         done = sum(1 for p in people if p["finished"])
-        rows = len(store.answers())
         return HTMLResponse(f"<!doctype html><meta charset=utf-8><title>Study admin</title>"
-                            f"<h1>Study admin</h1><p>{len(people)} participants, {done} finished, {rows} answers "
-                            f"stored.</p><p>Results: <code>danceanyway study results {study}</code>.</p>")
-
-    def guarded(handler: Any) -> Any:
-        async def run(request: Request) -> Response:
-            try:
-                return await handler(request)
-            except _Refused as exc:
-                return JSONResponse({"error": str(exc)}, status_code=exc.status)
-        return run
-
-    routes = [
-        Route("/", guarded(index)), Route("/static/{name}", guarded(static)), Route("/media/{name}", guarded(media)),
-        Route("/api/join", guarded(join), methods=["POST"]), Route("/api/state/{pid}", guarded(state)),
-        Route("/api/demographics", guarded(demographics), methods=["POST"]),
-        Route("/api/answer", guarded(answer), methods=["POST"]),
-        Route("/api/attention", guarded(attention), methods=["POST"]),
-        Route("/api/finish", guarded(finish), methods=["POST"]),
-        Route("/api/results", guarded(results)), Route("/admin", guarded(admin)),
-    ]
-    app = Starlette(routes=routes)
-    app.state.token = token
-    return app
+                            f"<h1>Study admin</h1><p>{len(people)} participants, {done} finished, "
+                            f"{len(self.store.answers())} answers stored.</p>"
+                            f"<p>Results: <code>danceanyway study results {self.study}</code>.</p>")
 
 
 def _state(record: dict[str, Any], manifest: dict[str, Any]) -> dict[str, Any]:
