@@ -312,3 +312,24 @@ def _until(driver, js: str, seconds: float) -> None:
             return
         time.sleep(0.1)
     raise AssertionError(f"timed out waiting for: {js}; console: {driver.get_log('browser')}")
+
+
+def test_serve_binds_to_this_machine_and_warns_for_any_other_host(study):
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "danceanyway", "study", "serve", str(study), "--host", "0.0.0.0",
+                             "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        first = proc.stdout.readline()
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=20)
+    assert "warning: listening on 0.0.0.0" in err
+    assert "token=" in first or "participants open" in first
+    import argparse
+
+    from danceanyway.commands.study import add_arguments
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    assert parser.parse_args(["serve", "S"]).host == "127.0.0.1"
