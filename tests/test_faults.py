@@ -178,11 +178,12 @@ def test_a_pickle_that_runs_code_never_runs_it(corpus, tmp_path, capsys, monkeyp
 # ----------------------------------------------------------------------------- signals
 
 _DRIVER = textwrap.dedent('''
-    import dataclasses, os, signal, sys
+    import dataclasses, os, signal, sys, time
     phase, signame, argv = sys.argv[1], sys.argv[2], sys.argv[3:]
     sig = getattr(signal, signame)
 
     def fire():
+        print(f"FIRED {time.time()}", file=sys.stderr, flush=True)
         os.kill(os.getpid(), sig)
 
     def after(fn, count=1):
@@ -221,13 +222,16 @@ _DRIVER = textwrap.dedent('''
 
 
 def _run_driver(phase: str, signame: str, argv: list, tmp_path: Path) -> tuple[int, float, str]:
+    """Run the command with a signal at ``phase``; returns (status, seconds from signal to exit, stderr)."""
     driver = tmp_path / "driver.py"
     driver.write_text(_DRIVER)
     env = {**os.environ, "PYTHONPATH": str(REPO), "OMP_NUM_THREADS": "1"}
-    start = time.monotonic()
     proc = subprocess.run([sys.executable, str(driver), phase, signame, *map(str, argv)],
                           capture_output=True, text=True, timeout=120, env=env)
-    return proc.returncode, time.monotonic() - start, proc.stderr
+    ended = time.time()
+    fired = [float(line.split()[1]) for line in proc.stderr.splitlines() if line.startswith("FIRED ")]
+    assert fired, f"the signal never fired: {proc.stderr}"
+    return proc.returncode, ended - fired[0], proc.stderr
 
 
 GENERATE_PHASES = ["features", "networks", "writer-npz", "writer-bvh", "writer-pkl", "mp4-frames"]
@@ -244,7 +248,7 @@ def test_a_signal_in_generate_stops_cleanly(corpus, tmp_path, phase, signame, co
     assert rc == code, err
     assert "Traceback" not in err and err.strip().splitlines()[-1].endswith(
         "interrupted" if code == 130 else "terminated"), err
-    assert seconds < 60  # the interpreter and torch start-up; the stop itself is immediate
+    assert seconds < 10  # from the signal to the exit
     assert not out.exists() or list(out.iterdir()) == [], list(out.iterdir())
     assert main([str(a) for a in argv]) == 0  # the next run is clean
     assert sorted(p.name for p in out.iterdir()) == ["song.bvh", "song.mp4", "song.npz", "song.pkl"]
@@ -267,7 +271,7 @@ def test_a_signal_in_train_stops_cleanly(tiny_train_cache, tmp_path, phase, sign
     rc, seconds, err = _run_driver(phase, signame, argv, tmp_path)
     assert rc == code, err
     assert "Traceback" not in err
-    assert seconds < 60
+    assert seconds < 10  # from the signal to the exit
     hidden = [p for p in run.rglob(".*")]
     assert hidden == []  # no temporary file left
     assert main([str(a) for a in argv] + ["--resume"]) == 0  # the next run finishes it
