@@ -25,7 +25,8 @@ from typing import Any, Sequence
 import numpy as np
 import soundfile as sf
 
-from ..audio import load_audio
+from ..audio import load_audio, load_features
+from ..config import AudioConfig
 from ..errors import AudioError, MotionFormatError
 from ..io import atomic_path, check_writable
 from ..skeleton import JOINT_NAMES, PARENTS
@@ -162,10 +163,13 @@ def _music(song: Path, *, start: float, duration: float, beats: np.ndarray) -> t
 
 
 def _song_beats(song: Path, *, start: float, duration: float) -> np.ndarray:
-    from ..metrics.beat import music_beats_from_audio  # librosa: only for motions without beats
-
-    beats = music_beats_from_audio(song, fps=100) / 100.0 - start
-    return beats[(beats >= 0) & (beats <= duration)]
+    """The beats ``generate`` would mark (the same tracker, at the model rate), in seconds."""
+    config = AudioConfig()
+    total = len(load_audio(song, sample_rate=config.sample_rate)) / config.sample_rate
+    end = min(total, start + duration)
+    if end - start < 1.0 / config.fps:
+        return np.zeros(0)
+    return np.asarray(load_features(song, config=config, start=start, end=end).beats, dtype=np.float64) / config.fps
 
 
 _TEMPLATE = """<!doctype html>
