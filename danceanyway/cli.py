@@ -87,16 +87,16 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
     argv = [a for a in argv if a != "--debug"]
     command = next((a for a in argv if not a.startswith("-")), None)
-    parser = build_parser(only=command if command in COMMANDS else None)
-    args = parser.parse_args(argv)
-    if getattr(args, "_run", None) is None:
-        parser.print_help()
-        return 0 if args.command is None else 2
-    prog = f"danceanyway {args.command}"
+    prog = f"danceanyway {command}" if command in COMMANDS else "danceanyway"
     # matplotlib logs cache-folder and font-cache notes through `logging`: not the user's business
     logging.getLogger("matplotlib").setLevel(logging.ERROR)
     previous = _on_sigterm(_terminate)
     try:
+        parser = build_parser(only=command if command in COMMANDS else None)  # imports the command
+        args = parser.parse_args(argv)
+        if getattr(args, "_run", None) is None:
+            parser.print_help()
+            return 0 if args.command is None else 2
         return int(args._run(args) or 0)
     except Terminated:
         print(f"{prog}: terminated", file=sys.stderr)

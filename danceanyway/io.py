@@ -16,6 +16,7 @@ there is no window between "it does not exist" and the rename.
 from __future__ import annotations
 
 import contextlib
+import errno
 import glob
 import json
 import os
@@ -80,12 +81,9 @@ def atomic_files(paths: Sequence[str | os.PathLike], *, overwrite: bool = True,
         for final, suffix in zip(finals, suffixes or [None] * len(finals)):
             final.parent.mkdir(parents=True, exist_ok=True)
             remove_stale_temps(final.parent, name=final.name)
-            fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", dir=final.parent,
-                                       suffix=final.suffix if suffix is None else suffix)
+            fd, tmp = _locked_temp(final, final.suffix if suffix is None else suffix)
             locks.append(fd)
-            if fcntl is not None:
-                fcntl.flock(fd, fcntl.LOCK_EX)  # ours while we live (a fresh file: never blocks)
-            temps.append(Path(tmp))
+            temps.append(tmp)
         yield temps
         for tmp, final in zip(temps, finals):
             _finish(tmp)
@@ -101,6 +99,26 @@ def atomic_files(paths: Sequence[str | os.PathLike], *, overwrite: bool = True,
             tmp.unlink(missing_ok=True)
         for fd in locks:
             os.close(fd)
+
+
+def _locked_temp(final: Path, suffix: str) -> tuple[int, Path]:
+    """A new temporary file beside ``final``, locked for as long as ``fd`` stays open.
+
+    Between ``mkstemp`` and ``flock`` a sweep by another process can take the still unlocked file
+    for stale and delete it; then the name is ours no more, and we make another.
+    """
+    while True:
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", dir=final.parent, suffix=suffix)
+        if fcntl is None:
+            return fd, Path(tmp)
+        fcntl.flock(fd, fcntl.LOCK_EX)  # a fresh file: never blocks
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(tmp))
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd, Path(tmp)
+        os.close(fd)
 
 
 def remove_stale_temps(folder: str | os.PathLike, *, name: str | None = None) -> list[Path]:
@@ -165,7 +183,10 @@ def _place(tmp: Path, final: Path, *, overwrite: bool) -> None:
         os.link(tmp, final)  # fails if final exists: the check and the rename are one step
     except FileExistsError:
         raise OutputExistsError(f"{final}: already exists (pass --overwrite to replace it)") from None
-    except OSError:  # a filesystem without hard links: check, then rename
+    except OSError as exc:
+        if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EMLINK):
+            raise
+        # a filesystem without hard links: check, then rename
         if final.exists():
             raise OutputExistsError(f"{final}: already exists (pass --overwrite to replace it)") from None
         os.replace(tmp, final)

@@ -59,6 +59,16 @@ def test_create_writes_blinded_media_and_a_manifest(study):
         assert "DanceAnyWay" not in text and "Baseline" not in text and "Ground Truth" not in text
 
 
+def test_the_watch_minimum_fits_the_shortest_dance(study):
+    manifest = load_manifest(study)
+    assert manifest["min_watch"] == pytest.approx(0.5)  # --min-watch 0.5, dances of 2 s
+    from danceanyway.study.manifest import create_study
+
+    short = create_study(study.parent / "S_short", methods={"A": study.parent / "ours"}, music=study.parent / "music",
+                         songs=1, seconds=20.0)
+    assert short["min_watch"] == pytest.approx(0.9 * 3.0)  # the dances last 3 s, not 20
+
+
 def test_create_refuses_missing_dances_and_an_existing_study(study, tmp_path, capsys):
     empty = tmp_path / "empty_method"
     empty.mkdir()
@@ -163,6 +173,8 @@ def test_bad_input_is_refused_and_nothing_is_stored(server):
     assert server.call("/api/answer", {"participant": pid})[0] == 422
     assert server.call("/api/join", {"consent": False})[0] == 422
     assert server.call("/api/demographics", {"participant": pid, "gender": "robot"})[0] == 422
+    assert server.call("/api/demographics", {"participant": pid, "gender": "male"})[0] == 200
+    assert server.call("/api/demographics", {"participant": pid, "gender": "female"})[0] == 409  # no replay
     assert Store(server.folder / DB_NAME).answers() == []
     assert server.call("/api/answer", good)[0] == 200
     assert server.call("/api/answer", good)[0] == 409  # a replay
@@ -171,6 +183,8 @@ def test_bad_input_is_refused_and_nothing_is_stored(server):
                  "/media/" + "0" * 16 + ".html", "/static/../manifest.json"):
         assert server.call(path)[0] == 404, path
     assert server.call(f"/media/{item}.html")[0] == 200
+    with urllib.request.urlopen(f"{server.url}/media/{item}.html") as r:  # nothing dates the pages
+        assert "last-modified" not in {k.lower() for k in r.headers} and "etag" not in {k.lower() for k in r.headers}
     assert server.call("/api/results")[0] == 403 and server.call("/admin?token=wrong")[0] == 403
     assert server.call(f"/api/results?token={TOKEN}")[0] == 200
 

@@ -78,7 +78,8 @@ def _serve(args: argparse.Namespace) -> int:
     if args.host not in LOCAL_HOSTS:
         print(f"danceanyway study serve: warning: listening on {args.host}: anyone who can reach this address can "
               f"take part; the results still need the token", file=sys.stderr)
-    url = f"http://{'127.0.0.1' if args.host in LOCAL_HOSTS else args.host}:{args.port}"
+    host = "127.0.0.1" if args.host in ("127.0.0.1", "localhost") else args.host
+    url = f"http://{f'[{host}]' if ':' in host else host}:{args.port}"
     print(f"study {Path(args.study)}: participants open {url}/\nresults: {url}/api/results?token={token}  "
           f"admin: {url}/admin?token={token}", flush=True)
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")

@@ -123,7 +123,9 @@ class _Study:
         name = request.path_params["name"]
         if not _MEDIA_NAME.match(name) or name[:-5] not in self.items:
             return JSONResponse({"error": "not found"}, status_code=404)
-        return FileResponse(self.study / MEDIA / name, media_type="text/html")
+        # the bytes only: a file's Last-Modified (creation order) must not hint at the method
+        return Response((self.study / MEDIA / name).read_bytes(), media_type="text/html",
+                        headers={"Cache-Control": "no-store"})
 
     async def join(self, request: Request) -> Response:
         if (await _json_of(request, "consent"))["consent"] is not True:
@@ -143,6 +145,10 @@ class _Study:
         data = await _json_of(request, "participant")
         record = self.known(data["participant"])
         gender, age = data.get("gender") or None, data.get("age") or None
+        if record["gender"] is not None or record["age"] is not None:
+            raise _Refused(409, "already answered")
+        if gender is None and age is None:
+            raise _Refused(422, "give a gender or an age band (or skip the question)")
         if gender is not None and gender not in GENDERS or age is not None and age not in AGES:
             raise _Refused(422, f"gender must be one of {list(GENDERS)}, age one of {list(AGES)} (or empty)")
         self.store.set_demographics(record["id"], gender=gender, age=age)

@@ -13,6 +13,7 @@ method made a dance.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import secrets
@@ -25,7 +26,7 @@ from ..errors import ConfigError, DatasetError
 from ..io import atomic_write_text, read_json
 from ..metrics.evaluate import find_music, list_motion_files
 from ..motion import read_motion
-from ..viewer import ViewerDance, write_page
+from ..viewer import dance_for_viewer, write_page
 
 MANIFEST = "manifest.json"
 MEDIA = "media"
@@ -60,16 +61,23 @@ def create_study(study: str | os.PathLike, *, methods: dict[str, str | os.PathLi
     chosen = _pick_songs(folders, music=Path(music), songs=songs, seed=seed)
     manifest: dict[str, Any] = {
         "version": MANIFEST_VERSION, "seed": int(seed), "seconds": float(seconds),
-        "min_watch": float(seconds / 2 if min_watch is None else min_watch),
         "methods": [*methods, *([GROUND_TRUTH] if gt is not None else [])], "songs": [],
     }
+    rng = np.random.default_rng(seed)
+    shortest = float(seconds)
     for song in chosen:
         items = []
-        for method, files in folders.items():
+        # in a random order: a page's file time must not tell which method comes last
+        for method in rng.permutation(list(folders)).tolist():
             item = secrets.token_hex(8)
-            _write_media(study / MEDIA / f"{item}.html", files[song], music=find_music(song, music), seconds=seconds)
+            length = _write_media(study / MEDIA / f"{item}.html", folders[method][song],
+                                  music=find_music(song, music), seconds=seconds)
+            shortest = min(shortest, length)
             items.append({"id": item, "method": method})
-        manifest["songs"].append({"song": song, "items": items})
+        manifest["songs"].append({"song": song, "items": sorted(items, key=lambda it: it["id"])})
+    # a short dance (a ground truth of 8 s in a 20 s study) can only be watched for its length
+    wanted = seconds / 2 if min_watch is None else float(min_watch)
+    manifest["min_watch"] = float(min(wanted, 0.9 * shortest))
     atomic_write_text(study / MANIFEST, json.dumps(manifest, indent=1) + "\n")  # last: the study is whole
     return manifest
 
@@ -118,9 +126,13 @@ def _pick_songs(folders: dict[str, dict[str, Path]], *, music: Path, songs: int,
     return sorted(rng.choice(sorted(names), size=songs, replace=False).tolist())
 
 
-def _write_media(path: Path, source: Path, *, music: Path, seconds: float) -> None:
+def _write_media(path: Path, source: Path, *, music: Path, seconds: float) -> float:
+    """One dance's page, its first ``seconds``, with the song from where the dance starts in it
+    (a dance npz's ``metadata.start``, a DWM folder's capture start; else 0). Returns its seconds."""
     motion = read_motion(source, fps=60, min_frames=2)
+    shown = dance_for_viewer(motion, label="")
     frames = max(1, int(round(seconds * motion.fps)))
-    dance = ViewerDance(label="", joints=np.asarray(motion.joints[:frames], dtype=np.float32), fps=float(motion.fps),
-                        music=music, music_start=0.0)
-    write_page(path, [dance], title="Dance", music=music, music_start=0.0)
+    dance = dataclasses.replace(shown, joints=shown.joints[:frames],
+                                beat_times=shown.beat_times[shown.beat_times < frames / motion.fps])
+    write_page(path, [dance], title="Dance", music=music, music_start=shown.music_start)
+    return len(dance.joints) / dance.fps

@@ -113,7 +113,7 @@ def build_page(dances: Sequence[ViewerDance], *, title: str, music: str | os.Pat
         title=html.escape(title), css=(HERE / "viewer.css").read_text(encoding="utf-8"),
         importmap=json.dumps({"imports": _three_modules()}),
         audio=f'<audio id="music" preload="auto" src="{audio_uri}"></audio>' if audio_uri else '<audio id="music"></audio>',
-        data=json.dumps(data).replace("</", "<\\/"),
+        data=json.dumps(data).replace("<", "\\u003c"),  # no "</script>" or "<!--" in the JSON
         script=(HERE / "viewer.js").read_text(encoding="utf-8").replace("</", "<\\/"),
         version=THREE_VERSION,
     )

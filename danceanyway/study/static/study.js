@@ -13,6 +13,7 @@ const SYNC = ["Poor: no or arbitrary movements", "Below Average: most movements 
   "Excellent! Movements appear well synced with the audio"];
 const main = document.getElementById("main");
 let state = null;
+const flag = (name) => `${KEY}-${state.participant}-${name}`;  // per participant
 
 async function api(path, body) {
   const r = await fetch(path, body === undefined ? {} : { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
@@ -54,7 +55,7 @@ function demographics() {
   document.getElementById("go").onclick = async () => {
     const gender = document.getElementById("gender").value, age = document.getElementById("age").value;
     if (gender || age) await api("/api/demographics", { participant: state.participant, gender, age });
-    localStorage.setItem(KEY + "-demographics", "1");
+    localStorage.setItem(flag("demographics"), "1");
     next();
   };
 }
@@ -65,7 +66,7 @@ function guidelines() {
   <table class="guide"><tr><th>Score</th><th>Motion quality</th><th>Synchronization</th></tr>${rows}</table>
   <p class="note">Play each dance (with sound) before rating it. You can replay and scrub it.</p>
   <p><button id="go">I have read the guidelines</button></p>`;
-  document.getElementById("go").onclick = () => { localStorage.setItem(KEY + "-guidelines", "1"); next(); };
+  document.getElementById("go").onclick = () => { localStorage.setItem(flag("guidelines"), "1"); next(); };
 }
 
 function likert(name, labels) {
@@ -96,7 +97,7 @@ function dance(step) {
   main.onchange = () => { document.getElementById("go").disabled = !(chosen("quality") && chosen("sync") && (!attention || chosen("attention"))); };
   document.getElementById("go").onclick = async () => {
     try {
-      if (attention) { await api("/api/attention", { participant: state.participant, value: chosen("attention") }); state.attention.done = true; }
+      if (attention && !state.attention.done) { await api("/api/attention", { participant: state.participant, value: chosen("attention") }); state.attention.done = true; }
       await api("/api/answer", { participant: state.participant, item: step.item, quality: chosen("quality"), sync: chosen("sync"), watched });
       clearInterval(timer);
       state.answered.push(step.item);
@@ -107,14 +108,15 @@ function dance(step) {
 
 async function done() {
   await api("/api/finish", { participant: state.participant });
+  for (const k of [KEY, flag("demographics"), flag("guidelines")]) localStorage.removeItem(k);  // a shared computer: the next person starts anew
   main.innerHTML = `<h2>Thank you!</h2><p>All dances are rated. You can close this page.</p>`;
   document.body.dataset.finished = "1";
 }
 
 function next() {
   progress();
-  if (!state.demographics_done && !localStorage.getItem(KEY + "-demographics")) return demographics();
-  if (!localStorage.getItem(KEY + "-guidelines")) return guidelines();
+  if (!state.demographics_done && !localStorage.getItem(flag("demographics"))) return demographics();
+  if (!localStorage.getItem(flag("guidelines"))) return guidelines();
   const step = sequence().find((s) => !state.answered.includes(s.item));
   return step ? dance(step) : done();
 }
