@@ -42,6 +42,7 @@ from .audio import clip_beats, extract_features, grid_beats, load_audio
 from .motion import motion_bones, read_motion, write_motion
 from .seeds import SeedMotion, load_seed
 from .skeleton import bones_to_joints, bones_to_rotations, rigidify, rotation_between, slerp_directions
+from .floor import TRAVEL_SOURCES, dancer_path
 from .upsample import OUTPUT_FPS, lift_above_floor, output_motion, upsample_factor
 
 ASSETS = Path(__file__).resolve().parent / "assets"
@@ -229,19 +230,21 @@ def _as_loaded(model: Any, device: Any) -> LoadedModel:
 
 
 def check_inputs(music: Any, *, checkpoint: Any, seed_motion: Any, start: Any, end: Any,
-                 fps: Any, seed: Any, device: Any, model: Any) -> None:
+                 fps: Any, seed: Any, device: Any, model: Any, travel: Any = "feet") -> None:
     """Validate every argument of :func:`generate` before any work; errors name the argument."""
     if not isinstance(music, (str, os.PathLike)):
         raise AudioError(f"music={music!r}: expected a path to an audio file")
     if not Path(music).is_file():
         raise AudioError(f"{music}: music file not found")
     check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
-                  fps=fps, seed=seed, device=device, model=model)
+                  fps=fps, seed=seed, device=device, model=model, travel=travel)
 
 
 def check_options(*, checkpoint: Any, seed_motion: Any, start: Any, end: Any, fps: Any,
-                  seed: Any, device: Any, model: Any) -> None:
+                  seed: Any, device: Any, model: Any, travel: Any = "feet") -> None:
     """The checks of :func:`check_inputs` that do not depend on the music file."""
+    if travel not in TRAVEL_SOURCES:
+        raise ConfigError(f"travel={travel!r}: expected one of {', '.join(TRAVEL_SOURCES)}")
     if checkpoint is not None:
         if model is not None:
             raise ConfigError("checkpoint and model: pass one of them, not both")
@@ -418,7 +421,7 @@ def dance_from_source(source: str | os.PathLike, *, fps: int = 30) -> Dance:
 def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None = None,
              seed_motion: str | os.PathLike | None = None, start: float | None = None,
              end: float | None = None, fps: int = 30, seed: int = 0, device: Any = "auto",
-             model: Any = None, progress: bool = False) -> Dance:
+             model: Any = None, travel: str = "feet", progress: bool = False) -> Dance:
     """Generate a beat-aligned dance for a music file of any length.
 
     Parameters
@@ -440,6 +443,9 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     device : "auto", "cpu", "cuda[:N]" or torch.device
     model : LoadedModel or DanceAnyWayModel, optional
         An already loaded model (reused across songs); exclusive with ``checkpoint``.
+    travel : {"feet", "predictor"}
+        Where the pelvis' travel over the floor comes from: the stance foot (default; the
+        dancer moves as its steps carry it) or the paper's trajectory predictor alone.
     progress : bool
         Show a progress bar over windows.
 
@@ -454,7 +460,7 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     """
     clock = StageClock()
     check_inputs(music, checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
-                 fps=fps, seed=seed, device=device, model=model)
+                 fps=fps, seed=seed, device=device, model=model, travel=travel)
     with clock("load"):
         loaded = _as_loaded(model, device) if model is not None else load_model(checkpoint, device=device)
         factor = upsample_factor(model_fps=loaded.audio_config.fps, fps=int(fps))
@@ -466,10 +472,11 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
         root = window_trajectory(loaded, bones, song.starts, seed_root=seed_src.root, total=song.total)
     with clock("upsample"):
         bones = rigidify(bones[:song.n])
-        root = lift_above_floor(bones, root[:song.n])
+        root = lift_above_floor(bones, dancer_path(bones, root[:song.n], travel=travel))
         joints, rotations = output_motion(bones, root, factor=factor)
     metadata = _dance_metadata(loaded, song, fps=int(fps), seed=int(seed), seed_src=seed_src,
                                frames=int(joints.shape[0]))
+    metadata["travel"] = travel
     return Dance(joints=joints.astype(np.float32), fps=int(fps), bones=bones.astype(np.float32),
                  root=root.astype(np.float32), model_fps=int(loaded.audio_config.fps),
                  beat_times=song.beats.astype(np.float64) / loaded.audio_config.fps,
@@ -591,7 +598,8 @@ def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion,
     """
     ccfg, dev = loaded.clip_config, loaded.device
     T, S = ccfg.clip_frames, ccfg.seed_frames
-    gen = torch.Generator(device=dev).manual_seed(seed)
+    first = int(round(song.i0 / loaded.audio_config.hop_length))  # the excerpt's first song frame
+    noise = song_noise(seed, first=first, frames=song.total, dim=loaded.model.cfg.rps_noise_dim)
     mfcc = torch.as_tensor(np.asarray(song.feats.mfcc, dtype=np.float32), device=dev)
     chroma = torch.as_tensor(np.asarray(song.feats.chroma, dtype=np.float32), device=dev)
     bones = np.zeros((song.total, 23, 3), dtype=np.float64)
@@ -613,17 +621,47 @@ def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion,
                     mfcc=mfcc[a:a + T][None], chroma=chroma[a:a + T][None], **tensors,
                     seed_bones=torch.as_tensor(seed_bones, dtype=torch.float32, device=dev)[None],
                     seed_beat_bones=torch.as_tensor(seed_beats, dtype=torch.float32, device=dev)[None],
-                    ablation=loaded.ablation, generator=gen)
+                    ablation=loaded.ablation,
+                    noise=torch.as_tensor(noise[a:a + T], dtype=torch.float32, device=dev)[None])
             bones[a + S:a + T] = blend_onto_seed(out[0].double().cpu().numpy()[S:], seed=seed_bones)
     return bones / np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-12)
 
 
+#: Frames of song noise drawn per block of :func:`song_noise`.
+NOISE_BLOCK = 100
+
+
+def song_noise(seed: int, *, first: int, frames: int, dim: int) -> np.ndarray:
+    """RPS's noise for song frames ``first .. first + frames``: a fixed field over the song's time.
+
+    Frame ``t`` of the song always gets the same standard-normal vector for a given ``seed``,
+    whatever the window it falls in and wherever the excerpt starts (``--start``): the seed
+    picks a take of the whole song, and a window's noise is set by the music's time, not by
+    the window's place. Drawn in blocks of :data:`NOISE_BLOCK` frames, each from its own
+    ``numpy`` generator seeded with ``(seed, block)``.
+
+    Returns
+    -------
+    np.ndarray [shape=(frames, dim)] float32
+    """
+    lo, hi = first // NOISE_BLOCK, (first + frames - 1) // NOISE_BLOCK
+    blocks = [np.random.default_rng([seed, block]).standard_normal((NOISE_BLOCK, dim), dtype=np.float32)
+              for block in range(lo, hi + 1)]
+    field = np.concatenate(blocks)
+    offset = first - lo * NOISE_BLOCK
+    return field[offset:offset + frames]
+
+
 def window_trajectory(loaded: LoadedModel, bones: np.ndarray, starts: np.ndarray, *,
                       seed_root: np.ndarray, total: int) -> np.ndarray:
-    """The pelvis path: every window's trajectory in one batch, chained into one path.
+    """The pelvis path: every window's trajectory in one batch, twice, chained into one path.
 
-    Windows after the first get a standing seed root (their true root is only known once the
-    previous window is chained); window 0 starts from the seed motion's root.
+    A window's seed root is only known once the window before it is chained, and decoding the
+    windows one after another costs a batch-1 decode per window. So the batch is decoded twice:
+    first with a *standing* seed root for every window after the first, then with each window's
+    seed root taken from that first chained path, so every window continues the dancer's path
+    and speed instead of restarting from a standstill. Window 0 starts from the seed motion's
+    root. (:func:`~danceanyway.floor.dancer_path` then puts it on the floor.)
 
     Returns
     -------
@@ -634,6 +672,18 @@ def window_trajectory(loaded: LoadedModel, bones: np.ndarray, starts: np.ndarray
     seed_roots = np.zeros((len(starts), S, 3))
     seed_roots[:, :, 1] = standing_height(win_bones[:, :S])
     seed_roots[0] = seed_root
+    path = _decode_chained(loaded, win_bones, seed_roots, starts=starts, total=total)
+    if len(starts) > 1:
+        for w, a in enumerate(int(x) for x in starts[1:]):
+            seed_roots[w + 1] = path[a:a + S] - np.array([path[a, 0], 0.0, path[a, 2]])
+        path = _decode_chained(loaded, win_bones, seed_roots, starts=starts, total=total)
+    return path
+
+
+def _decode_chained(loaded: LoadedModel, win_bones: np.ndarray, seed_roots: np.ndarray, *,
+                    starts: np.ndarray, total: int) -> np.ndarray:
+    """One batched trajectory decode of all windows from their seed roots, chained."""
+    S = loaded.clip_config.seed_frames
     with torch.inference_mode():
         local = loaded.model.traj.generate(
             bones=torch.as_tensor(win_bones, dtype=torch.float32, device=loaded.device),

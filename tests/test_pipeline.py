@@ -452,6 +452,54 @@ def test_check_inputs_names_the_argument(assets, loaded, tmp_path):
     bad.write_bytes(b"garbage")
     with pytest.raises(CheckpointError, match="bad.pt: not a readable checkpoint"):
         generate(song, checkpoint=bad)
+    with pytest.raises(ConfigError, match="travel='wings': expected one of feet, predictor"):
+        generate(song, model=loaded, travel="wings")
+
+
+def test_travel_from_the_feet_or_the_predictor(assets, loaded, long10):
+    from danceanyway.floor import FLOOR_SOFT_RADIUS, feet_travel
+    from danceanyway.pipeline import generate
+
+    assert long10.metadata["travel"] == "feet"
+    feet = feet_travel(long10.bones.astype(np.float64), start=long10.root[0, [0, 2]])
+    path = long10.root[:, [0, 2]].astype(np.float64)
+    # The stance foot's path, step for step, until the floor's edge turns it (same step lengths).
+    inside = np.linalg.norm(feet - feet[0], axis=-1) < FLOOR_SOFT_RADIUS
+    first_out = int(np.argmin(inside)) if not inside.all() else len(inside)
+    np.testing.assert_allclose(path[:first_out], feet[:first_out], atol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(path, axis=0), axis=-1),
+                               np.linalg.norm(np.diff(feet, axis=0), axis=-1), atol=1e-5)
+    predicted = generate(assets["long"], model=loaded, fps=10, seed=0, travel="predictor")
+    assert predicted.metadata["travel"] == "predictor"
+    np.testing.assert_allclose(predicted.root[:, 1], long10.root[:, 1], atol=1e-5)  # heights: the predictor's
+    assert np.abs(predicted.root[:, [0, 2]] - long10.root[:, [0, 2]]).max() > 1e-3
+
+
+def test_a_start_later_in_the_song_meets_the_same_noise(assets, loaded):
+    """The noise is a field over the song's time: a dance of [5, 25) s and one of [10, 25) s get the
+    same noise at the same song second (the dances still differ: their seeds and windows do)."""
+    import dataclasses
+
+    from danceanyway.pipeline import generate
+
+    calls = []
+    real = loaded.model.window_step
+
+    class Recording:
+        def __getattr__(self, name):
+            return getattr(loaded.model, name)
+
+        def window_step(self, **kwargs):
+            calls.append(kwargs["noise"][0].clone())
+            return real(**kwargs)
+
+    spy = dataclasses.replace(loaded, model=Recording())
+    generate(assets["long"], model=spy, fps=10, seed=5, start=5.0)
+    first_run = calls[:]
+    calls.clear()
+    generate(assets["long"], model=spy, fps=10, seed=5, start=10.0)
+    # Run 1's window 1 starts at song frame 50 + 50 = 100; run 2's window 0 at song frame 100.
+    np.testing.assert_array_equal(first_run[1].numpy(), calls[0].numpy())
 
 
 def test_training_checkpoint_is_refused(tmp_path):
@@ -499,6 +547,7 @@ def test_no_bps_ablation_model_skips_bps(assets, loaded):
 
     class Wrapped:
         def __init__(self, model):
+            self.cfg = model.cfg
             self.bps = lambda **kw: pytest.fail("BPS must not run for a no-bps model")
             self.rps = Counting(model.rps)
             self.traj = model.traj

@@ -16,6 +16,7 @@ from typing import Any, Sequence
 
 from ..batch import BatchResult, check_out_dir, run_batch
 from ..config import DEVICES
+from ..floor import TRAVEL_SOURCES
 from ..upsample import OUTPUT_FPS
 from ..errors import AudioError, ConfigError, DanceAnyWayError
 from ..motion import writable_formats
@@ -54,6 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dance from this time in the song (seconds)")
     parser.add_argument("--end", type=float, default=None, metavar="SEC",
                         help="dance until this time in the song (seconds)")
+    parser.add_argument("--travel", choices=TRAVEL_SOURCES, default="feet",
+                        help="what moves the dancer over the floor: its stance foot (default) or the "
+                             "paper's trajectory predictor alone")
     add_output_arguments(parser)
 
 
@@ -78,7 +82,7 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
                 formats: Sequence[str], checkpoint: str | os.PathLike | None,
                 seed_motion: str | os.PathLike | None, start: float | None, end: float | None,
                 fps: int, seed: int, device: str, overwrite: bool, quiet: bool,
-                prog: str = "danceanyway generate") -> int:
+                travel: str = "feet", prog: str = "danceanyway generate") -> int:
     """Dance to every file in ``music``; returns the exit status (1 if any song failed).
 
     Errors that concern every song (checkpoint, seed motion, options) raise; errors of one
@@ -89,7 +93,7 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
 
     out = check_out_dir(out_dir)
     check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
-                  fps=fps, seed=seed, device=device, model=None)
+                  fps=fps, seed=seed, device=device, model=None, travel=travel)
     loaded = load_model(checkpoint, device=device)
     load_seed(seed_motion, seed_frames=loaded.clip_config.seed_frames,  # a bad seed fails every song
               model_fps=loaded.audio_config.fps, seed_bank=loaded.seed_bank, seed=seed)
@@ -98,7 +102,7 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             dance = generate(path, model=loaded, device=loaded.device, seed_motion=seed_motion,
-                             start=start, end=end, fps=fps, seed=seed, progress=not quiet)
+                             start=start, end=end, fps=fps, seed=seed, travel=travel, progress=not quiet)
         for w in caught:
             print(f"{prog}: warning: {w.message}", file=sys.stderr)
         return dance
@@ -154,4 +158,4 @@ def run(args: argparse.Namespace) -> int:
     return dance_files(args.music, out_dir=args.out_dir, formats=formats,
                        checkpoint=args.checkpoint, seed_motion=seed_motion, start=args.start,
                        end=args.end, fps=args.fps, seed=args.seed, device=args.device,
-                       overwrite=args.overwrite, quiet=args.quiet)
+                       overwrite=args.overwrite, quiet=args.quiet, travel=args.travel)

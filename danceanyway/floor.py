@@ -1,0 +1,113 @@
+"""The dancer on the dance floor: travel that follows the feet, and a floor the path stays on.
+
+numpy only; model-rate arrays. Shapes: n frames, 23 bones, 24 joints, y up, metres.
+
+- :func:`feet_travel`: the pelvis' horizontal path from the stance foot. A dancer travels by
+  pushing off a planted foot: while a foot is on the floor, the body moves by the opposite of
+  that foot's motion relative to the pelvis. Measured on the real Dance-with-Melody test
+  dancers, this path travels at 0.94x their true pelvis speed (docs/design.md).
+- :func:`stay_on_floor`: keeps any path on a round floor around its start, at its own speed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .skeleton import JOINT_INDEX, bones_to_joints
+
+__all__ = ["FLOOR_RADIUS", "FLOOR_SOFT_RADIUS", "STANCE_SOFTNESS", "TRAVEL_SOURCES", "dancer_path",
+           "feet_travel", "stay_on_floor"]
+
+#: Where ``generate`` takes the pelvis' horizontal travel from: the stance foot
+#: (:func:`feet_travel`, the default) or the paper's trajectory predictor alone. Heights always
+#: come from the predictor.
+TRAVEL_SOURCES: tuple[str, ...] = ("feet", "predictor")
+
+#: The dance floor around the dancer's starting point, metres: beyond ``FLOOR_SOFT_RADIUS`` an
+#: outward step is turned progressively back (fully mirrored at ``FLOOR_RADIUS``). The real
+#: Dance-with-Melody dancers stay within 4.0-6.3 m of where they start.
+FLOOR_SOFT_RADIUS = 3.0
+FLOOR_RADIUS = 4.5
+#: Height difference of the feet (m) over which the stance passes from one foot to the other.
+STANCE_SOFTNESS = 0.02
+
+_FEET = {side: [JOINT_INDEX[f"{side}_ankle"], JOINT_INDEX[f"{side}_foot"]] for side in ("left", "right")}
+
+
+def dancer_path(bones: np.ndarray, root: np.ndarray, *, travel: str = "feet") -> np.ndarray:
+    """The pelvis path of a dance: its travel (:data:`TRAVEL_SOURCES`), kept on the floor.
+
+    ``travel="feet"`` replaces the horizontal part of ``root`` with :func:`feet_travel` of the
+    (final, rigid) ``bones``, from the same first position; ``"predictor"`` keeps it. Heights are
+    kept either way. Then :func:`stay_on_floor`.
+
+    ``bones`` [shape=(n, 23, 3)], ``root`` [shape=(n, 3)] -> [shape=(n, 3)].
+    """
+    if travel not in TRAVEL_SOURCES:
+        raise ValueError(f"travel={travel!r}: expected one of {TRAVEL_SOURCES}")
+    path = np.array(root, dtype=np.float64)
+    if travel == "feet":
+        path[:, [0, 2]] = feet_travel(bones, start=path[0, [0, 2]])
+    return stay_on_floor(path)
+
+
+def feet_travel(bones: np.ndarray, *, start: np.ndarray | None = None) -> np.ndarray:
+    """Horizontal pelvis path (x, z) that keeps the stance foot where it stands.
+
+    Each foot is the mean of its ankle and toe joints. The stance weight of the left foot is
+    a logistic function of how much lower it is than the right (:data:`STANCE_SOFTNESS`), so
+    the lower foot carries the body and both share it while level. The pelvis' step is minus
+    the weighted step of the feet relative to the pelvis.
+
+    Parameters
+    ----------
+    bones : np.ndarray [shape=(n, 23, 3)] unit bone directions.
+    start : np.ndarray [shape=(2,)], optional
+        x, z of the first frame (default 0, 0).
+
+    Returns
+    -------
+    np.ndarray [shape=(n, 2)]
+    """
+    rel = bones_to_joints(np.asarray(bones, dtype=np.float64), np.zeros(bones.shape[:-2] + (3,)))
+    left, right = rel[:, _FEET["left"]].mean(axis=1), rel[:, _FEET["right"]].mean(axis=1)
+    lower = np.clip((right[:, 1] - left[:, 1]) / STANCE_SOFTNESS, -50.0, 50.0)
+    w = 1.0 / (1.0 + np.exp(-lower))  # stance weight of the left foot
+    w = 0.5 * (w[1:] + w[:-1])[:, None]  # over each step
+    steps = -(w * np.diff(left[:, [0, 2]], axis=0) + (1.0 - w) * np.diff(right[:, [0, 2]], axis=0))
+    origin = np.zeros(2) if start is None else np.asarray(start, dtype=np.float64)
+    return origin + np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+
+
+def stay_on_floor(root: np.ndarray, *, soft: float = FLOOR_SOFT_RADIUS,
+                  radius: float = FLOOR_RADIUS) -> np.ndarray:
+    """Keep a pelvis path on a round floor around its start, at its own speed.
+
+    Nothing in the networks knows the room, and a small steady drift per window adds up over a
+    long song (79 m after 10 minutes before this). Each horizontal step that leads outward
+    beyond ``soft`` metres from the start is turned back towards the inside, by a share that
+    grows from nothing at ``soft`` to a full mirror image at ``radius``, and keeps its length:
+    the dancer curves along the edge of the floor, at the same speed, and never gets further
+    than ``radius`` plus one step. Steps inside the floor, heights and the first frame are
+    unchanged.
+
+    ``root`` [shape=(n, 3)] -> [shape=(n, 3)].
+    """
+    root = np.asarray(root, dtype=np.float64)
+    out = root.copy()
+    steps = np.diff(root[:, [0, 2]], axis=0)
+    center = root[0, [0, 2]]
+    pos = center.copy()
+    for t, step in enumerate(steps, start=1):
+        offset = pos - center
+        r = float(np.hypot(*offset))
+        if r > soft and float(step @ offset) > 0.0:
+            normal = offset / r
+            share = min(1.0, (r - soft) / max(radius - soft, 1e-9))
+            turned = step - 2.0 * share * (step @ normal) * normal
+            length = float(np.hypot(*turned))
+            if length > 1e-12:
+                step = turned * (np.hypot(*step) / length)
+        pos = pos + step
+        out[t, [0, 2]] = pos
+    return out

@@ -1,0 +1,111 @@
+"""Choreography: the repetition and take measures, the floor keeper, the noise of a song's time,
+and the best-of-K variety loss of the dance recipe."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from danceanyway.metrics.choreography import (floor_speed, lag_repetition, max_travel, random_pair_distance,
+                                              take_distance)
+from danceanyway.floor import FLOOR_RADIUS, FLOOR_SOFT_RADIUS, feet_travel, stay_on_floor
+
+FPS = 10
+
+
+def random_dance(n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    joints = rng.normal(size=(n, 24, 3)) * 0.3
+    joints[:, 0] = 0.0
+    return joints
+
+
+def test_a_loop_repeats_at_its_period_and_random_motion_does_not():
+    period = random_dance(50, 0)
+    loop = np.concatenate([period] * 6)  # 30 s that come back every 5 s
+    assert lag_repetition(loop, fps=FPS, lag=5.0) == pytest.approx(0.0, abs=1e-12)
+    assert lag_repetition(loop, fps=FPS, lag=2.5) > 0.9
+    assert 0.9 < lag_repetition(random_dance(300, 1), fps=FPS, lag=5.0) < 1.1
+
+
+def test_take_distance_is_zero_for_the_same_dance_and_about_one_for_unrelated_ones():
+    a, b = random_dance(300, 2), random_dance(300, 3)
+    assert take_distance(a, a) == pytest.approx(0.0, abs=1e-12)
+    assert 0.9 < take_distance(a, b) < 1.1
+    # The pelvis position does not count: a dance carried across the floor is the same take.
+    moved = a + np.array([2.0, 0.0, -1.0])
+    assert take_distance(a, moved) == pytest.approx(0.0, abs=1e-12)
+    assert random_pair_distance(a) > 0
+
+
+def test_floor_speed_and_travel():
+    joints = np.zeros((101, 24, 3))
+    joints[:, :, 0] = np.arange(101)[:, None] * 0.05  # 0.5 m/s along x at 10 fps
+    assert floor_speed(joints, fps=FPS) == pytest.approx(0.5)
+    assert max_travel(joints) == pytest.approx(5.0)
+
+
+def test_stay_on_floor_bounds_a_straight_walk_at_its_own_speed():
+    n = 6000  # 10 minutes at 10 fps, walking straight at 0.4 m/s: 240 m unbounded
+    root = np.zeros((n, 3))
+    root[:, 0] = np.arange(n) * 0.04
+    root[:, 1] = 0.9 + 0.01 * np.sin(np.arange(n))
+    kept = stay_on_floor(root)
+    steps = np.linalg.norm(np.diff(kept[:, [0, 2]], axis=0), axis=-1)
+    np.testing.assert_allclose(steps, 0.04, atol=1e-9)  # the speed is the dancer's own
+    np.testing.assert_array_equal(kept[:, 1], root[:, 1])  # heights untouched
+    reach = np.linalg.norm(kept[:, [0, 2]] - kept[0, [0, 2]], axis=-1)
+    assert reach.max() <= FLOOR_RADIUS + 0.04 + 1e-9
+    assert reach.max() > FLOOR_SOFT_RADIUS  # it does use the floor
+    # Inside the soft radius nothing changes.
+    short = root[:50]
+    np.testing.assert_array_equal(stay_on_floor(short), short)
+
+
+def _walking_bones(n: int, *, stance: str) -> np.ndarray:
+    """The idle pose with the ``stance`` leg swinging back about the hip and the other knee bent up."""
+    from danceanyway.seeds import idle_seed
+    from danceanyway.skeleton import JOINT_INDEX
+
+    bones = np.repeat(idle_seed(seed_frames=1).bones[:1], n, axis=0).astype(np.float64)
+    lifted = "right" if stance == "left" else "left"
+    bones[:, JOINT_INDEX[f"{lifted}_ankle"] - 1] = [0.0, 0.0, -1.0]  # shin horizontal: foot up
+    theta = np.linspace(0.0, 0.6, n)  # the stance leg swings back 0.6 rad
+    c, s = np.cos(theta), np.sin(theta)
+    rot = np.zeros((n, 3, 3))
+    rot[:, 0, 0] = 1.0
+    rot[:, 1, 1], rot[:, 1, 2], rot[:, 2, 1], rot[:, 2, 2] = c, -s, s, c
+    for joint in ("knee", "ankle", "foot"):
+        k = JOINT_INDEX[f"{stance}_{joint}"] - 1
+        bones[:, k] = np.einsum("tij,tj->ti", rot, bones[:, k])
+    return bones
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_feet_travel_keeps_the_stance_foot_planted(stance):
+    from danceanyway.skeleton import JOINT_INDEX, bones_to_joints
+
+    bones = _walking_bones(30, stance=stance)
+    path = feet_travel(bones, start=np.array([1.0, 2.0]))
+    root = np.zeros((30, 3))
+    root[:, [0, 2]] = path
+    joints = bones_to_joints(bones, root)
+    foot = joints[:, [JOINT_INDEX[f"{stance}_ankle"], JOINT_INDEX[f"{stance}_foot"]]].mean(axis=1)
+    np.testing.assert_allclose(foot[:, [0, 2]], foot[:1, [0, 2]].repeat(30, axis=0), atol=1e-6)
+    np.testing.assert_allclose(path[0], [1.0, 2.0])
+    assert np.linalg.norm(path[-1] - path[0]) > 0.2  # the swing carried the body forward
+    # Standing still goes nowhere.
+    still = np.repeat(bones[:1], 10, axis=0)
+    np.testing.assert_allclose(feet_travel(still), 0.0, atol=1e-12)
+
+
+def test_song_noise_is_set_by_the_song_time_not_the_window():
+    from danceanyway.pipeline import song_noise
+
+    whole = song_noise(3, first=0, frames=300, dim=10)
+    assert whole.shape == (300, 10) and whole.dtype == np.float32
+    np.testing.assert_array_equal(song_noise(3, first=130, frames=70, dim=10), whole[130:200])
+    np.testing.assert_array_equal(song_noise(3, first=25, frames=250, dim=10), whole[25:275])
+    assert not np.allclose(song_noise(4, first=0, frames=300, dim=10), whole)
+    assert abs(float(whole.std()) - 1.0) < 0.1
