@@ -198,15 +198,21 @@ class ModelConfig(_Config):
     # shared
     ff_mult: int = 4
     dropout: float = 0.1
+    # Standardise the MFCC and chroma inputs of BPS and RPS per channel with the training set's
+    # mean and std (buffers in the model file). Not in the paper: its raw MFCCs (c0 about -200)
+    # drown the unit bone vectors, and the networks learn to ignore their seed (docs/design.md).
+    feature_norm: bool = False
 
     def __post_init__(self) -> None:
-        ints = [f.name for f in fields(self) if f.name != "dropout"]
+        ints = [f.name for f in fields(self) if f.name not in ("dropout", "feature_norm")]
         for name in ints:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise ConfigError(f"ModelConfig.{name} must be a positive int, got {value!r}")
         if not (isinstance(self.dropout, (int, float)) and 0.0 <= self.dropout < 1.0):
             raise ConfigError(f"ModelConfig.dropout must be in [0, 1), got {self.dropout!r}")
+        if not isinstance(self.feature_norm, bool):
+            raise ConfigError(f"ModelConfig.feature_norm must be true or false, got {self.feature_norm!r}")
         self.clip_config()  # the clip geometry, checked where it is defined
         if self.clip_frames > self.max_frames:
             raise ConfigError(f"ModelConfig: need clip_frames <= max_frames, got {self.clip_frames}, "

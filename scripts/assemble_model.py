@@ -42,9 +42,10 @@ def main() -> int:
         run, _, which = run.partition(":")
         (out / stage).mkdir(parents=True, exist_ok=True)
         shutil.copyfile(Path(run) / stage / (which or args.which), out / stage / "best.pt")
-    path = write_model_file(out, cache_dir=args.data, model_config=ModelConfig.preset(args.preset),
-                            train_config=TrainConfig(ablation=args.ablation, recipe=args.recipe),
-                            clip_config=ClipConfig())
+    train_config = TrainConfig(ablation=args.ablation, recipe=args.recipe)
+    path = write_model_file(out, cache_dir=args.data,
+                            model_config=train_config.recipe_model_config(ModelConfig.preset(args.preset)),
+                            train_config=train_config, clip_config=ClipConfig())
     print(path)
     return 0
 

@@ -119,6 +119,14 @@ class ClipDataset(Dataset):
     def __len__(self) -> int:
         return len(self._items)
 
+    def feature_stats(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Per-channel mean and std of ``mfcc`` and ``chroma`` over every frame of the split."""
+        out = {}
+        for key in ("mfcc", "chroma"):
+            frames = np.concatenate([a[key] for a in self._arrays], axis=0).astype(np.float64)
+            out[key] = (frames.mean(axis=0), frames.std(axis=0))
+        return out
+
     def __getitem__(self, i: int) -> dict[str, Any]:
 
         if not -len(self) <= i < len(self):

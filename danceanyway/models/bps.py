@@ -36,9 +36,10 @@ class BPS(nn.Module):
         self.cfg = cfg
         w = cfg.bps_width
         self.mfcc_enc = AudioConvEncoder(cfg.mfcc_channels, cfg.d_mfcc, kernel=cfg.audio_kernel,
-                                         layers=cfg.audio_layers)
+                                         layers=cfg.audio_layers, standardize=cfg.feature_norm)
         self.chroma_enc = AudioConvEncoder(cfg.chroma_channels, cfg.d_chroma_bps,
-                                           kernel=cfg.audio_kernel, layers=cfg.audio_layers)
+                                           kernel=cfg.audio_kernel, layers=cfg.audio_layers,
+                                           standardize=cfg.feature_norm)
         # Beat slots are irregular in time: no temporal convolution across slots.
         self.pose_enc = PoseEncoder(3, cfg.d_pose, hidden=cfg.pose_hidden, part_hidden=cfg.part_hidden,
                                     layers=cfg.pose_layers, temporal_kernel=1)

@@ -61,11 +61,18 @@ class AudioConvEncoder(nn.Module):
     """1-D convolutions over time: (b, t, c_in) -> (b, t, c_out).
 
     'Same' zero padding keeps one output per input frame, so features can be gathered at any
-    frame (BPS gathers them at the beats).
+    frame (BPS gathers them at the beats). With ``standardize`` the input is first standardised
+    per channel with the fixed buffers ``mean`` and ``std`` (the training set's, set by the
+    trainer with :meth:`set_stats` and saved in the model file).
     """
 
-    def __init__(self, in_channels: int, out_channels: int, *, kernel: int, layers: int) -> None:
+    def __init__(self, in_channels: int, out_channels: int, *, kernel: int, layers: int,
+                 standardize: bool = False) -> None:
         super().__init__()
+        self.standardize = standardize
+        if standardize:
+            self.register_buffer("mean", torch.zeros(in_channels))
+            self.register_buffer("std", torch.ones(in_channels))
         mods: list[nn.Module] = []
         c = in_channels
         for i in range(layers):
@@ -76,7 +83,16 @@ class AudioConvEncoder(nn.Module):
         self.net = nn.Sequential(*mods)
         self.in_channels = in_channels
 
+    def set_stats(self, mean: torch.Tensor, std: torch.Tensor) -> None:
+        """The per-channel mean and std (c_in,) that standardise the input."""
+        if not self.standardize:
+            raise ValueError("set_stats: this encoder was built without standardize")
+        self.mean.copy_(torch.as_tensor(mean, dtype=self.mean.dtype))
+        self.std.copy_(torch.as_tensor(std, dtype=self.std.dtype).clamp_min(1e-3))
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.standardize:
+            x = (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
         return self.net(x.transpose(1, 2)).transpose(1, 2)
 
 

@@ -70,9 +70,10 @@ class RPSGenerator(nn.Module):
         self.cfg = cfg
         w, dz = cfg.rps_width, cfg.d_z
         self.mfcc_enc = AudioConvEncoder(cfg.mfcc_channels, cfg.d_mfcc, kernel=cfg.audio_kernel,
-                                         layers=cfg.audio_layers)
+                                         layers=cfg.audio_layers, standardize=cfg.feature_norm)
         self.chroma_enc = AudioConvEncoder(cfg.chroma_channels, cfg.d_chroma_rps,
-                                           kernel=cfg.audio_kernel, layers=cfg.audio_layers)
+                                           kernel=cfg.audio_kernel, layers=cfg.audio_layers,
+                                           standardize=cfg.feature_norm)
         self.pose_enc = PoseEncoder(4, cfg.d_pose, hidden=cfg.pose_hidden, part_hidden=cfg.part_hidden,
                                     layers=cfg.pose_layers, temporal_kernel=cfg.pose_temporal_kernel)
         self.encoder = nn.ModuleList([

@@ -10,13 +10,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from ..config import ABLATIONS, RECIPES, STAGES, _Config
+from ..config import ABLATIONS, RECIPES, STAGES, ModelConfig, _Config
 from ..errors import ConfigError
 from ..losses import LossWeights
 DANCE_MS_WEIGHT = 10.0
 # "dance": the share of RPS training clips that get the ground-truth beat poses instead of the
 # frozen BPS's, so RPS learns to pass through the beat poses it is given (docs/design.md).
 DANCE_GT_BEATS = 0.5
+# "dance": RPS draws this many noise samples per clip and the reconstruction terms score the one
+# closest to the ground truth (best-of-K, the "variety loss" of Social GAN), so the noise has to
+# choose between plausible continuations instead of being averaged away (docs/design.md).
+DANCE_RPS_SAMPLES = 2
 
 
 class StageHyper(NamedTuple):
@@ -101,6 +105,16 @@ class TrainConfig(_Config):
         (dropout jitter passes for motion in training mode, docs/design.md), None = the model
         config's for ``"paper"``."""
         return 0.0 if self.recipe == "dance" else None
+
+    def recipe_model_config(self, model_config: ModelConfig) -> ModelConfig:
+        """The networks the recipe trains: the ``"dance"`` recipe standardises the audio inputs
+        (``ModelConfig.feature_norm``); ``"paper"`` keeps the config as given."""
+        return model_config.replace(feature_norm=True) if self.recipe == "dance" else model_config
+
+    @property
+    def rps_samples(self) -> int:
+        """Noise samples per RPS training clip, the best one scored (1 for the paper's recipe)."""
+        return DANCE_RPS_SAMPLES if self.recipe == "dance" else 1
 
     @property
     def rps_gt_beats(self) -> float:

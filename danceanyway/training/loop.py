@@ -231,6 +231,7 @@ class StageTrainer:
         torch.manual_seed(derive_seed(train_config.seed, self.stage, "init"))
         self.nets: dict[str, nn.Module] = {}
         self.build()
+        self.set_feature_stats()
         for net in self.nets.values():
             net.to(self.device)
         self.bare = dict(self.nets)  # unwrapped, for eval and checkpoints
@@ -295,6 +296,18 @@ class StageTrainer:
                             num_workers=self.train_config.num_workers,
                             pin_memory=self.device.type == "cuda", drop_last=False)
         return loader, sampler
+
+    def set_feature_stats(self) -> None:
+        """Give the audio encoders of the nets this stage trains the training set's feature
+        statistics (``ModelConfig.feature_norm``); frozen upstream nets bring their own."""
+        if not self.model_config.feature_norm:
+            return
+        stats = self.train_set.feature_stats()
+        for net in self.nets.values():
+            for key in ("mfcc", "chroma"):
+                encoder = getattr(net, f"{key}_enc", None)
+                if encoder is not None:
+                    encoder.set_stats(*(torch.from_numpy(a) for a in stats[key]))
 
     def train_mode(self) -> None:
         for net in self.nets.values():

@@ -100,6 +100,7 @@ def train(*, cache_dir: str | os.PathLike, run_dir: str | os.PathLike, stage: st
     """
 
     read_cache_index(cache_dir)  # a missing or foreign cache fails before any process group
+    model_config = train_config.recipe_model_config(model_config)
     clip_config = resolve_clip_config(model_config, clip_config)
     todo = stages_to_run(stage, train_config.ablation)
     info = ddp.setup_distributed(device)
