@@ -98,3 +98,68 @@ def test_train_cli_recipe_flag(tmp_path_factory, tmp_path, recipe):
     state = torch.load(out / "bps" / "last.pt", map_location="cpu", weights_only=True)
     assert json.loads(state["train_config"])["recipe"] == recipe if isinstance(state["train_config"], str) \
         else state["train_config"]["recipe"] == recipe
+
+
+def test_dance_recipe_standardises_the_audio_and_draws_two_samples():
+    from danceanyway.config import ModelConfig
+
+    base = ModelConfig.preset("tiny")
+    assert TrainConfig().recipe_model_config(base).feature_norm
+    assert TrainConfig(recipe="paper").recipe_model_config(base) == base and not base.feature_norm
+    assert TrainConfig().rps_samples == 2 and TrainConfig(recipe="paper").rps_samples == 1
+
+
+def test_standardised_audio_encoder_sees_the_standardised_input():
+    from danceanyway.models.encoders import AudioConvEncoder
+
+    torch.manual_seed(0)
+    plain = AudioConvEncoder(3, 4, kernel=3, layers=2)
+    norm = AudioConvEncoder(3, 4, kernel=3, layers=2, standardize=True)
+    norm.net.load_state_dict(plain.net.state_dict())
+    mean, std = torch.tensor([-200.0, 5.0, 0.0]), torch.tensor([30.0, 2.0, 1.0])
+    norm.set_stats(mean, std)
+    x = torch.randn(2, 9, 3) * std + mean
+    torch.testing.assert_close(norm(x), plain((x - mean) / std))
+    assert set(norm.state_dict()) - set(plain.state_dict()) == {"mean", "std"}
+    with pytest.raises(ValueError, match="without standardize"):
+        plain.set_stats(mean, std)
+
+
+def test_best_of_samples_keeps_the_draw_closest_to_the_dancer(tmp_path_factory, tmp_path):
+    from danceanyway.config import ModelConfig
+    from danceanyway.training.stages import RPSTrainer
+
+    cache = tiny_cache(tmp_path_factory)
+    trainer = RPSTrainer(cache_dir=cache, run_dir=tmp_path, model_config=ModelConfig.preset("tiny"),
+                         train_config=TrainConfig(ablation="no-bps"), quiet=True)  # no frozen BPS needed
+    real = torch.nn.functional.normalize(torch.randn(3, 70, 23, 3), dim=-1)
+    offsets = torch.tensor([0.5, 0.1, 0.9, 0.2, 0.3, 0.05])  # per draw: 2 draws for each of 3 clips
+
+    def fake_generator(**inputs):
+        b = inputs["seed_bones"].shape[0]
+        assert b == 6
+        bones = real.repeat_interleave(2, dim=0) + offsets[:, None, None, None]
+        return bones, offsets[:, None, None].expand(b, 70, 4)
+
+    inputs = {"seed_bones": real[:, :20], "mfcc": torch.zeros(3, 70, 60)}
+    fake, z = trainer.best_of_samples(fake_generator, inputs, real)
+    torch.testing.assert_close(z[:, 0, 0], torch.tensor([0.1, 0.2, 0.05]))
+    torch.testing.assert_close(fake, real + torch.tensor([0.1, 0.2, 0.05])[:, None, None, None])
+
+
+def test_dance_recipe_model_file_carries_the_training_sets_feature_statistics(tmp_path_factory, tmp_path):
+    from danceanyway.config import ClipConfig
+    from danceanyway.data import ClipDataset
+
+    cache = tiny_cache(tmp_path_factory)
+    out = tmp_path / "run"
+    proc = cli("train", "--data", str(cache), "--out", str(out), "--stage", "bps", "--preset", "tiny",
+               "--max-steps", "1", "--batch-size", "4", "--device", "cpu", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    payload = torch.load(out / "model.pt", map_location="cpu", weights_only=False)
+    assert payload["model_config"]["feature_norm"] is True
+    stats = ClipDataset(cache, "train", clip=ClipConfig()).feature_stats()
+    for key in ("mfcc", "chroma"):
+        mean, std = (torch.as_tensor(a, dtype=torch.float32) for a in stats[key])
+        torch.testing.assert_close(payload["state_dict"][f"bps.{key}_enc.mean"], mean)
+        torch.testing.assert_close(payload["state_dict"][f"bps.{key}_enc.std"], std.clamp_min(1e-3))
