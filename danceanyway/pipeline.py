@@ -654,14 +654,11 @@ def song_noise(seed: int, *, first: int, frames: int, dim: int) -> np.ndarray:
 
 def window_trajectory(loaded: LoadedModel, bones: np.ndarray, starts: np.ndarray, *,
                       seed_root: np.ndarray, total: int) -> np.ndarray:
-    """The pelvis path: every window's trajectory in one batch, twice, chained into one path.
+    """The predictor's pelvis path: every window's trajectory in one batch, chained into one path.
 
-    A window's seed root is only known once the window before it is chained, and decoding the
-    windows one after another costs a batch-1 decode per window. So the batch is decoded twice:
-    first with a *standing* seed root for every window after the first, then with each window's
-    seed root taken from that first chained path, so every window continues the dancer's path
-    and speed instead of restarting from a standstill. Window 0 starts from the seed motion's
-    root. (:func:`~danceanyway.floor.dancer_path` then puts it on the floor.)
+    Windows after the first get a standing seed root (their true root is only known once the
+    previous window is chained); window 0 starts from the seed motion's root.
+    (:func:`~danceanyway.floor.dancer_path` then gives it its travel and keeps it on the floor.)
 
     Returns
     -------
@@ -672,18 +669,6 @@ def window_trajectory(loaded: LoadedModel, bones: np.ndarray, starts: np.ndarray
     seed_roots = np.zeros((len(starts), S, 3))
     seed_roots[:, :, 1] = standing_height(win_bones[:, :S])
     seed_roots[0] = seed_root
-    path = _decode_chained(loaded, win_bones, seed_roots, starts=starts, total=total)
-    if len(starts) > 1:
-        for w, a in enumerate(int(x) for x in starts[1:]):
-            seed_roots[w + 1] = path[a:a + S] - np.array([path[a, 0], 0.0, path[a, 2]])
-        path = _decode_chained(loaded, win_bones, seed_roots, starts=starts, total=total)
-    return path
-
-
-def _decode_chained(loaded: LoadedModel, win_bones: np.ndarray, seed_roots: np.ndarray, *,
-                    starts: np.ndarray, total: int) -> np.ndarray:
-    """One batched trajectory decode of all windows from their seed roots, chained."""
-    S = loaded.clip_config.seed_frames
     with torch.inference_mode():
         local = loaded.model.traj.generate(
             bones=torch.as_tensor(win_bones, dtype=torch.float32, device=loaded.device),
