@@ -63,7 +63,7 @@ def test_stay_on_floor_bounds_a_straight_walk_at_its_own_speed():
     np.testing.assert_array_equal(stay_on_floor(short), short)
 
 
-def _walking_bones(n: int, *, stance: str) -> np.ndarray:
+def _walking_bones(n: int, *, stance: str, theta: np.ndarray | None = None) -> np.ndarray:
     """The idle pose with the ``stance`` leg swinging back about the hip and the other knee bent up."""
     from danceanyway.seeds import idle_seed
     from danceanyway.skeleton import JOINT_INDEX
@@ -71,7 +71,8 @@ def _walking_bones(n: int, *, stance: str) -> np.ndarray:
     bones = np.repeat(idle_seed(seed_frames=1).bones[:1], n, axis=0).astype(np.float64)
     lifted = "right" if stance == "left" else "left"
     bones[:, JOINT_INDEX[f"{lifted}_ankle"] - 1] = [0.0, 0.0, -1.0]  # shin horizontal: foot up
-    theta = np.linspace(0.0, 0.6, n)  # the stance leg swings back 0.6 rad
+    if theta is None:
+        theta = np.linspace(0.0, 0.6, n)  # the stance leg swings back 0.6 rad
     c, s = np.cos(theta), np.sin(theta)
     rot = np.zeros((n, 3, 3))
     rot[:, 0, 0] = 1.0
@@ -87,7 +88,7 @@ def test_feet_travel_keeps_the_stance_foot_planted(stance):
     from danceanyway.skeleton import JOINT_INDEX, bones_to_joints
 
     bones = _walking_bones(30, stance=stance)
-    path = feet_travel(bones, start=np.array([1.0, 2.0]))
+    path = feet_travel(bones, start=np.array([1.0, 2.0]), smoothing=0)
     root = np.zeros((30, 3))
     root[:, [0, 2]] = path
     joints = bones_to_joints(bones, root)
@@ -98,6 +99,18 @@ def test_feet_travel_keeps_the_stance_foot_planted(stance):
     # Standing still goes nowhere.
     still = np.repeat(bones[:1], 10, axis=0)
     np.testing.assert_allclose(feet_travel(still), 0.0, atol=1e-12)
+
+
+def test_feet_travel_smoothing_removes_jitter_and_keeps_the_walk():
+    def length(path):
+        return np.linalg.norm(np.diff(path, axis=0), axis=-1).sum()
+
+    steady = _walking_bones(60, stance="left")
+    assert length(feet_travel(steady)) > 0.9 * length(feet_travel(steady, smoothing=0))
+    swing = np.linspace(0.0, 0.6, 60) + np.random.default_rng(0).normal(scale=0.05, size=60)
+    shaky = _walking_bones(60, stance="left", theta=swing)  # the leg trembles around the same walk
+    assert length(feet_travel(shaky)) < 0.6 * length(feet_travel(shaky, smoothing=0))
+    np.testing.assert_allclose(feet_travel(shaky)[0], 0.0)
 
 
 def test_song_noise_is_set_by_the_song_time_not_the_window():
