@@ -202,15 +202,22 @@ class ModelConfig(_Config):
     # mean and std (buffers in the model file). Not in the paper: its raw MFCCs (c0 about -200)
     # drown the unit bone vectors, and the networks learn to ignore their seed (docs/design.md).
     feature_norm: bool = False
+    # RPS's frame encoding counts song frames modulo this period (0: the window's own frames
+    # 0..T-1, the paper's). Not in the paper: with window-local positions RPS dances a template
+    # set by the frame's place in its window, the same in every window (docs/design.md).
+    position_period: int = 0
 
     def __post_init__(self) -> None:
-        ints = [f.name for f in fields(self) if f.name not in ("dropout", "feature_norm")]
+        ints = [f.name for f in fields(self) if f.name not in ("dropout", "feature_norm", "position_period")]
         for name in ints:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise ConfigError(f"ModelConfig.{name} must be a positive int, got {value!r}")
         if not (isinstance(self.dropout, (int, float)) and 0.0 <= self.dropout < 1.0):
             raise ConfigError(f"ModelConfig.dropout must be in [0, 1), got {self.dropout!r}")
+        if isinstance(self.position_period, bool) or not isinstance(self.position_period, int) \
+                or self.position_period < 0:
+            raise ConfigError(f"ModelConfig.position_period must be an integer >= 0, got {self.position_period!r}")
         if not isinstance(self.feature_norm, bool):
             raise ConfigError(f"ModelConfig.feature_norm must be true or false, got {self.feature_norm!r}")
         self.clip_config()  # the clip geometry, checked where it is defined

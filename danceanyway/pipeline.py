@@ -600,6 +600,7 @@ def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion,
     T, S = ccfg.clip_frames, ccfg.seed_frames
     first = int(round(song.i0 / loaded.audio_config.hop_length))  # the excerpt's first song frame
     noise = song_noise(seed, first=first, frames=song.total, dim=loaded.model.cfg.rps_noise_dim)
+    phase = seed_phase(seed, period=loaded.model.cfg.position_period)
     mfcc = torch.as_tensor(np.asarray(song.feats.mfcc, dtype=np.float32), device=dev)
     chroma = torch.as_tensor(np.asarray(song.feats.chroma, dtype=np.float32), device=dev)
     bones = np.zeros((song.total, 23, 3), dtype=np.float64)
@@ -622,7 +623,8 @@ def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion,
                     seed_bones=torch.as_tensor(seed_bones, dtype=torch.float32, device=dev)[None],
                     seed_beat_bones=torch.as_tensor(seed_beats, dtype=torch.float32, device=dev)[None],
                     ablation=loaded.ablation,
-                    noise=torch.as_tensor(noise[a:a + T], dtype=torch.float32, device=dev)[None])
+                    noise=torch.as_tensor(noise[a:a + T], dtype=torch.float32, device=dev)[None],
+                    frame_offset=torch.tensor([first + a + phase], device=dev))
             bones[a + S:a + T] = blend_onto_seed(out[0].double().cpu().numpy()[S:], seed=seed_bones)
     return bones / np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-12)
 
@@ -650,6 +652,23 @@ def song_noise(seed: int, *, first: int, frames: int, dim: int) -> np.ndarray:
     field = np.concatenate(blocks)
     offset = first - lo * NOISE_BLOCK
     return field[offset:offset + frames]
+
+
+#: Key of the seed's song-position phase in :func:`seed_phase` (the noise blocks use 0, 1, ...).
+PHASE_KEY = 2**40
+
+
+def seed_phase(seed: int, *, period: int) -> int:
+    """Where a take starts on RPS's song-position clock (``ModelConfig.position_period``).
+
+    A model trained with song positions saw every clip at a uniformly random place on a clock of
+    ``period`` frames, so it treats the clock's phase as a free choice, like its noise. The seed
+    picks that phase: each seed is its own take of the song, and within a take the clock follows
+    the song's time. 0 for a model with window positions (``period`` 0, the paper's).
+    """
+    if period <= 0:
+        return 0
+    return int(np.random.default_rng([seed, PHASE_KEY]).integers(period))
 
 
 def window_trajectory(loaded: LoadedModel, bones: np.ndarray, starts: np.ndarray, *,

@@ -30,7 +30,8 @@ from danceanyway.audio import clip_beats  # noqa: E402
 from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.metrics.choreography import pose_distance, random_pair_distance  # noqa: E402
 from danceanyway.models.model import beat_poses  # noqa: E402
-from danceanyway.pipeline import StageClock, _first_seed, dance_windows, load_model, song_features  # noqa: E402
+from danceanyway.pipeline import (StageClock, _first_seed, dance_windows, load_model, seed_phase,  # noqa: E402
+                                  song_features)
 from danceanyway.skeleton import bones_to_joints  # noqa: E402
 
 
@@ -38,7 +39,7 @@ def rel_joints(bones: np.ndarray) -> np.ndarray:
     return bones_to_joints(np.asarray(bones, dtype=np.float64), np.zeros(bones.shape[:-2] + (3,)))
 
 
-def window_inputs(loaded, song, bones: np.ndarray) -> list[dict[str, torch.Tensor]]:
+def window_inputs(loaded, song, bones: np.ndarray, *, seed: int) -> list[dict[str, torch.Tensor]]:
     """The tensors each window of a generated dance was given (seed = the dance's own frames)."""
     ccfg = loaded.clip_config
     T, S = ccfg.clip_frames, ccfg.seed_frames
@@ -57,6 +58,8 @@ def window_inputs(loaded, song, bones: np.ndarray) -> list[dict[str, torch.Tenso
             "seed_beat_mask": torch.as_tensor(seed_mask)[None],
             "seed_bones": torch.as_tensor(bones[a:a + S], dtype=torch.float32)[None],
             "seed_beat_bones": torch.as_tensor(seed_beats, dtype=torch.float32)[None],
+            "frame_offset": torch.tensor([int(round(song.i0 / loaded.audio_config.hop_length)) + a
+                                          + seed_phase(seed, period=loaded.model.cfg.position_period)]),
         })
     return out
 
@@ -71,7 +74,8 @@ def run_window(model, x: dict[str, torch.Tensor], *, noise_seed: int, beats=None
         mask = x["beat_mask"]
     gen = torch.Generator().manual_seed(noise_seed)
     out, _ = model.rps(mfcc=x["mfcc"], chroma=x["chroma"], beat_frames=x["beat_frames"], beat_mask=mask,
-                       seed_bones=x["seed_bones"], beat_bones=beats, generator=gen)
+                       seed_bones=x["seed_bones"], beat_bones=beats, generator=gen,
+                       frame_offset=x["frame_offset"])
     return out[0].numpy(), beats
 
 
@@ -99,7 +103,7 @@ def main() -> int:
             seed_src = _first_seed(None, loaded, seed=k)
             bones = dance_windows(loaded, song, seed_src, seed=k, progress=False, clock=StageClock())
         dances.append(rel_joints(bones[:song.n]))
-        ws = window_inputs(loaded, song, bones)
+        ws = window_inputs(loaded, song, bones, seed=k)
         windows += ws
         owner += [k] * len(ws)
     scale = random_pair_distance(*dances)

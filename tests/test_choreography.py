@@ -122,3 +122,12 @@ def test_song_noise_is_set_by_the_song_time_not_the_window():
     np.testing.assert_array_equal(song_noise(3, first=25, frames=250, dim=10), whole[25:275])
     assert not np.allclose(song_noise(4, first=0, frames=300, dim=10), whole)
     assert abs(float(whole.std()) - 1.0) < 0.1
+
+
+def test_seed_phase_picks_a_place_on_the_song_position_clock():
+    from danceanyway.pipeline import seed_phase
+
+    assert seed_phase(7, period=0) == 0  # a model with window positions: no clock
+    phases = [seed_phase(s, period=3000) for s in range(50)]
+    assert all(0 <= p < 3000 for p in phases) and len(set(phases)) > 45
+    assert seed_phase(7, period=3000) == seed_phase(7, period=3000)

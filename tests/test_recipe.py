@@ -100,13 +100,35 @@ def test_train_cli_recipe_flag(tmp_path_factory, tmp_path, recipe):
         else state["train_config"]["recipe"] == recipe
 
 
-def test_dance_recipe_standardises_the_audio_and_draws_two_samples():
+def test_dance_recipe_standardises_the_audio_and_gives_rps_song_positions():
     from danceanyway.config import ModelConfig
 
     base = ModelConfig.preset("tiny")
-    assert TrainConfig().recipe_model_config(base).feature_norm
-    assert TrainConfig(recipe="paper").recipe_model_config(base) == base and not base.feature_norm
-    assert TrainConfig().rps_samples == 2 and TrainConfig(recipe="paper").rps_samples == 1
+    dance = TrainConfig().recipe_model_config(base)
+    assert dance.feature_norm and dance.position_period == 3000
+    assert TrainConfig(recipe="paper").recipe_model_config(base) == base
+    assert not base.feature_norm and base.position_period == 0
+
+
+def test_rps_frame_encoding_counts_song_frames_when_the_model_says_so():
+    from danceanyway.config import ModelConfig
+    from danceanyway.models import RPSGenerator
+    from danceanyway.models.model import example_inputs
+
+    cfg = ModelConfig.preset("tiny")
+    x = example_inputs(cfg, batch=2, generator=torch.Generator().manual_seed(0))
+    kw = dict(mfcc=x["mfcc"], chroma=x["chroma"], seed_bones=x["bones"][:, :20], beat_bones=x["beat_bones"],
+              beat_frames=x["beat_frames"], beat_mask=x["beat_mask"], noise=torch.zeros(2, 70, cfg.rps_noise_dim))
+    torch.manual_seed(0)
+    local = RPSGenerator(cfg).eval()
+    torch.manual_seed(0)
+    song = RPSGenerator(cfg.replace(position_period=100)).eval()
+    with torch.no_grad():
+        base = local(**kw)[0]
+        torch.testing.assert_close(local(**kw, frame_offset=torch.tensor([37, 5]))[0], base)  # paper: ignored
+        torch.testing.assert_close(song(**kw, frame_offset=torch.tensor([0, 0]))[0], base)
+        torch.testing.assert_close(song(**kw, frame_offset=torch.tensor([100, 300]))[0], base)  # modulo
+        assert not torch.allclose(song(**kw, frame_offset=torch.tensor([37, 5]))[0], base)
 
 
 def test_standardised_audio_encoder_sees_the_standardised_input():
@@ -123,28 +145,6 @@ def test_standardised_audio_encoder_sees_the_standardised_input():
     assert set(norm.state_dict()) - set(plain.state_dict()) == {"mean", "std"}
     with pytest.raises(ValueError, match="without standardize"):
         plain.set_stats(mean, std)
-
-
-def test_best_of_samples_keeps_the_draw_closest_to_the_dancer(tmp_path_factory, tmp_path):
-    from danceanyway.config import ModelConfig
-    from danceanyway.training.stages import RPSTrainer
-
-    cache = tiny_cache(tmp_path_factory)
-    trainer = RPSTrainer(cache_dir=cache, run_dir=tmp_path, model_config=ModelConfig.preset("tiny"),
-                         train_config=TrainConfig(ablation="no-bps"), quiet=True)  # no frozen BPS needed
-    real = torch.nn.functional.normalize(torch.randn(3, 70, 23, 3), dim=-1)
-    offsets = torch.tensor([0.5, 0.1, 0.9, 0.2, 0.3, 0.05])  # per draw: 2 draws for each of 3 clips
-
-    def fake_generator(**inputs):
-        b = inputs["seed_bones"].shape[0]
-        assert b == 6
-        bones = real.repeat_interleave(2, dim=0) + offsets[:, None, None, None]
-        return bones, offsets[:, None, None].expand(b, 70, 4)
-
-    inputs = {"seed_bones": real[:, :20], "mfcc": torch.zeros(3, 70, 60)}
-    fake, z = trainer.best_of_samples(fake_generator, inputs, real)
-    torch.testing.assert_close(z[:, 0, 0], torch.tensor([0.1, 0.2, 0.05]))
-    torch.testing.assert_close(fake, real + torch.tensor([0.1, 0.2, 0.05])[:, None, None, None])
 
 
 def test_dance_recipe_model_file_carries_the_training_sets_feature_statistics(tmp_path_factory, tmp_path):

@@ -81,8 +81,8 @@ class DanceAnyWayModel(nn.Module):
     def window_step(self, *, mfcc: torch.Tensor, chroma: torch.Tensor, beat_frames: torch.Tensor,
                     beat_mask: torch.Tensor, seed_beat_mask: torch.Tensor, seed_bones: torch.Tensor,
                     seed_beat_bones: torch.Tensor, ablation: Ablation = NO_ABLATION,
-                    noise: torch.Tensor | None = None,
-                    generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                    noise: torch.Tensor | None = None, generator: torch.Generator | None = None,
+                    frame_offset: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """One window of the paper's pipeline: BPS gives the beat poses, RPS every pose.
 
         Shapes: b windows, T frames, B beat slots, s seed frames, k = 23 bones.
@@ -98,6 +98,8 @@ class DanceAnyWayModel(nn.Module):
             How the model was trained; ``NO_BPS`` skips BPS as that model's RPS was trained.
         noise : torch.Tensor [shape=(b, T, rps_noise_dim)], optional
             RPS's ε; drawn from ``generator`` when None.
+        frame_offset : torch.Tensor [shape=(b,)], optional
+            The window's first song frame (RPS's frame encoding, ``ModelConfig.position_period``).
 
         Returns
         -------
@@ -109,7 +111,8 @@ class DanceAnyWayModel(nn.Module):
                                  beat_mask=beat_mask, seed_beat_mask=seed_beat_mask,
                                  beat_bones=seed_beat_bones)
         out, _ = self.rps(mfcc=mfcc, chroma=chroma, beat_frames=beat_frames, beat_mask=mask,
-                          seed_bones=seed_bones, beat_bones=beats, noise=noise, generator=generator)
+                          seed_bones=seed_bones, beat_bones=beats, noise=noise, generator=generator,
+                          frame_offset=frame_offset)
         return out, beats
 
 

@@ -95,8 +95,8 @@ class RPSGenerator(nn.Module):
 
     def forward(self, *, mfcc: torch.Tensor, chroma: torch.Tensor, seed_bones: torch.Tensor,
                 beat_bones: torch.Tensor, beat_frames: torch.Tensor, beat_mask: torch.Tensor,
-                noise: torch.Tensor | None = None,
-                generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                noise: torch.Tensor | None = None, generator: torch.Generator | None = None,
+                frame_offset: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Poses at all T frames and the latent sequence Z_R.
 
         Parameters
@@ -112,6 +112,10 @@ class RPSGenerator(nn.Module):
             ε_RE; drawn from ``generator`` (standard normal) when None.
         generator : torch.Generator, optional
             On the inputs' device.
+        frame_offset : torch.Tensor [shape=(b,), int64], optional
+            Where the window starts in the song, in frames; the frame encoding counts
+            ``(frame_offset + t) % position_period`` when ``cfg.position_period`` > 0 and is
+            the window's own 0..T-1 otherwise (or when None).
 
         Returns
         -------
@@ -141,6 +145,8 @@ class RPSGenerator(nn.Module):
         missing = (~known).to(poses.dtype)[..., None, None].expand(b, t, NUM_BONES, 1)
         pose = self.pose_enc(torch.cat([poses, missing], dim=-1))
         pe_pos = frame_positions(b, t, mfcc.device)
+        if cfg.position_period > 0 and frame_offset is not None:
+            pe_pos = (pe_pos + frame_offset.to(pe_pos.device)[:, None]) % cfg.position_period
         # 3. Θ_R
         x = torch.cat([self.mfcc_enc(mfcc), self.chroma_enc(chroma), pose, noise.to(pose.dtype)], dim=-1)
         x = x + sinusoidal_encoding(pe_pos, cfg.rps_width).to(x.dtype)

@@ -17,10 +17,9 @@ DANCE_MS_WEIGHT = 10.0
 # "dance": the share of RPS training clips that get the ground-truth beat poses instead of the
 # frozen BPS's, so RPS learns to pass through the beat poses it is given (docs/design.md).
 DANCE_GT_BEATS = 0.5
-# "dance": RPS draws this many noise samples per clip and the reconstruction terms score the one
-# closest to the ground truth (best-of-K, the "variety loss" of Social GAN), so the noise has to
-# choose between plausible continuations instead of being averaged away (docs/design.md).
-DANCE_RPS_SAMPLES = 2
+# "dance": RPS's frame encoding counts song frames modulo this period (5 minutes at 10 fps);
+# training clips get a random start in [0, period), so no pose can be tied to a window position.
+DANCE_POSITION_PERIOD = 3000
 
 
 class StageHyper(NamedTuple):
@@ -108,13 +107,11 @@ class TrainConfig(_Config):
 
     def recipe_model_config(self, model_config: ModelConfig) -> ModelConfig:
         """The networks the recipe trains: the ``"dance"`` recipe standardises the audio inputs
-        (``ModelConfig.feature_norm``); ``"paper"`` keeps the config as given."""
-        return model_config.replace(feature_norm=True) if self.recipe == "dance" else model_config
-
-    @property
-    def rps_samples(self) -> int:
-        """Noise samples per RPS training clip, the best one scored (1 for the paper's recipe)."""
-        return DANCE_RPS_SAMPLES if self.recipe == "dance" else 1
+        (``ModelConfig.feature_norm``) and gives RPS song positions
+        (``ModelConfig.position_period``); ``"paper"`` keeps the config as given."""
+        if self.recipe != "dance":
+            return model_config
+        return model_config.replace(feature_norm=True, position_period=DANCE_POSITION_PERIOD)
 
     @property
     def rps_gt_beats(self) -> float:

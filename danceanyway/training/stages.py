@@ -111,9 +111,15 @@ class _UsesRPSInputs(StageTrainer):
             beat_bones, beat_mask = beat_poses(self.frozen_bps, mfcc=batch["mfcc"], chroma=batch["chroma"],
                                                beat_frames=batch["beat_frames"], beat_mask=batch["beat_mask"],
                                                seed_beat_mask=batch["seed_beat_mask"], beat_bones=gt_beats)
-        return {"mfcc": batch["mfcc"], "chroma": batch["chroma"],
-                "seed_bones": bones[:, : self.clip_config.seed_frames], "beat_bones": beat_bones,
-                "beat_frames": batch["beat_frames"], "beat_mask": beat_mask}
+        inputs = {"mfcc": batch["mfcc"], "chroma": batch["chroma"],
+                  "seed_bones": bones[:, : self.clip_config.seed_frames], "beat_bones": beat_bones,
+                  "beat_frames": batch["beat_frames"], "beat_mask": beat_mask}
+        period = self.model_config.position_period
+        if period > 0:
+            # A random place in the song for every clip: RPS cannot tie a pose to a window position.
+            inputs["frame_offset"] = torch.randint(0, period, (bones.shape[0],), generator=self.noise_gen,
+                                                   device=self.noise_gen.device).to(bones.device)
+        return inputs
 
 
 class RPSTrainer(_UsesRPSInputs):
@@ -160,7 +166,7 @@ class RPSTrainer(_UsesRPSInputs):
             gt_beats = gather_beats(real, batch["beat_frames"])
             inputs["beat_bones"] = torch.where(pick, gt_beats, inputs["beat_bones"])
         with self.autocast():
-            fake, z = self.best_of_samples(g, inputs, real)
+            fake, z = g(**inputs, generator=self.noise_gen)
         # D step. Real and fake go through D in one call: a DDP module must see exactly one
         # forward per backward.
         n = real.shape[0]
@@ -188,27 +194,6 @@ class RPSTrainer(_UsesRPSInputs):
         parts["d_real"] = float(probs[:n].mean())
         parts["d_fake"] = float(probs[n:].mean())
         return parts
-
-    def best_of_samples(self, g: nn.Module, inputs: dict[str, torch.Tensor],
-                        real: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """RPS's output for every clip, from the best of ``rps_samples`` noise draws.
-
-        All draws run as one batch; per clip, the draw whose new frames (after the seed) lie
-        closest to the ground truth (mean L1 of the bone vectors) is kept, and only it is
-        scored by the losses. One draw (the paper's recipe) is a plain forward.
-        """
-        k = self.train_config.rps_samples
-        if k == 1:
-            return g(**inputs, generator=self.noise_gen)
-        b, s = real.shape[0], self.clip_config.seed_frames
-        fakes, zs = g(**{name: value.repeat_interleave(k, dim=0) for name, value in inputs.items()},
-                      generator=self.noise_gen)
-        fakes, zs = fakes.view(b, k, *fakes.shape[1:]), zs.view(b, k, *zs.shape[1:])
-        with torch.no_grad():
-            err = (fakes[:, :, s:].float() - real[:, None, s:]).abs().flatten(2).mean(-1)  # (b, k)
-            best = err.argmin(dim=1)
-        rows = torch.arange(b, device=real.device)
-        return fakes[rows, best], zs[rows, best]
 
     def val_loss(self, batch: dict[str, Any]) -> torch.Tensor:
         # Reconstruction part only (no GAN, no RTC): comparable across epochs.
