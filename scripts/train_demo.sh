@@ -3,22 +3,20 @@
 # paper's sizes, trained on Dance with Melody (Tang et al. 2018) with the "dance" recipe.
 #
 #   1. the training cache (danceanyway prepare --dwm)
-#   2. BPS, RPS (seed 0) and the trajectory predictor on that RPS, one stage after the other
-#   3. RPS again with seed 2, on the same BPS (RUN2)
-#   4. RUN2/model.pt = BPS + RPS seed 2 + the trajectory predictor of step 2
-#   5. -> danceanyway/assets/demo.pt (refused if over 25 MB)
+#   2. BPS, RPS and the trajectory predictor on that RPS, one stage after the other
+#   3. -> danceanyway/assets/demo.pt (refused if over 25 MB)
 #
-# Why two RPS trainings: at 8 epochs the RPS seed decides how often the dancer lifts a leg into
-# poses ballroom dancers never take, the largest part of FID_g. Three RPS seeds were trained on the
-# same BPS and the one with the best FID_k and FID_g on the *validation* songs (seed 2) was kept;
-# its trajectory predictor is the one trained against seed 0's RPS (also the better of the two
-# on validation). docs/results.md has every candidate on the val and test songs.
+# The dance recipe (docs/design.md) standardises the audio inputs and gives RPS song positions
+# (a random place per training clip), which is what stops every window from dancing the same
+# template. Epochs 10 / 4 / 4: BPS validation is best at epoch 2 (it over-fits 27 sequences
+# after that), RPS validation at epoch 4 of 8 measured; the trajectory predictor gives only the
+# heights by default (the travel comes from the feet), 4 epochs.
 #
-# Sized for 2 CPU cores: about 70 min (BPS 20 epochs ~11 min, each RPS 8 epochs ~16-23 min,
-# trajectory 20 epochs ~16 min; docs/benchmarks.md). One intra-op thread per process: the runs
-# are then bit-reproducible on CPU. Every step resumes: rerunning the script after an
-# interruption continues where it stopped. Override any setting from the environment, e.g. the
-# paper's exact losses, or the procedural dataset instead of DWM:
+# Sized for 2 CPU cores: about 35 min (BPS ~9 min, RPS ~12 min, trajectory ~8 min, with the
+# cache; docs/benchmarks.md). One intra-op thread per process: the runs are then
+# bit-reproducible on CPU. Every step resumes: rerunning the script after an interruption
+# continues where it stopped. Override any setting from the environment, e.g. the paper's exact
+# losses, or the procedural dataset instead of DWM:
 #
 #   RECIPE=paper WORK=runs/demo-paper scripts/train_demo.sh
 #   DATA=synth WORK=runs/demo-synth scripts/train_demo.sh
@@ -34,17 +32,17 @@ SEQUENCES=${SEQUENCES:-60}                         # synth only
 SECONDS_PER_SEQ=${SECONDS_PER_SEQ:-30}             # synth only
 PRESET=${PRESET:-paper}
 RECIPE=${RECIPE:-dance}
-BPS_EPOCHS=${BPS_EPOCHS:-20}
-RPS_EPOCHS=${RPS_EPOCHS:-8}
-TRAJ_EPOCHS=${TRAJ_EPOCHS:-20}
+BPS_EPOCHS=${BPS_EPOCHS:-10}
+RPS_EPOCHS=${RPS_EPOCHS:-4}
+TRAJ_EPOCHS=${TRAJ_EPOCHS:-4}
 # RPS (G and D) at lr 3e-4: the paper's 1e-4 is sized for 250 epochs, and after 8 it is still far
 # from the dancers' speed (docs/design.md). RECIPE=paper keeps the paper's 1e-4.
 if [ "$RECIPE" = "paper" ]; then RPS_LR=${RPS_LR:-1e-4}; else RPS_LR=${RPS_LR:-3e-4}; fi
-# The paper trains the trajectory predictor for 700 epochs at lr 1e-5; with a 10-epoch budget that
-# lr barely moves it, so the demo uses 3e-4 for this stage (20 epochs: FID_k 82 -> 62 over 10).
+# The paper trains the trajectory predictor for 700 epochs at lr 1e-5; with a few epochs that lr
+# barely moves it, so the demo uses 3e-4 for this stage.
 TRAJ_LR=${TRAJ_LR:-3e-4}
 SEED=${SEED:-0}
-RPS_SEED=${RPS_SEED:-2}        # the RPS kept (chosen on the val split, see above); = SEED: one RPS only
+RPS_SEED=${RPS_SEED:-$SEED}  # another value: a second RPS of that seed on the same BPS, assembled
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} MKL_NUM_THREADS=${MKL_NUM_THREADS:-1}
 INSTALL=${INSTALL:-1}          # 1: copy the model file to danceanyway/assets/demo.pt
 MAX_MB=25

@@ -21,8 +21,11 @@ def test_bundled_model_is_a_complete_paper_preset_model_file():
     assert list(payload["stages"]) == ["bps", "rps", "traj"]
     assert payload.get("ablation", "none") == "none"
     from danceanyway.config import ModelConfig
+    from danceanyway.training import TrainConfig
 
-    assert ModelConfig.from_dict(payload["model_config"]) == ModelConfig.preset("paper")
+    # The paper's sizes, with the two input settings the dance recipe adds (docs/design.md).
+    assert ModelConfig.from_dict(payload["model_config"]) == \
+        TrainConfig(recipe="dance").recipe_model_config(ModelConfig.preset("paper"))
     bank = payload["seed_bank"]
     assert bank["bones"].ndim == 4 and bank["bones"].shape[1:] == (20, 23, 3)
     load_checkpoint(BUNDLED_CHECKPOINT, require=("state_dict", "seed_bank"))

@@ -22,6 +22,7 @@ def cache(tmp_path_factory):
 def test_two_gloo_ranks_hold_identical_weights(cache, tmp_path):
     from danceanyway.config import ModelConfig
     from danceanyway.models import BPS, Discriminator, RPSGenerator, TrajectoryPredictor
+    from danceanyway.training import TrainConfig
 
     env = cli_env()
     env[RANK_SHA_ENV] = "1"
@@ -31,7 +32,7 @@ def test_two_gloo_ranks_hold_identical_weights(cache, tmp_path):
            "--device", "cpu", "--quiet"]
     res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stderr[-3000:]
-    cfg = ModelConfig.preset("tiny")
+    cfg = TrainConfig().recipe_model_config(ModelConfig.preset("tiny"))  # as the default recipe trains it
     fresh = {"bps": BPS(cfg), "rps": RPSGenerator(cfg), "disc": Discriminator(cfg),
              "traj": TrajectoryPredictor(cfg)}
     for stage in ("bps", "rps", "traj"):
