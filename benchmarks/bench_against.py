@@ -3,7 +3,8 @@
 For a synthesised 3-minute song (120 BPM), each checkout dances with its own bundled model:
 
 1. end to end through the CLI, the process start included (``python -m danceanyway generate
-   SONG --format npz,bvh,mp4``, the default formats);
+   SONG --format npz,bvh``; the mp4's stick-figure rendering would dominate and is the same
+   code in both);
 2. the ``generate()`` call alone, after a warm-up song, in a fresh process per checkout.
 
 The checkouts alternate, ``--repeats`` times each, and the table gives the median seconds and
@@ -57,7 +58,8 @@ def cli_seconds(tree: Path, song: Path, out: Path) -> float:
     env = dict(os.environ, PYTHONPATH=str(tree))
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "danceanyway", "generate", str(song), "-o", str(out),
-                    "--overwrite", "--quiet"], check=True, env=env, cwd=tree, capture_output=True)
+                    "--format", "npz,bvh", "--overwrite", "--quiet"], check=True, env=env, cwd=tree,
+                   capture_output=True)
     return time.perf_counter() - start
 
 
