@@ -12,7 +12,7 @@
 # after that), RPS validation at epoch 4 of 8 measured; the trajectory predictor gives only the
 # heights by default (the travel comes from the feet), 4 epochs.
 #
-# Sized for 2 CPU cores: about 35 min (BPS ~9 min, RPS ~12 min, trajectory ~8 min, with the
+# Sized for 2 CPU cores: about 40 min (BPS ~9 min, RPS ~17 min, trajectory ~11 min, with the
 # cache; docs/benchmarks.md). One intra-op thread per process: the runs are then
 # bit-reproducible on CPU. Every step resumes: rerunning the script after an interruption
 # continues where it stopped. Override any setting from the environment, e.g. the paper's exact
