@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 from _machine import cpu_name  # benchmarks/_machine.py
+from bench_generate import make_song  # the same synthesised song
 
 HERE = Path(__file__).resolve().parents[1]
 
@@ -40,18 +41,6 @@ t = time.perf_counter()
 generate(sys.argv[1], model=loaded, fps=30, seed=0)
 print(time.perf_counter() - t)
 """
-
-
-def make_song(path: Path, seconds: float) -> Path:
-    import numpy as np
-    import soundfile as sf
-
-    sys.path.insert(0, str(HERE))
-    from danceanyway.data.synth_music import synthesize_song
-
-    song = synthesize_song(bpm=120.0, seconds=seconds, rng=np.random.default_rng(0))
-    sf.write(path, song.waveform, song.sample_rate)
-    return path
 
 
 def cli_seconds(tree: Path, song: Path, out: Path) -> float:

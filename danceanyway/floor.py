@@ -44,12 +44,11 @@ def dancer_path(bones: np.ndarray, root: np.ndarray, *, travel: str = "feet") ->
 
     ``travel="feet"`` replaces the horizontal part of ``root`` with :func:`feet_travel` of the
     (final, rigid) ``bones``, from the same first position; ``"predictor"`` keeps it. Heights are
-    kept either way. Then :func:`stay_on_floor`.
+    kept either way. Then :func:`stay_on_floor`. (``travel`` is checked where it enters,
+    ``pipeline.check_options``.)
 
     ``bones`` [shape=(n, 23, 3)], ``root`` [shape=(n, 3)] -> [shape=(n, 3)].
     """
-    if travel not in TRAVEL_SOURCES:
-        raise ValueError(f"travel={travel!r}: expected one of {TRAVEL_SOURCES}")
     path = np.array(root, dtype=np.float64)
     if travel == "feet":
         path[:, [0, 2]] = feet_travel(bones, start=path[0, [0, 2]])

@@ -530,12 +530,14 @@ class StageClock:
 class SongFeatures:
     """The selected span of a song, padded with silence to whole windows, and its beats.
 
+    ``i0`` is the excerpt's first sample and ``first`` its first model frame in the whole song;
     ``n`` model frames of song, ``total`` frames covered by the windows starting at ``starts``;
     ``beats`` are model frames inside the song (a tempo grid if none were detected).
     """
 
     music: str | os.PathLike
     i0: int
+    first: int
     n: int
     starts: np.ndarray
     total: int
@@ -565,8 +567,8 @@ def song_features(music: str | os.PathLike, loaded: LoadedModel, *, start: float
         if feats.n_frames != total:
             raise AudioError(f"{music}: features have {feats.n_frames} frames, expected {total}")
     beats, beat_source = _song_beats(feats, n, fps=acfg.fps, music=music)
-    return SongFeatures(music=music, i0=i0, n=n, starts=starts, total=total, feats=feats,
-                        beats=beats, beat_source=beat_source)
+    return SongFeatures(music=music, i0=i0, first=int(round(i0 / acfg.hop_length)), n=n, starts=starts,
+                        total=total, feats=feats, beats=beats, beat_source=beat_source)
 
 
 def _song_beats(feats: Any, n: int, *, fps: int, music: Any) -> tuple[np.ndarray, str]:
@@ -598,8 +600,7 @@ def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion,
     """
     ccfg, dev = loaded.clip_config, loaded.device
     T, S = ccfg.clip_frames, ccfg.seed_frames
-    first = int(round(song.i0 / loaded.audio_config.hop_length))  # the excerpt's first song frame
-    noise = song_noise(seed, first=first, frames=song.total, dim=loaded.model.cfg.rps_noise_dim)
+    noise = song_noise(seed, first=song.first, frames=song.total, dim=loaded.model.cfg.rps_noise_dim)
     phase = seed_phase(seed, period=loaded.model.cfg.position_period)
     mfcc = torch.as_tensor(np.asarray(song.feats.mfcc, dtype=np.float32), device=dev)
     chroma = torch.as_tensor(np.asarray(song.feats.chroma, dtype=np.float32), device=dev)
@@ -624,7 +625,7 @@ def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion,
                     seed_beat_bones=torch.as_tensor(seed_beats, dtype=torch.float32, device=dev)[None],
                     ablation=loaded.ablation,
                     noise=torch.as_tensor(noise[a:a + T], dtype=torch.float32, device=dev)[None],
-                    frame_offset=torch.tensor([first + a + phase], device=dev))
+                    frame_offset=torch.tensor([song.first + a + phase], device=dev))
             bones[a + S:a + T] = blend_onto_seed(out[0].double().cpu().numpy()[S:], seed=seed_bones)
     return bones / np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-12)
 

@@ -58,8 +58,7 @@ def window_inputs(loaded, song, bones: np.ndarray, *, seed: int) -> list[dict[st
             "seed_beat_mask": torch.as_tensor(seed_mask)[None],
             "seed_bones": torch.as_tensor(bones[a:a + S], dtype=torch.float32)[None],
             "seed_beat_bones": torch.as_tensor(seed_beats, dtype=torch.float32)[None],
-            "frame_offset": torch.tensor([int(round(song.i0 / loaded.audio_config.hop_length)) + a
-                                          + seed_phase(seed, period=loaded.model.cfg.position_period)]),
+            "frame_offset": torch.tensor([song.first + a + seed_phase(seed, period=loaded.model.cfg.position_period)]),
         })
     return out
 
