@@ -34,7 +34,11 @@ CALL = """
 import sys, time, warnings
 import torch
 warnings.simplefilter("ignore")
-from danceanyway.pipeline import generate, load_model
+from danceanyway.pipeline import generate
+try:
+    from danceanyway.model_file import load_model
+except ImportError:  # a checkout from before the pipeline split
+    from danceanyway.pipeline import load_model
 loaded = load_model(None, device="cpu")
 generate(sys.argv[2], model=loaded, fps=30, seed=0)
 t = time.perf_counter()

@@ -10,8 +10,12 @@ __all__ = ["__version__", "generate", "Dance"]
 
 
 def __getattr__(name):  # lazy: keep `import danceanyway` light
-    if name in ("generate", "Dance"):
-        from . import pipeline
+    if name == "generate":
+        from .pipeline import generate
 
-        return getattr(pipeline, name)
+        return generate
+    if name == "Dance":
+        from .dance import Dance
+
+        return Dance
     raise AttributeError(f"module 'danceanyway' has no attribute {name!r}")

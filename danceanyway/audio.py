@@ -37,6 +37,7 @@ __all__ = [
     "load_audio",
     "extract_features",
     "load_features",
+    "song_span",
     "clip_beats",
     "sample_at_frames",
     "grid_beats",
@@ -139,11 +140,6 @@ def load_audio(path: str | os.PathLike, *, sample_rate: int) -> np.ndarray:
         raise AudioError(f"load_audio: sample_rate must be a positive int, got {sample_rate!r}")
     sample_rate = int(sample_rate)
     path = Path(path)
-    if not path.exists():
-        raise AudioError(f"{path}: audio file not found")
-    if not path.is_file():
-        raise AudioError(f"{path}: not a file, expected an audio file")
-
     data, file_rate = _read_soundfile_or_ffmpeg(path, sample_rate=sample_rate)
     if data.shape[0] == 0:
         raise AudioError(f"{path}: audio file contains no samples")
@@ -194,6 +190,12 @@ def _read_soundfile_or_ffmpeg(path: Path, *, sample_rate: int) -> tuple[np.ndarr
             data, rate = sf.read(str(path), dtype="float32", always_2d=True)
         return data, int(rate)
     except (sf.SoundFileError, RuntimeError) as exc:
+        # The read is the check: a missing path or a folder is told apart only once it failed
+        # (the caller's door, e.g. `generate`, checked it already).
+        if not path.exists():
+            raise AudioError(f"{path}: audio file not found") from None
+        if not path.is_file():
+            raise AudioError(f"{path}: not a file, expected an audio file") from None
         # soundfile prefixes "Error opening '<path>': "; the path already leads our message.
         soundfile_reason = _one_line(str(exc)).split("': ", 1)[-1]
     data = _decode_with_ffmpeg(path, sample_rate=sample_rate, soundfile_reason=soundfile_reason)
@@ -379,16 +381,10 @@ def load_features(
     """
     sr = config.sample_rate
     y = load_audio(path, sample_rate=sr)
-    duration = y.shape[0] / sr
-    t0 = 0.0 if start is None else _seconds(start, name="start", path=path)
-    t1 = duration if end is None else _seconds(end, name="end", path=path)
-    if not (0.0 <= t0 < t1 <= duration + 0.5 / sr):
-        raise AudioError(
-            f"{path}: invalid span start={t0:g} s, end={t1:g} s; expected "
-            f"0 <= start < end <= duration ({duration:g} s)"
-        )
-    i0 = int(round(t0 * sr))
-    i1 = min(y.shape[0], int(round(t1 * sr)))
+    t0 = None if start is None else _seconds(start, name="start", path=path)
+    t1 = None if end is None else _seconds(end, name="end", path=path)
+    i0, i1 = song_span(y.shape[0], sr, start=t0, end=t1, path=path)
+    t0, t1 = (0.0 if t0 is None else t0), (y.shape[0] / sr if t1 is None else t1)
     segment = y[i0:i1]
     if segment.shape[0] < config.hop_length:
         raise AudioError(
@@ -396,6 +392,30 @@ def load_features(
             f"fewer than one hop ({config.hop_length} samples = {1 / config.fps:g} s)"
         )
     return extract_features(segment, config=config)
+
+
+def song_span(n_samples: int, sample_rate: int, *, start: float | None, end: float | None,
+              path: str | os.PathLike) -> tuple[int, int]:
+    """Samples ``[i0, i1)`` of the part ``[start, end)`` seconds of a song of ``n_samples``.
+
+    None is the song's start / end. ``end`` may pass the last sample by half a sample (a
+    duration printed and typed back); the one home of this rule, for :func:`load_features` and
+    :func:`danceanyway.generate` alike.
+
+    Raises
+    ------
+    AudioError
+        Naming the file, unless ``0 <= start < end <= duration``.
+    """
+    duration = n_samples / sample_rate
+    lo = 0.0 if start is None else float(start)
+    hi = duration if end is None else float(end)
+    if not (0.0 <= lo < hi <= duration + 0.5 / sample_rate):
+        raise AudioError(
+            f"{path}: start={lo:g} s, end={hi:g} s do not select a part of the song; "
+            f"expected 0 <= start < end <= {duration:.3f} s (the song's duration)"
+        )
+    return int(round(lo * sample_rate)), min(n_samples, int(round(hi * sample_rate)))
 
 
 def _seconds(value: Any, *, name: str, path: str | os.PathLike) -> float:

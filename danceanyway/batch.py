@@ -45,18 +45,6 @@ def output_paths(name: str, out_dir: Path, formats: Sequence[str]) -> list[Path]
     return [out_dir / f"{name}.{ext}" for ext in formats]
 
 
-def check_out_dir(out_dir: str | os.PathLike) -> Path:
-    """The output folder; ConfigError, before any work, if it or a folder above it is a file."""
-    out = Path(out_dir)
-    for folder in (out, *out.parents):
-        if folder.exists():
-            if not folder.is_dir():
-                what = "exists and is not a folder" if folder == out else f"{folder} is a file, not a folder"
-                raise ConfigError(f"-o {out}: {what}")
-            break
-    return out
-
-
 def run_batch(inputs: Sequence[str | os.PathLike], *, out_dir: Path, formats: Sequence[str],
               overwrite: bool, name_of: Callable[[Path], str], check: Callable[[Path], None],
               make: Callable[[Path], Any],

@@ -137,11 +137,9 @@ ABLATIONS: tuple[Ablation, ...] = (NO_ABLATION, NO_BPS, NO_RTC, FIXED_REF)
 # The three training stages, in order.
 STAGES: tuple[str, ...] = ("bps", "rps", "traj")
 # "dance": the paper's losses plus motion statistics (L_ms, weight 10) in BPS and RPS, which
-# keeps the generator off the mean pose (docs/design.md, "Why the paper's recipe ends at the
+# keeps the generator off the mean pose (docs/findings/paper-recipe-mean-pose.md, "Why the paper's recipe ends at the
 # mean pose"). "paper": exactly the paper's losses.
 RECIPES: tuple[str, ...] = ("dance", "paper")
-# Where the networks run: "auto" is CUDA when it is available.
-DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 
 
 @dataclass(frozen=True)
@@ -151,7 +149,7 @@ class ModelConfig(_Config):
     Transformer widths are the concatenated feature widths, so they must divide by the head
     counts: Θ_B 32 + 4 + 16 = 52 (4 heads), Θ_R 32 + 6 + 16 + ε 10 = 64 (8 heads),
     D_Z = 48 (Φ_Z and Φ_U, 3 heads), Θ_T / Φ_T on D_P = 16 (4 and 1 heads).
-    docs/design.md ("Sizes", "Models") gives the reason for each choice.
+    docs/design/models-losses.md ("Sizes", "Models") gives the reason for each choice.
     """
 
     # inputs (AudioConfig: 3 * n_mfcc and n_chroma) and the clip geometry the networks are built
@@ -200,11 +198,11 @@ class ModelConfig(_Config):
     dropout: float = 0.1
     # Standardise the MFCC and chroma inputs of BPS and RPS per channel with the training set's
     # mean and std (buffers in the model file). Not in the paper: its raw MFCCs (c0 about -200)
-    # drown the unit bone vectors, and the networks learn to ignore their seed (docs/design.md).
+    # drown the unit bone vectors, and the networks learn to ignore their seed (docs/findings/window-repetition.md).
     feature_norm: bool = False
     # RPS's frame encoding counts song frames modulo this period (0: the window's own frames
     # 0..T-1, the paper's). Not in the paper: with window-local positions RPS dances a template
-    # set by the frame's place in its window, the same in every window (docs/design.md).
+    # set by the frame's place in its window, the same in every window (docs/findings/window-repetition.md).
     position_period: int = 0
 
     def __post_init__(self) -> None:

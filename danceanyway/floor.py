@@ -5,7 +5,7 @@ numpy only; model-rate arrays. Shapes: n frames, 23 bones, 24 joints, y up, metr
 - :func:`feet_travel`: the pelvis' horizontal path from the stance foot. A dancer travels by
   pushing off a planted foot: while a foot is on the floor, the body moves by the opposite of
   that foot's motion relative to the pelvis. Measured on the real Dance-with-Melody test
-  dancers, this path travels at 0.94x their true pelvis speed (docs/design.md).
+  dancers, this path travels at 0.94x their true pelvis speed (docs/findings/travel.md).
 - :func:`stay_on_floor`: keeps any path on a round floor around its start, at its own speed.
 """
 
@@ -45,7 +45,7 @@ def dancer_path(bones: np.ndarray, root: np.ndarray, *, travel: str = "feet") ->
     ``travel="feet"`` replaces the horizontal part of ``root`` with :func:`feet_travel` of the
     (final, rigid) ``bones``, from the same first position; ``"predictor"`` keeps it. Heights are
     kept either way. Then :func:`stay_on_floor`. (``travel`` is checked where it enters,
-    ``pipeline.check_options``.)
+    ``inputs.check_options``.)
 
     ``bones`` [shape=(n, 23, 3)], ``root`` [shape=(n, 3)] -> [shape=(n, 3)].
     """

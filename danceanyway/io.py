@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import glob
+import hashlib
 import json
 import os
 import tempfile
@@ -50,6 +51,30 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool) -> Path:
     if path.exists() and not overwrite:
         raise OutputExistsError(f"{path}: already exists (pass --overwrite to replace it)")
     return path
+
+
+def check_out_folder(path: str | os.PathLike, *, flag: str | None = None) -> Path:
+    """``path`` as an output folder, checked before any work: :class:`OutputExistsError` if it,
+    or a folder above it, exists and is not a folder. ``flag`` (``"-o"``, ``"--out"``) leads the
+    message when the path came from the command line. The one home of this check."""
+    out = Path(path)
+    lead = f"{flag} {out}" if flag else str(out)
+    for folder in (out, *out.parents):
+        if folder.exists():
+            if not folder.is_dir():
+                what = "exists and is not a folder" if folder == out else f"{folder} is a file, not a folder"
+                raise OutputExistsError(f"{lead}: {what}")
+            break
+    return out
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """Hex SHA-256 of a file's bytes, read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 @contextlib.contextmanager

@@ -290,7 +290,8 @@ def _mean_step(x: torch.Tensor, mask: torch.Tensor | None, order: int) -> torch.
 def motion_statistics_loss(pred: torch.Tensor, target: torch.Tensor, *,
                            mask: torch.Tensor | None = None, orders: tuple[int, ...] = (1, 2)
                            ) -> torch.Tensor:
-    """L_ms: how fast each bone moves, not where it is (not in the paper; docs/design.md).
+    """L_ms: how fast each bone moves, not where it is (not in the paper; docs/design/training.md and
+    docs/findings/paper-recipe-mean-pose.md).
 
     For every clip and bone, the mean norm of the frame-to-frame change (speed) and of the
     second difference (acceleration) of ``pred`` must match ``target``'s (L1). Unlike L_pm it
@@ -326,7 +327,7 @@ def _masked_moments(x: torch.Tensor, mask: torch.Tensor | None) -> tuple[torch.T
 
 def knee_bend_loss(pred: torch.Tensor, target: torch.Tensor, *,
                    mask: torch.Tensor | None = None) -> torch.Tensor:
-    """L_bend: how much the knees bend, not when (not in the paper; docs/design.md).
+    """L_bend: how much the knees bend, not when (not in the paper; docs/findings/straight-legs.md).
 
     For every clip and leg, the mean and the standard deviation over time of the femur-shin
     angle of ``pred`` must match ``target``'s (L1, radians). A generator unsure of a step's
@@ -349,8 +350,8 @@ def knee_bend_loss(pred: torch.Tensor, target: torch.Tensor, *,
 def bps_loss(pred: torch.Tensor, target: torch.Tensor, *, mask: torch.Tensor | None = None,
              weights: LossWeights = LossWeights(), stats_mask: torch.Tensor | None = None
              ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """L_BPS = 5 L_pm (MSE) + 3e-3 L_lm over beat slots (+ w_ms L_ms on beat speed, + w_bend L_bend,
-    when their weights are set).
+    """L_BPS = 5 L_pm (MSE) + 3e-3 L_lm over beat slots (+ w_ms L_ms on beat speed when ``weights.ms``;
+    L_bend is RPS's only: docs/findings/straight-legs.md).
 
     Parameters
     ----------
@@ -375,10 +376,6 @@ def bps_loss(pred: torch.Tensor, target: torch.Tensor, *, mask: torch.Tensor | N
                                     orders=(1,))
         total = total + weights.ms * ms
         parts["ms"] = ms.detach()
-    if weights.bend > 0:
-        bend = knee_bend_loss(pred, target, mask=mask)
-        total = total + weights.bend * bend
-        parts["bend"] = bend.detach()
     return total, parts
 
 

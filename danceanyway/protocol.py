@@ -41,14 +41,15 @@ from .checkpoint import load_checkpoint
 from .data import SPLITS, AistDataset, parse_sequence_name
 from .data.dwm import DwmDataset
 from .errors import CheckpointError, ConfigError, DatasetError, MotionFormatError, OutputExistsError
-from .io import atomic_write_text, check_writable, read_json
+from .io import atomic_write_text, check_out_folder, check_writable, read_json
 from .metrics import (
     PROTOCOL_FPS, BeatCache, MotionScores, aggregate_scores, markdown_table, motion_scores,
     plot_beat_alignment,
 )
 from .metrics.evaluate import GT_KEYS, PRED_KEYS, clean
 from .motion.formats.npz import read_npz
-from .pipeline import generate, load_model
+from .model_file import load_model
+from .pipeline import dance_song, first_seed
 from .skeleton import bones_to_joints
 
 DEFAULT_SPLITS: tuple[str, ...] = ("test", "val")
@@ -167,8 +168,7 @@ def _check_inputs(*, aist_dir: Any, music_dir: Any, dwm_dir: Any, checkpoint: An
     if not splits:
         raise ConfigError("splits: expected at least one split name")
     out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise OutputExistsError(f"{out_dir}: exists and is not a folder (--out expects a report folder)")
+    check_out_folder(out_dir, flag="--out")
     check_writable(out_dir / REPORT_JSON, overwrite=overwrite)
     if dwm_dir is not None:
         return DwmDataset(dwm_dir), splits
@@ -197,8 +197,9 @@ def _generate_one(*, dataset: Any, seq: str, loaded: Any, seconds: float, seed: 
     end = start + float(seconds) if _song_seconds(music) > start + seconds else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # beatless-audio fallback is in the metadata
-        dance = generate(music, model=loaded, seed_motion=dataset.seed_source(seq),
-                         start=start or None, end=end, fps=PROTOCOL_FPS, seed=seed)
+        seed_src = first_seed(dataset.seed_source(seq), loaded, seed=seed)
+        dance = dance_song(music, loaded, seed_src, start=start or None, end=end, fps=PROTOCOL_FPS,
+                           seed=seed, travel="feet")
     dance.metadata["evaluate"] = tag
     dance.save(path, overwrite=True)
     return np.asarray(dance.joints, dtype=np.float64)

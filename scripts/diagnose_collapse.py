@@ -29,7 +29,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from danceanyway.data import ClipDataset  # noqa: E402
-from danceanyway.pipeline import load_model  # noqa: E402
+from danceanyway.model_file import load_model  # noqa: E402
 from danceanyway.training.stages import gather_beats  # noqa: E402
 
 

@@ -30,8 +30,10 @@ from danceanyway.audio import clip_beats  # noqa: E402
 from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.metrics.choreography import pose_distance, random_pair_distance  # noqa: E402
 from danceanyway.models.model import beat_poses  # noqa: E402
-from danceanyway.pipeline import (StageClock, _first_seed, dance_windows, load_model, seed_phase,  # noqa: E402
-                                  song_features)
+from danceanyway.clock import StageClock  # noqa: E402
+from danceanyway.model_file import load_model  # noqa: E402
+from danceanyway.pipeline import dance_windows, first_seed, song_features  # noqa: E402
+from danceanyway.windows import seed_phase  # noqa: E402
 from danceanyway.skeleton import bones_to_joints  # noqa: E402
 
 
@@ -99,7 +101,7 @@ def main() -> int:
             warnings.simplefilter("ignore", UserWarning)
             song = song_features(dataset.music_path(seq), loaded, start=start, end=start + args.seconds,
                                  clock=StageClock())
-            seed_src = _first_seed(None, loaded, seed=k)
+            seed_src = first_seed(None, loaded, seed=k)
             bones = dance_windows(loaded, song, seed_src, seed=k, progress=False, clock=StageClock())
         dances.append(rel_joints(bones[:song.n]))
         ws = window_inputs(loaded, song, bones, seed=k)

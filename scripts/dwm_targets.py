@@ -76,7 +76,9 @@ def generate_rows(models: list[tuple[str, str]], dataset: DwmDataset, tests: lis
     (keyed by the model file's sha256, seconds and variant) so a rerun only scores again."""
     import torch
 
-    from danceanyway.pipeline import generate, load_model
+    from danceanyway.model_file import load_model
+
+    from danceanyway.pipeline import generate
 
     torch.set_num_threads(1)
     out: dict[str, dict[str, dict[str, np.ndarray]]] = {}
@@ -127,7 +129,8 @@ def long_song(dataset: DwmDataset, tests: list[str], cache: Path) -> Path:
 
 def long_roots(models: list[tuple[str, str]], song: Path, cache: Path) -> dict[str, np.ndarray]:
     """Each model's pelvis path (10 fps) over the long song, seed 0; kept in ``cache``."""
-    from danceanyway.pipeline import generate, load_model
+    from danceanyway.model_file import load_model
+    from danceanyway.pipeline import generate
 
     out = {}
     for name, path in models:

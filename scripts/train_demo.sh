@@ -6,7 +6,7 @@
 #   2. BPS, RPS and the trajectory predictor on that RPS, one stage after the other
 #   3. -> danceanyway/assets/demo.pt (refused if over 25 MB)
 #
-# The dance recipe (docs/design.md) standardises the audio inputs and gives RPS song positions
+# The dance recipe (docs/design/training.md) standardises the audio inputs and gives RPS song positions
 # (a random place per training clip), which is what stops every window from dancing the same
 # template. Epochs 10 / 4 / 4: BPS validation is best at epoch 2 (it over-fits 27 sequences
 # after that), RPS validation at epoch 4 of 8 measured; the trajectory predictor gives only the
@@ -36,7 +36,7 @@ BPS_EPOCHS=${BPS_EPOCHS:-10}
 RPS_EPOCHS=${RPS_EPOCHS:-4}
 TRAJ_EPOCHS=${TRAJ_EPOCHS:-4}
 # RPS (G and D) at lr 3e-4: the paper's 1e-4 is sized for 250 epochs, and after 8 it is still far
-# from the dancers' speed (docs/design.md). RECIPE=paper keeps the paper's 1e-4.
+# from the dancers' speed (docs/findings/paper-recipe-mean-pose.md). RECIPE=paper keeps the paper's 1e-4.
 if [ "$RECIPE" = "paper" ]; then RPS_LR=${RPS_LR:-1e-4}; else RPS_LR=${RPS_LR:-3e-4}; fi
 # The paper trains the trajectory predictor for 700 epochs at lr 1e-5; with a few epochs that lr
 # barely moves it, so the demo uses 3e-4 for this stage.

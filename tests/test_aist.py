@@ -3,30 +3,25 @@
 from __future__ import annotations
 
 import os
-import pickle
 
 import numpy as np
 import pytest
 
-from aist_fixtures import (
-    EXPECTED_FRAMES, IGNORED, MOTION_FRAMES, POSES_AS_24x3, SCALING, SPLITS, make_motion,
-    write_tiny_aist,
-)
 from danceanyway import skeleton as sk
 from danceanyway.data import AistDataset, downsample_motion, motion_to_bones, parse_sequence_name
 from danceanyway.errors import DatasetError
 from danceanyway.motion import read_motion
 
+from fixtures.aist import (
+    EXPECTED_FRAMES, IGNORED, MOTION_FRAMES, POSES_AS_24x3, SCALING, SPLITS, make_motion,
+    write_tiny_aist,
+)
+from fixtures.pickles import dump
+
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     return write_tiny_aist(tmp_path_factory.mktemp("tiny"))
-
-
-def dump(path, obj):
-    with open(path, "wb") as fh:
-        pickle.dump(obj, fh)
-    return path
 
 
 # --- names -----------------------------------------------------------------------------------

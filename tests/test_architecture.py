@@ -17,6 +17,8 @@ from danceanyway.motion import formats as formats_pkg
 from danceanyway.motion import read_motion, writable_formats, write_motion
 from danceanyway.motion.formats import registry
 
+from fixtures.pickles import RunsCode
+
 PACKAGE = Path(danceanyway.__file__).parent
 MAX_BODY_LINES = 60
 
@@ -55,18 +57,15 @@ def test_one_motion_type_and_one_pickle_reader():
 
 
 def test_every_format_module_registers_itself():
+    """Each module of motion/formats registers one format, named after the module: the registry is
+    the only list of formats."""
     modules = {p.stem for p in Path(formats_pkg.__file__).parent.glob("*.py") if p.stem != "__init__"}
-    assert {f.name for f in registry().values()} == modules == {"bvh", "dwm", "html", "mp4", "npz", "pkl"}
-
-
-class _Evil:
-    def __reduce__(self):
-        return (print, ("code ran",))
+    assert modules and {f.name for f in registry().values()} == modules
 
 
 def test_the_metrics_reader_refuses_code_in_pickles(tmp_path, capsys):
     path = tmp_path / "evil.pkl"
-    path.write_bytes(pickle.dumps({"pred_position": _Evil()}))
+    path.write_bytes(pickle.dumps({"pred_position": RunsCode(print, "code ran")}))
     with pytest.raises(danceanyway.errors.MotionFormatError, match="evil.pkl: .*refusing to load builtins.print"):
         read_motion(path, fps=60)
     assert "code ran" not in capsys.readouterr().out
@@ -106,3 +105,133 @@ def test_a_new_format_is_one_module(tmp_path, monkeypatch):
     finally:
         registry.cache_clear()
         sys.modules.pop("danceanyway.motion.formats.txtj", None)
+
+
+# ---------------------------------------------------------------------------------------------
+# The layers of docs/design.md, read from its table: the doc is the one list.
+
+DESIGN = Path(__file__).resolve().parents[1] / "docs" / "design.md"
+
+
+def _layer_table() -> list[tuple[str, list[str]]]:
+    """``[(layer, [module or folder/, ...]), ...]`` top first, from the Architecture table."""
+    import re
+
+    text = DESIGN.read_text(encoding="utf-8")
+    section = text[text.index("## Architecture: the layers"):]
+    layers = []
+    for line in section.splitlines()[1:]:
+        if line.startswith("## "):
+            break
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 3 or cells[0] in ("layer", "") or set(cells[0]) <= {"-"}:
+            continue
+        modules = re.sub(r"\([^)]*\)", "", cells[1])  # a folder's listed parts are the folder
+        layers.append((cells[0].strip("*"), re.findall(r"`([^`]+)`", modules)))
+    return layers
+
+
+def _layer_of(module: str, table: list[tuple[str, list[str]]]) -> int | None:
+    """Index of the layer holding ``module`` ("audio", "motion/core", "commands/generate")."""
+    for rank, (_, names) in enumerate(table):
+        for name in names:
+            if module == name or (name.endswith("/") and module.startswith(name)):
+                return rank
+    return None
+
+
+def _package_modules() -> dict[str, Path]:
+    out = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).with_suffix("").as_posix()
+        if rel in ("__init__", "__main__"):
+            continue  # the package's lazy front door and `python -m`, above every layer
+        out[rel.removesuffix("/__init__") + ("/" if rel.endswith("__init__") else "")] = path
+    return out
+
+
+def _imports(path: Path, module: str) -> set[str]:
+    """Package modules that ``path`` imports (relative or absolute, at any depth in the file)."""
+    package = module.rsplit("/", 1)[0].split("/") if "/" in module.rstrip("/") else []
+    if module.endswith("/"):
+        package = module.rstrip("/").split("/")
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - (node.level - 1)] if node.level > 1 else package
+                parts = base + (node.module.split(".") if node.module else [])
+            elif node.module and node.module.split(".")[0] == "danceanyway":
+                parts = node.module.split(".")[1:]
+            else:
+                continue
+            targets = ["/".join(parts + [a.name]) for a in node.names] + ["/".join(parts)]
+            found.update(t for t in targets if t)
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.split(".")[0] == "danceanyway":
+                    found.add("/".join(a.name.split(".")[1:]))
+    return found
+
+
+def _resolve(name: str, modules: dict[str, Path]) -> str | None:
+    """The module or package folder a dotted import names (``models/model`` or ``models/``)."""
+    if name in modules:
+        return name
+    if name + "/" in modules:
+        return name + "/"
+    return None
+
+
+def test_the_layer_table_places_every_module():
+    table = _layer_table()
+    names = [n for _, ns in table for n in ns]
+    assert "study/" in names and "checkpoint" in names
+    unplaced = [m for m in _package_modules() if _layer_of(m, table) is None]
+    assert unplaced == [], "add these modules to the layer table of docs/design.md"
+
+
+def test_no_import_goes_up_a_layer():
+    """Each layer imports only its own and the layers above it (docs/design.md's table)."""
+    table = _layer_table()
+    modules = _package_modules()
+    wrong = []
+    for module, path in modules.items():
+        rank = _layer_of(module, table)
+        for name in _imports(path, module):
+            target = _resolve(name, modules)
+            if target is None or rank is None:
+                continue
+            target_rank = _layer_of(target, table)
+            if target_rank is not None and target_rank > rank:
+                wrong.append(f"{module} ({table[rank][0]}) imports {target} ({table[target_rank][0]})")
+    assert wrong == []
+
+
+def test_models_raise_no_user_error_for_their_own_contracts():
+    """A tensor of the wrong shape inside the networks is a bug (ValueError, printed as an
+    internal error), not a user's error; only a model file's content is the user's
+    (CheckpointError)."""
+    family = {name for name, obj in vars(danceanyway.errors).items()
+              if isinstance(obj, type) and issubclass(obj, danceanyway.errors.DanceAnyWayError)}
+    raised = []
+    for path in sorted((PACKAGE / "models").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call) \
+                    and isinstance(node.exc.func, ast.Name) and node.exc.func.id in family:
+                raised.append((path.name, node.exc.func.id))
+    assert raised and {cls for _, cls in raised} == {"CheckpointError"}
+
+
+def test_one_home_for_each_check():
+    """The device rule, the output-folder check and the song span are each defined once."""
+    defined: dict[str, list[str]] = {}
+    for path, tree in _modules():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef):
+                defined.setdefault(node.name, []).append(str(path.relative_to(PACKAGE)))
+    assert defined["resolve_device"] == ["devices.py"]
+    assert defined["check_out_folder"] == ["io.py"]
+    assert defined["song_span"] == ["audio.py"]
+    source = "\n".join(p.read_text(encoding="utf-8") for p in PACKAGE.rglob("*.py"))
+    assert source.count('"exists and is not a folder"') == 1  # the message, not the docs

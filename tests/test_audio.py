@@ -11,7 +11,6 @@ import soundfile as sf
 
 from danceanyway.audio import (
     AudioFeatures,
-    _fit_frames,
     clip_beats,
     extract_features,
     grid_beats,
@@ -22,23 +21,12 @@ from danceanyway.audio import (
 from danceanyway.config import AudioConfig, ClipConfig
 from danceanyway.errors import AudioError
 
+from fixtures.audio import click_bursts
+
 CFG = AudioConfig()
 SR = CFG.sample_rate  # 15360
 HOP = CFG.hop_length  # 1536
 CLIP = ClipConfig()  # T = 70, T_S = 20, |B| = 20, |B_S| = 3
-
-
-def click_track(duration: float, *, sr: int = SR, bpm: float = 120.0, offset: float = 0.2) -> np.ndarray:
-    """Decaying 1 kHz bursts every 60 / bpm seconds from ``offset``."""
-    n = int(round(duration * sr))
-    y = np.zeros(n, dtype=np.float32)
-    t = np.arange(int(0.03 * sr)) / sr
-    burst = (np.sin(2 * np.pi * 1000 * t) * np.exp(-t / 0.005)).astype(np.float32)
-    for tc in np.arange(offset, duration, 60.0 / bpm):
-        i = int(round(tc * sr))
-        seg = burst[: max(0, min(burst.size, n - i))]
-        y[i : i + seg.size] += seg
-    return y
 
 
 def tone(duration: float, *, sr: int = SR, freq: float = 440.0, amp: float = 0.3) -> np.ndarray:
@@ -64,7 +52,7 @@ def ffmpeg_encode(src: Path, dst: Path, *args: str) -> Path:
 
 
 def test_click_track_at_120_bpm_has_a_beat_every_five_frames():
-    feats = extract_features(click_track(10.0), config=CFG)
+    feats = extract_features(click_bursts(10.0), config=CFG)
     beats = feats.beats
     assert beats.dtype == np.int64
     assert np.all(np.diff(beats) > 0)
@@ -90,7 +78,7 @@ def test_silence_gives_no_beats_and_finite_features(amplitude):
 
 @pytest.mark.parametrize("n", [HOP, HOP + 1, 2 * HOP - 1, 7 * HOP + 777])
 def test_every_feature_has_exactly_n_over_hop_frames(n):
-    y = click_track(n / SR + 1e-9)[:n]
+    y = click_bursts(n / SR + 1e-9)[:n]
     y = np.concatenate([y, np.zeros(n - y.size, np.float32)])
     feats = extract_features(y, config=CFG)
     T = n // HOP
@@ -143,11 +131,22 @@ def test_extract_features_rejects_bad_signals():
         extract_features(np.zeros(2 * HOP, np.complex64), config=CFG)
 
 
-def test_frame_count_mismatch_names_both_counts():
+def test_frame_count_mismatch_names_both_counts(monkeypatch):
+    """librosa's frame counts are fitted to n // hop: cropped, edge-padded, or refused when off by
+    more than a couple of frames (librosa's own functions are stood in for to make them so)."""
+    import librosa
+
+    def onsets(n):
+        return lambda **kw: np.arange(float(n))
+
+    silence = np.zeros(12 * HOP, np.float32)  # 12 frames; silence: the beat tracker never runs
+    monkeypatch.setattr(librosa.onset, "onset_strength", onsets(13))
+    np.testing.assert_array_equal(extract_features(silence, config=CFG).onset, np.arange(12))
+    monkeypatch.setattr(librosa.onset, "onset_strength", onsets(11))
+    np.testing.assert_array_equal(extract_features(silence, config=CFG).onset, [*range(11), 10])
+    monkeypatch.setattr(librosa.feature, "chroma_cens", lambda **kw: np.zeros((12, 9)))
     with pytest.raises(AudioError, match="chroma has 9 frames but the signal has 12 frames"):
-        _fit_frames(np.zeros((12, 9)), 12, name="chroma")
-    np.testing.assert_array_equal(_fit_frames(np.arange(5.0)[None], 4, name="x"), [[0, 1, 2, 3]])
-    np.testing.assert_array_equal(_fit_frames(np.arange(3.0)[None], 4, name="x"), [[0, 1, 2, 2]])
+        extract_features(silence, config=CFG)
     with pytest.raises(AudioError, match=r"AudioFeatures.onset has 3 frames, expected n_frames = 4"):
         AudioFeatures(mfcc=np.zeros((4, 60)), chroma=np.zeros((4, 12)), onset=np.zeros(3),
                       beats=np.zeros(0, np.int64), tempo=0.0, fps=10, n_frames=4)
@@ -168,8 +167,8 @@ def test_stereo_is_the_mean_of_its_channels(tmp_path):
 
 
 def test_any_sample_rate_gives_the_same_frames(tmp_path):
-    sf.write(tmp_path / "a44.wav", click_track(3.0, sr=44100), 44100, subtype="FLOAT")
-    sf.write(tmp_path / "a15.wav", click_track(3.0, sr=SR), SR, subtype="FLOAT")
+    sf.write(tmp_path / "a44.wav", click_bursts(3.0, sr=44100), 44100, subtype="FLOAT")
+    sf.write(tmp_path / "a15.wav", click_bursts(3.0, sr=SR), SR, subtype="FLOAT")
     f44 = load_features(tmp_path / "a44.wav", config=CFG)
     f15 = load_features(tmp_path / "a15.wav", config=CFG)
     assert f44.n_frames == f15.n_frames == 30
@@ -224,7 +223,7 @@ def test_load_audio_errors_name_the_file(tmp_path):
 
 
 def test_load_features_span_equals_features_of_the_cut(tmp_path):
-    y = click_track(4.0)
+    y = click_bursts(4.0)
     sf.write(tmp_path / "c.wav", y, SR, subtype="FLOAT")
     part = load_features(tmp_path / "c.wav", config=CFG, start=1.0, end=3.0)
     ref = extract_features(y[SR : 3 * SR], config=CFG)
@@ -236,10 +235,11 @@ def test_load_features_span_equals_features_of_the_cut(tmp_path):
 
 
 def test_load_features_errors(tmp_path):
-    sf.write(tmp_path / "c.wav", click_track(2.0), SR, subtype="FLOAT")
+    sf.write(tmp_path / "c.wav", click_bursts(2.0), SR, subtype="FLOAT")
     path = tmp_path / "c.wav"
     for start, end in [(-1.0, 1.0), (1.0, 1.0), (1.5, 0.5), (0.0, 2.5)]:
-        with pytest.raises(AudioError, match=r"c\.wav: invalid span .*expected 0 <= start < end <= duration \(2 s\)"):
+        with pytest.raises(AudioError, match=r"c\.wav: start=.* s, end=.* s do not select a part of the "
+                                             r"song; expected 0 <= start < end <= 2\.000 s"):
             load_features(path, config=CFG, start=start, end=end)
     with pytest.raises(AudioError, match=r"c\.wav: start must be a number of seconds, got '1'"):
         load_features(path, config=CFG, start="1")
@@ -340,3 +340,12 @@ def test_grid_beats_is_the_rounded_tempo_grid():
         grid_beats(10, fps=10, bpm=0)
     with pytest.raises(AudioError, match="fps must be a positive finite number, got inf"):
         grid_beats(10, fps=float("inf"))
+
+
+def test_song_span_allows_half_a_sample_past_the_end():
+    from danceanyway.audio import song_span
+
+    assert song_span(100, 10, start=None, end=None, path="s.wav") == (0, 100)
+    assert song_span(100, 10, start=2.0, end=10.04, path="s.wav") == (20, 100)
+    with pytest.raises(AudioError, match=r"s\.wav: start=0 s, end=10\.06 s do not select"):
+        song_span(100, 10, start=0.0, end=10.06, path="s.wav")

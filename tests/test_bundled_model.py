@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from danceanyway.checkpoint import load_checkpoint
-from danceanyway.pipeline import BUNDLED_CHECKPOINT, BUNDLED_SONG, generate
+from danceanyway.model_file import BUNDLED_CHECKPOINT, BUNDLED_SONG
+from danceanyway.pipeline import generate
 
 MAX_BYTES = 25 * 1024 * 1024
 
@@ -23,7 +24,7 @@ def test_bundled_model_is_a_complete_paper_preset_model_file():
     from danceanyway.config import ModelConfig
     from danceanyway.training import TrainConfig
 
-    # The paper's sizes, with the two input settings the dance recipe adds (docs/design.md).
+    # The paper's sizes, with the two input settings the dance recipe adds (docs/design/training.md).
     assert ModelConfig.from_dict(payload["model_config"]) == \
         TrainConfig(recipe="dance").recipe_model_config(ModelConfig.preset("paper"))
     bank = payload["seed_bank"]

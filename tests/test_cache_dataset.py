@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import torch
 
-from aist_fixtures import EXPECTED_FRAMES, IGNORED, MUSIC_SECONDS, SPLITS, write_tiny_aist
 from danceanyway import audio
 from danceanyway import skeleton as sk
 from danceanyway.cli import main
@@ -20,6 +19,8 @@ from danceanyway.data import (
 from danceanyway.motion import read_motion
 from danceanyway.data import cache as cache_mod
 from danceanyway.errors import DatasetError
+
+from fixtures.aist import EXPECTED_FRAMES, IGNORED, MUSIC_SECONDS, SPLITS, write_tiny_aist
 
 ALL = [s for split in ("train", "val", "test") for s in SPLITS[split]]
 
@@ -118,25 +119,24 @@ def test_interruption_leaves_no_partial_entry(tiny, tmp_path, monkeypatch):
     aist, music = tiny
     out = tmp_path / "c"
     calls = count_calls(monkeypatch)
-    real_write = cache_mod._write_entry
+    real_savez = np.savez
     writes = []
 
-    def interrupted(path, arrays):
+    def interrupted(fh, **arrays):  # np.savez into an entry's temporary file
         if writes:  # the second entry dies half-way through its temp file
-            with cache_mod.atomic_path(path) as tmp:
-                tmp.write_bytes(b"PK\x03\x04 half an npz")
-                raise KeyboardInterrupt
-        writes.append(path.name)
-        real_write(path, arrays)
+            fh.write(b"PK\x03\x04 half an npz")
+            raise KeyboardInterrupt
+        writes.append(fh.name)
+        real_savez(fh, **arrays)
 
-    monkeypatch.setattr(cache_mod, "_write_entry", interrupted)
+    monkeypatch.setattr(np, "savez", interrupted)
     with pytest.raises(KeyboardInterrupt):
         prepare_cache(aist, music, out, progress=False)
     assert sorted(p.name for p in (out / "seqs").iterdir()) == [f"{ALL[0]}.npz"]
     assert not (out / "index.json").exists()
     assert hidden_files(out) == []
 
-    monkeypatch.setattr(cache_mod, "_write_entry", real_write)
+    monkeypatch.setattr(np, "savez", real_savez)
     calls.clear()
     report = prepare_cache(aist, music, out, progress=False)
     assert report.skipped == [ALL[0]] and report.written == ALL[1:]

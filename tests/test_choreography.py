@@ -114,7 +114,7 @@ def test_feet_travel_smoothing_removes_jitter_and_keeps_the_walk():
 
 
 def test_song_noise_is_set_by_the_song_time_not_the_window():
-    from danceanyway.pipeline import song_noise
+    from danceanyway.windows import song_noise
 
     whole = song_noise(3, first=0, frames=300, dim=10)
     assert whole.shape == (300, 10) and whole.dtype == np.float32
@@ -125,7 +125,7 @@ def test_song_noise_is_set_by_the_song_time_not_the_window():
 
 
 def test_seed_phase_picks_a_place_on_the_song_position_clock():
-    from danceanyway.pipeline import seed_phase
+    from danceanyway.windows import seed_phase
 
     assert seed_phase(7, period=0) == 0  # a model with window positions: no clock
     phases = [seed_phase(s, period=3000) for s in range(50)]

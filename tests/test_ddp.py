@@ -11,7 +11,8 @@ import torch
 
 from danceanyway.training.distributed import RANK_SHA_ENV, weights_sha
 
-from _training_fixtures import cli_env, tiny_cache
+from fixtures.cli import cli_env
+from fixtures.training import tiny_cache
 
 
 @pytest.fixture(scope="session")

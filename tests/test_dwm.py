@@ -5,19 +5,14 @@ from __future__ import annotations
 import json
 import math
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from _training_fixtures import cli_env
-from dwm_fixtures import START, joints_to_markers, write_dataset, write_sequence
-
-
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "danceanyway", *args], env=cli_env(),
-                          capture_output=True, text=True, timeout=300)
+from fixtures.aist import SPLITS, write_tiny_aist
+from fixtures.cli import run_cli
+from fixtures.dwm import START, joints_to_markers, procedural_joints, write_dataset
+from fixtures.models import make_model_file
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +24,6 @@ def dataset(tmp_path_factory):
 def test_markers_map_back_to_the_smpl_joints():
     from danceanyway.motion.formats.dwm import markers_to_joints
     from danceanyway.skeleton import JOINT_INDEX
-    from dwm_fixtures import procedural_joints
 
     joints, _ = procedural_joints(seconds=4, seed=1)
     rebuilt = markers_to_joints(joints_to_markers(joints))
@@ -199,8 +193,6 @@ def test_a_bad_sequence_gets_one_line_and_no_cache(dataset, tmp_path, fault):
 
 
 def test_evaluate_dwm_runs_the_protocol_on_the_test_split(dataset, tmp_path):
-    from test_evaluate import make_model_file
-
     root, _ = dataset
     model = make_model_file(tmp_path / "tiny.pt")
     out = tmp_path / "report"
@@ -216,7 +208,6 @@ def test_evaluate_dwm_runs_the_protocol_on_the_test_split(dataset, tmp_path):
 
 
 def test_prepare_takes_aist_and_dwm_into_one_cache(dataset, tmp_path):
-    from aist_fixtures import SPLITS, write_tiny_aist
     from danceanyway.data import read_cache_index
     from danceanyway.data.dwm import DwmDataset
 

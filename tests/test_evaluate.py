@@ -1,4 +1,7 @@
-"""`danceanyway evaluate`: the Table-1 protocol end to end, and its building blocks.
+"""`danceanyway evaluate`: the Table-1 protocol end to end, and the scores it is built from.
+
+The protocol's own helpers (splits, per-sequence seeds, the reference set, report.json) are
+tested in test_protocol.py.
 
 The end-to-end test runs the real command on the procedural dataset with a random-initialised
 tiny model: what is tested is the protocol (what is generated, what is scored against what,
@@ -15,67 +18,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from danceanyway.errors import CheckpointError, ConfigError, DatasetError, OutputExistsError
+from danceanyway.errors import CheckpointError, DatasetError, OutputExistsError
 from danceanyway.metrics.evaluate import COLUMNS, MotionScores, aggregate_scores, markdown_table, motion_scores
-from danceanyway.protocol import parse_splits, read_report, reference_sequences, sequence_seed
-from danceanyway.skeleton import PARENTS, REST_OFFSETS
+from danceanyway.protocol import sequence_seed
+
+from fixtures.aist import fake_aist
+from fixtures.models import make_model_file
+from fixtures.motion import STANDING, random_walk, rest_pose
 
 SECONDS = 4.0  # generated per song in the end-to-end test (the songs last 10 s)
 
 
 # --------------------------------------------------------------------------------------------
 # Helpers
-
-
-def rest_pose() -> np.ndarray:
-    joints = np.zeros((24, 3))
-    for j in range(1, 24):
-        joints[j] = joints[PARENTS[j]] + REST_OFFSETS[j]
-    return joints + np.array([0.0, 0.95, 0.0])
-
-
-def random_walk(n: int, *, seed: int, step: float = 0.01) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return rest_pose()[None] + np.cumsum(rng.normal(0.0, step, size=(n, 24, 3)), axis=0)
-
-
-def make_model_file(path: Path) -> Path:
-    """A tiny random-initialised model file with a seed bank of idle poses."""
-    import torch
-
-    from danceanyway.checkpoint import save_checkpoint
-    from danceanyway.config import AudioConfig, ClipConfig, ModelConfig
-    from danceanyway.models import DanceAnyWayModel
-    from danceanyway.seeds import idle_seed
-
-    torch.manual_seed(0)
-    payload = dict(DanceAnyWayModel(ModelConfig.preset("tiny")).model_payload())
-    clip = ClipConfig()
-    base = idle_seed(seed_frames=clip.seed_frames)
-    payload.update(
-        kind="model", audio_config=AudioConfig().to_dict(), clip_config=clip.to_dict(),
-        stages=["bps", "rps", "traj"], ablation="none",
-        seed_bank={"bones": torch.tensor(base.bones[None], dtype=torch.float32),
-                   "root": torch.tensor(base.root[None], dtype=torch.float32)},
-    )
-    return save_checkpoint(path, payload)
-
-
-def fake_aist(root: Path, *, names: dict[str, list[str]], ignore: list[str] = (),
-              extra: list[str] = ()) -> Path:
-    """An AIST++-shaped folder whose motion files are empty (enough for name-level logic)."""
-    (root / "motions").mkdir(parents=True)
-    (root / "splits").mkdir()
-    (root / "music").mkdir()
-    for split in ("train", "val", "test"):
-        members = names.get(split, [])
-        (root / "splits" / f"crossmodal_{split}.txt").write_text("".join(f"{m}\n" for m in members))
-        for m in members:
-            (root / "motions" / f"{m}.pkl").write_bytes(b"")
-    for m in extra:
-        (root / "motions" / f"{m}.pkl").write_bytes(b"")
-    (root / "ignore_list.txt").write_text("".join(f"{m} \n" for m in ignore))  # trailing space, as AIST++
-    return root
 
 
 def cli(*argv: str) -> int:
@@ -85,44 +40,11 @@ def cli(*argv: str) -> int:
 
 
 # --------------------------------------------------------------------------------------------
-# Building blocks
-
-
-def test_parse_splits():
-    assert parse_splits("test+val") == ("test", "val")
-    assert parse_splits("val") == ("val",)
-    assert parse_splits(" test + test+train") == ("test", "train")
-    with pytest.raises(ConfigError, match="unknown split 'dev'"):
-        parse_splits("test+dev")
-    with pytest.raises(ConfigError, match="joined by '\\+'"):
-        parse_splits("test++val")
-
-
-def test_sequence_seed_is_a_function_of_seed_and_name():
-    a = sequence_seed(0, "gBR_sBM_cAll_d04_mBR0_ch01")
-    assert a == sequence_seed(0, "gBR_sBM_cAll_d04_mBR0_ch01")
-    assert a != sequence_seed(1, "gBR_sBM_cAll_d04_mBR0_ch01")
-    assert a != sequence_seed(0, "gBR_sBM_cAll_d04_mBR0_ch02")
-    assert 0 <= a < 2**60
-
-
-def test_reference_set_is_every_motion_minus_the_ignore_list(tmp_path):
-    from danceanyway.data import AistDataset
-
-    names = {"train": ["gBR_sBM_cAll_d04_mBR0_ch01", "gPO_sBM_cAll_d10_mPO1_ch02"],
-             "val": ["gHO_sFM_cAll_d20_mHO5_ch13"], "test": ["gJB_sBM_cAll_d07_mJB5_ch03"]}
-    root = fake_aist(tmp_path / "aist", names=names, ignore=["gPO_sBM_cAll_d10_mPO1_ch02"],
-                     extra=["gKR_sBM_cAll_d28_mKR2_ch04"])  # in no split, like 388 AIST++ motions
-    ref = reference_sequences(AistDataset(root, root / "music"))
-    assert ref == sorted(["gBR_sBM_cAll_d04_mBR0_ch01", "gHO_sFM_cAll_d20_mHO5_ch13",
-                          "gJB_sBM_cAll_d07_mJB5_ch03", "gKR_sBM_cAll_d28_mKR2_ch04"])
-    (root / "motions" / "notes.pkl").write_bytes(b"")
-    with pytest.raises(DatasetError, match="notes.pkl: not an AIST\\+\\+ motion name"):
-        reference_sequences(AistDataset(root, root / "music"))
+# Building blocks: the scores of metrics/evaluate.py
 
 
 def test_motion_scores_of_a_still_body_are_zero():
-    joints = np.repeat(rest_pose()[None], 30, axis=0)
+    joints = np.repeat((rest_pose() + STANDING)[None], 30, axis=0)
     s = motion_scores("still", joints, music_beats=np.array([5, 15]), max_seconds=None)
     # no motion, no kinetic energy (the expenditure channels carry the reference's quirk)
     np.testing.assert_allclose(s.kinetic.reshape(24, 3)[:, :2], 0.0, atol=1e-12)
@@ -165,17 +87,6 @@ def test_markdown_table_layout():
     assert len(markdown_table([("a", pred), ("b", pred)]).splitlines()) == 4  # no GT row
     huge = markdown_table([("m", {**pred, "fid_g": 2.6916e17})]).splitlines()[2]
     assert huge.startswith("| m | 17.98 | 2.69e+17 |")
-
-
-def test_read_report_errors(tmp_path):
-    with pytest.raises(DatasetError, match="report not found"):
-        read_report(tmp_path)
-    (tmp_path / "report.json").write_text("{not json")
-    with pytest.raises(DatasetError, match="not a readable report.json"):
-        read_report(tmp_path)
-    (tmp_path / "report.json").write_text('{"pred": {}}')
-    with pytest.raises(DatasetError, match="keys pred, gt and protocol"):
-        read_report(tmp_path / "report.json")
 
 
 # --------------------------------------------------------------------------------------------
@@ -236,7 +147,7 @@ def test_end_to_end_report(run_report):
     assert proto["split"] == "test+val" and proto["n_sequences"] == len(split_seqs)
     assert proto["n_reference"] == len(data.sequences) - len(data.ignore)
     assert proto["seconds"] == SECONDS and proto["fps"] == 60 and proto["seed_seconds"] == 2.0
-    from danceanyway.pipeline import file_sha256
+    from danceanyway.io import file_sha256
 
     assert proto["checkpoint_sha256"] == file_sha256(run_report["model"])
     assert proto["figure_sequence"] == data.splits["test"][0]

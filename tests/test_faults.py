@@ -25,15 +25,15 @@ import pytest
 import torch
 
 from danceanyway.cli import main
-from dwm_fixtures import write_dataset
-from test_pipeline import click_track, make_model_file
 
-REPO = Path(__file__).resolve().parents[1]
+from fixtures.audio import click_track
+from fixtures.cli import REPO
+from fixtures.dwm import write_dataset
+from fixtures.models import make_model_file
+from fixtures.pickles import RunsCode
+from fixtures.training import tiny_cache
 
-
-class _Evil:
-    def __reduce__(self):
-        return (os.system, ("echo pwned > /dev/null",))
+EVIL = RunsCode(os.system, "echo pwned > /dev/null")  # unpickled, it would run a shell command
 
 
 def _one_line(capsys, argv: list) -> tuple[int, list[str]]:
@@ -80,7 +80,7 @@ def corpus(tmp_path_factory):
     _model_variant(model, root / "version.pt", lambda p: p.update(format_version="1"))
     _model_variant(model, root / "partial.pt", lambda p: p.update(stages=["bps"]))
     _model_variant(model, root / "train.pt", lambda p: p.update(kind="train"))
-    (root / "evil.pt").write_bytes(pickle.dumps({"format": "danceanyway", "x": _Evil()}))
+    (root / "evil.pt").write_bytes(pickle.dumps({"format": "danceanyway", "x": EVIL}))
     # seed motions
     joints = np.zeros((30, 24, 3), np.float32)
     meta = {"fps": 30, "model_fps": "ten", "duration": 1, "checkpoint_sha256": None, "seed": 0,
@@ -90,7 +90,7 @@ def corpus(tmp_path_factory):
     bones = np.full((10, 23, 3), np.nan, np.float32)
     np.savez(root / "seed_nan.npz", joints=joints, bones=bones, root=np.zeros((10, 3), np.float32),
              beat_times=np.zeros(0), metadata=np.array(json.dumps({**meta, "model_fps": 10})))
-    (root / "seed_evil.pkl").write_bytes(pickle.dumps({"smpl_poses": _Evil()}))
+    (root / "seed_evil.pkl").write_bytes(pickle.dumps({"smpl_poses": EVIL}))
     (root / "seed.bvh").write_text("HIERARCHY\nROOT hips\n{")
     (root / "seed.txt").write_text("hello")
     # metric folders
@@ -100,7 +100,7 @@ def corpus(tmp_path_factory):
     for i in range(3):
         np.savez(gt / f"m{i}.npz", joints=rng.normal(size=(40, 24, 3)) * 0.1, fps=np.array(60.0))
     for name, payload in (("strings", {"pred_position": np.array([["a"] * 72] * 5)}),
-                          ("evil", {"pred_position": _Evil()})):
+                          ("evil", {"pred_position": EVIL})):
         folder = root / f"pred_{name}"
         folder.mkdir()
         np.savez(folder / "ok.npz", joints=rng.normal(size=(40, 24, 3)) * 0.1, fps=np.array(60.0))
@@ -197,7 +197,6 @@ _DRIVER = textwrap.dedent('''
         return wrapped
 
     from danceanyway import pipeline
-    from danceanyway.export import video
     from danceanyway.models import DanceAnyWayModel
     from danceanyway.motion.formats import registry
     from danceanyway.training import loop, stages
@@ -208,8 +207,9 @@ _DRIVER = textwrap.dedent('''
     elif phase.startswith("writer-"):
         fmt = registry()[phase[7:]]
         registry()[fmt.name] = dataclasses.replace(fmt, write=after(fmt.write))
-    elif phase == "mp4-frames":
-        video._StickFigure.frame = after(video._StickFigure.frame, count=3)
+    elif phase == "mp4-frames":  # the video's third frame (its only matplotlib drawing)
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        FigureCanvasAgg.draw = after(FigureCanvasAgg.draw, count=3)
     elif phase == "train-step":
         stages.BPSTrainer.train_step = after(stages.BPSTrainer.train_step, count=2)
     elif phase == "train-validate":
@@ -256,8 +256,6 @@ def test_a_signal_in_generate_stops_cleanly(corpus, tmp_path, phase, signame, co
 
 @pytest.fixture(scope="module")
 def tiny_train_cache(tmp_path_factory):
-    from _training_fixtures import tiny_cache
-
     return tiny_cache(tmp_path_factory)
 
 
@@ -360,27 +358,6 @@ def test_stale_temp_files_of_a_killed_run_are_removed_by_the_next(corpus, tmp_pa
     assert main(["generate", str(corpus["song"]), "--checkpoint", str(corpus["model"]), "-o", str(out),
                  "--format", "npz", "--quiet"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["song.npz"]
-
-
-def test_a_live_writers_temp_file_is_kept(tmp_path):
-    from danceanyway.io import atomic_path, remove_stale_temps
-
-    with atomic_path(tmp_path / "x.npz") as tmp:
-        tmp.write_bytes(b"being written")
-        assert remove_stale_temps(tmp_path) == [] and tmp.exists()
-    assert (tmp_path / "x.npz").read_bytes() == b"being written"
-
-
-def test_a_file_that_appears_while_writing_is_not_replaced(tmp_path):
-    from danceanyway.errors import OutputExistsError
-    from danceanyway.io import atomic_path
-
-    target = tmp_path / "x.txt"
-    with pytest.raises(OutputExistsError, match="x.txt: already exists"):
-        with atomic_path(target, overwrite=False) as tmp:
-            tmp.write_text("ours")
-            target.write_text("theirs")  # another process wins the race
-    assert target.read_text() == "theirs" and sorted(p.name for p in tmp_path.iterdir()) == ["x.txt"]
 
 
 def test_metrics_counts_each_dance_once(tmp_path, capsys):

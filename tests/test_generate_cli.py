@@ -8,17 +8,15 @@ import numpy as np
 import pytest
 
 from danceanyway.cli import main
-from test_pipeline import click_track, make_model_file
+
+from fixtures.audio import click_track
 
 
 @pytest.fixture(scope="module")
-def env(tmp_path_factory):
+def env(tmp_path_factory, tiny_model):
     root = tmp_path_factory.mktemp("cli")
-    return {
-        "model": make_model_file(root / "tiny.pt"),
-        "a": click_track(root / "a.wav", seconds=2.5),
-        "b": click_track(root / "b.wav", seconds=3.0, bpm=100),
-    }
+    songs = {"a": {"seconds": 2.5}, "b": {"seconds": 3.0, "bpm": 100}}
+    return {"model": tiny_model, **{k: click_track(root / f"{k}.wav", **kw) for k, kw in songs.items()}}
 
 
 def run_cli(capsys, *argv) -> tuple[int, str, str]:
@@ -126,9 +124,9 @@ def test_a_failing_format_leaves_no_output_for_that_song(env, tmp_path, capsys, 
 
 
 def test_demo_reports_missing_assets(tmp_path, capsys, monkeypatch):
-    from danceanyway import pipeline
+    from danceanyway import model_file
 
-    monkeypatch.setattr(pipeline, "BUNDLED_CHECKPOINT", tmp_path / "demo.pt")
+    monkeypatch.setattr(model_file, "BUNDLED_CHECKPOINT", tmp_path / "demo.pt")
     rc, _, err = run_cli(capsys, "demo", "-o", tmp_path)
     assert rc == 1 and error_lines(err) == [
         f"danceanyway demo: error: {tmp_path / 'demo.pt'}: the bundled model is missing from this "
@@ -137,10 +135,10 @@ def test_demo_reports_missing_assets(tmp_path, capsys, monkeypatch):
 
 
 def test_demo_dances_to_the_bundled_song(env, tmp_path, capsys, monkeypatch):
-    from danceanyway import pipeline
+    from danceanyway import model_file
 
-    monkeypatch.setattr(pipeline, "BUNDLED_CHECKPOINT", env["model"])
-    monkeypatch.setattr(pipeline, "BUNDLED_SONG", env["b"])
+    monkeypatch.setattr(model_file, "BUNDLED_CHECKPOINT", env["model"])
+    monkeypatch.setattr(model_file, "BUNDLED_SONG", env["b"])
     rc, stdout, err = run_cli(capsys, "demo", "-o", tmp_path, "--format", "npz")
     assert rc == 0, err
     assert (tmp_path / "b.npz").is_file() and "b.npz" in stdout
@@ -153,3 +151,62 @@ def test_generate_mp4(env, tmp_path, capsys):
     assert rc == 0, err
     video = tmp_path / "a.mp4"
     assert video.is_file() and video.stat().st_size > 1000
+
+
+def _counting(monkeypatch, module, name: str, calls: dict[str, int]) -> None:
+    """Count the calls of ``module.name`` in ``calls[name]`` (the real function still runs)."""
+    real = getattr(module, name)
+
+    def counted(*args, **kwargs):
+        calls[name] = calls.get(name, 0) + 1
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, counted)
+
+
+def test_many_songs_are_checked_once_each_and_the_options_once(env, tmp_path, capsys, monkeypatch):
+    """The walk of docs/design/pipeline.md: each input is checked where it enters, once."""
+    from danceanyway import inputs, model_file, pipeline, seeds
+
+    calls: dict[str, int] = {}
+    _counting(monkeypatch, inputs, "check_options", calls)
+    _counting(monkeypatch, inputs, "resolve_device", calls)
+    _counting(monkeypatch, model_file, "resolve_device", calls)
+    _counting(monkeypatch, pipeline, "load_seed", calls)
+    _counting(monkeypatch, pipeline, "check_inputs", calls)
+    rc, _, err = run_cli(capsys, "generate", env["a"], env["b"], "-o", tmp_path, "--checkpoint",
+                         env["model"], "--format", "npz", "--quiet", "--device", "cpu")
+    assert rc == 0, err
+    assert calls == {"check_options": 1, "resolve_device": 1, "load_seed": 1}
+
+
+def test_the_library_door_checks_once(env, capsys, monkeypatch):
+    from danceanyway import inputs, model_file
+    from danceanyway.pipeline import generate
+
+    calls: dict[str, int] = {}
+    _counting(monkeypatch, inputs, "check_options", calls)
+    _counting(monkeypatch, inputs, "resolve_device", calls)
+    _counting(monkeypatch, model_file, "resolve_device", calls)
+    generate(env["a"], checkpoint=env["model"], device="cpu")
+    assert calls == {"check_options": 1, "resolve_device": 1}
+
+
+def test_device_accepts_cuda_n(env, tmp_path, capsys):
+    """`--device cuda:1` passes the CLI (the library's rule, devices.resolve_device), and is
+    refused, in one line, only where that GPU is absent."""
+    import torch
+
+    rc, _, err = run_cli(capsys, "generate", env["a"], "-o", tmp_path, "--checkpoint", env["model"],
+                         "--format", "npz", "--quiet", "--device", "cuda:1")
+    if torch.cuda.device_count() >= 2:
+        assert rc == 0, err
+    else:
+        assert rc == 1 and "invalid choice" not in err
+        assert error_lines(err) == ["danceanyway generate: error: device='cuda:1': " + (
+            "CUDA is not available on this machine (use cpu or auto)" if not torch.cuda.is_available()
+            else f"only {torch.cuda.device_count()} CUDA device(s) present")]
+        assert list(tmp_path.iterdir()) == []
+    rc, _, err = run_cli(capsys, "generate", env["a"], "-o", tmp_path, "--device", "tpu")
+    assert rc == 1 and error_lines(err) == [
+        "danceanyway generate: error: device='tpu': expected auto, cpu, cuda or cuda:N"]

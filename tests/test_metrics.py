@@ -30,29 +30,11 @@ from danceanyway.metrics import (
 from danceanyway.metrics.evaluate import list_motion_files, markdown_table
 from danceanyway.metrics.pfc import to_pfc_rate
 from danceanyway.skeleton import (
-    HIP_WIDTH, HUMERUS_LENGTH, JOINT_INDEX, PARENTS, REST_OFFSETS, SHOULDER_WIDTH, SMPL_J0,
+    HIP_WIDTH, HUMERUS_LENGTH, JOINT_INDEX, SHOULDER_WIDTH, SMPL_J0,
 )
 
-# ----------------------------------------------------------------------------- fixtures
-
-
-def rest_pose() -> np.ndarray:
-    """(24, 3) rest (T-pose) joints with the pelvis at the origin."""
-    joints = np.zeros((24, 3))
-    for j in range(1, 24):
-        joints[j] = joints[PARENTS[j]] + REST_OFFSETS[j]
-    return joints
-
-
-def random_walk(n: int, *, seed: int, step: float = 0.01) -> np.ndarray:
-    """(n, 24, 3) rest pose, lifted so the feet are near the floor, plus a random walk."""
-    rng = np.random.default_rng(seed)
-    base = rest_pose() + np.array([0.0, 0.95, 0.0])
-    return base[None] + np.cumsum(rng.normal(0.0, step, size=(n, 24, 3)), axis=0)
-
-
-def still(n: int = 20) -> np.ndarray:
-    return np.repeat((rest_pose() + np.array([0.3, 0.95, -0.2]))[None], n, axis=0)
+from fixtures.audio import noise_clicks
+from fixtures.motion import random_walk, rest_pose, still
 
 
 # ----------------------------------------------------------------------------- naive loops
@@ -376,22 +358,16 @@ def test_beat_input_errors():
 
 
 @pytest.fixture(scope="module")
-def click_track(tmp_path_factory):
-    """4 s of clicks at 120 BPM (every 0.5 s from 0.25 s), 22050 Hz."""
-    sr, seconds = 22050, 4.0
-    y = np.zeros(int(sr * seconds), dtype=np.float32)
-    noise = np.random.default_rng(0).uniform(-1, 1, 441).astype(np.float32) * np.exp(-np.arange(441) / 100)
-    clicks = np.arange(0.25, seconds, 0.5)
-    for c in clicks:
-        i = int(c * sr)
-        y[i:i + 441] += noise
+def click_song(tmp_path_factory):
+    """4 s of clicks at 120 BPM (every 0.5 s from 0.25 s), 22050 Hz; (path, click times)."""
+    y, clicks = noise_clicks(4.0, sr=22050)
     path = tmp_path_factory.mktemp("music") / "mBR0.wav"
-    sf.write(path, y, sr)
+    sf.write(path, y, 22050)
     return path, clicks
 
 
-def test_music_beats_from_click_track(click_track):
-    path, clicks = click_track
+def test_music_beats_from_click_track(click_song):
+    path, clicks = click_song
     beats = music_beats_from_audio(path, fps=60)
     assert beats.dtype == np.int64 and len(beats) >= 5
     np.testing.assert_array_equal(np.diff(beats), 30)  # 120 BPM = every 30 frames at 60 fps
@@ -508,8 +484,8 @@ def test_evaluate_folders_resamples_low_fps_predictions(tmp_path):
     assert np.isfinite(result["pred"]["fid_k"]) and result["pred"]["fid_k"] > 0
 
 
-def test_evaluate_folders_with_music(tmp_path, click_track):
-    music, _ = click_track
+def test_evaluate_folders_with_music(tmp_path, click_song):
+    music, _ = click_song
     beats = music_beats_from_audio(music)
     gt = tmp_path / "gt"
     gt.mkdir()

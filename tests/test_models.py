@@ -1,5 +1,6 @@
 """Networks at the tiny preset (one shape check at the paper's): shapes, masks, gradients,
-determinism, batched == per-sample, payload round trip, config and the summary command."""
+determinism, batched == per-sample, payload round trip and the summary command (ModelConfig
+itself: test_config.py)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import torch
 
 from danceanyway.checkpoint import load_checkpoint, save_checkpoint
 from danceanyway.config import ModelConfig
-from danceanyway.errors import AudioError, CheckpointError, ConfigError, MotionFormatError
+from danceanyway.errors import CheckpointError, ConfigError
 from danceanyway.models import (NETWORKS, DanceAnyWayModel, bone_adjacency, example_inputs, forward_flops,
                                 model_summary, part_adjacency, scatter_beat_poses, sinusoidal_encoding)
 from danceanyway.models.model import build_networks, network_call
@@ -61,42 +62,6 @@ def rps_call(net, x, noise=None, **over):
                 beat_frames=x["beat_frames"], beat_mask=x["beat_mask"], noise=noise)
     args.update(over)
     return net(**args)
-
-
-# ------------------------------------------------------------------------------- config
-
-
-def test_paper_preset_has_the_paper_sizes():
-    cfg = ModelConfig.preset("paper")
-    assert cfg == ModelConfig()
-    assert (cfg.d_mfcc, cfg.d_chroma_bps, cfg.d_chroma_rps, cfg.d_pose) == (32, 4, 6, 16)
-    assert (cfg.bps_heads, cfg.bps_blocks, cfg.rps_heads, cfg.rps_blocks) == (4, 6, 8, 6)
-    assert (cfg.z_heads, cfg.z_blocks, cfg.u_heads, cfg.u_blocks) == (3, 8, 3, 4)
-    assert (cfg.traj_enc_heads, cfg.traj_enc_blocks, cfg.traj_dec_heads, cfg.traj_dec_blocks) == (4, 6, 1, 8)
-    assert (cfg.bps_width, cfg.rps_width, cfg.d_z) == (52, 64, 48)
-    assert (cfg.mfcc_channels, cfg.chroma_channels, cfg.max_beats) == (60, 12, 20)
-
-
-def test_config_json_round_trip_and_rejections():
-    for name in ("paper", "tiny"):
-        cfg = ModelConfig.preset(name)
-        assert ModelConfig.from_json(cfg.to_json()) == cfg
-    with pytest.raises(ConfigError, match="unknown keys \\['width'\\]"):
-        ModelConfig.from_dict({**TINY.to_dict(), "width": 3})
-    with pytest.raises(ConfigError, match="bps_width = 52 is not divisible by bps_heads = 5"):
-        ModelConfig(bps_heads=5)
-    with pytest.raises(ConfigError, match="d_pose must be a positive int, got 0"):
-        ModelConfig(d_pose=0)
-    with pytest.raises(ConfigError, match="dropout must be in \\[0, 1\\), got 1.5"):
-        ModelConfig(dropout=1.5)
-    with pytest.raises(ConfigError, match="audio_kernel must be odd"):
-        ModelConfig(audio_kernel=4)
-    with pytest.raises(ConfigError, match="need clip_frames <= max_frames"):
-        ModelConfig(clip_frames=600)
-    with pytest.raises(ConfigError, match="seed_beats \\(20\\) must be < max_beats"):
-        ModelConfig(seed_beats=20)
-    with pytest.raises(ConfigError, match="unknown model preset 'huge'"):
-        ModelConfig.preset("huge")
 
 
 # ------------------------------------------------------------------------------- pieces
@@ -179,7 +144,7 @@ def test_longer_windows_up_to_max_frames(nets):
     bones, _ = rps_call(nets["rps"], x)
     assert bones.shape == (1, 150, 23, 3)
     too_long = example_inputs(TINY, batch=1, frames=TINY.max_frames + 1)
-    with pytest.raises(AudioError, match="513 frames; the model accepts 1..512"):
+    with pytest.raises(ValueError, match="513 frames; the model accepts 1..512"):
         rps_call(nets["rps"], too_long)
 
 
@@ -362,35 +327,37 @@ def test_summary_command_json(capsys):
 
 
 def test_input_errors_name_the_argument(nets, batch):
-    with pytest.raises(AudioError, match="mfcc: expected a \\(b, T, 60\\) tensor, got \\(3, 70, 20\\)"):
+    """Tensor contracts between the package's own modules: a broken one is a bug (ValueError,
+    the CLI's "internal error"), not a user's error (test_architecture.py checks every raise)."""
+    with pytest.raises(ValueError, match="mfcc: expected a \\(b, T, 60\\) tensor, got \\(3, 70, 20\\)"):
         bps_call(nets["bps"], batch, mfcc=batch["mfcc"][..., :20])
-    with pytest.raises(AudioError, match="chroma: expected shape \\(3, 70, 12\\)"):
+    with pytest.raises(ValueError, match="chroma: expected shape \\(3, 70, 12\\)"):
         bps_call(nets["bps"], batch, chroma=batch["chroma"][:, :10])
     frames = batch["beat_frames"].clone()
     frames[0, 4] = T
-    with pytest.raises(AudioError, match="valid beats must lie in \\[0, 70\\)"):
+    with pytest.raises(ValueError, match="valid beats must lie in \\[0, 70\\)"):
         bps_call(nets["bps"], batch, beat_frames=frames)
-    with pytest.raises(AudioError, match="beat_frames: expected a \\(3, B\\) integer tensor"):
+    with pytest.raises(ValueError, match="beat_frames: expected a \\(3, B\\) integer tensor"):
         bps_call(nets["bps"], batch, beat_frames=batch["beat_frames"].float())
-    with pytest.raises(AudioError, match="beat_mask: expected a \\(3, 20\\) bool tensor"):
+    with pytest.raises(ValueError, match="beat_mask: expected a \\(3, 20\\) bool tensor"):
         bps_call(nets["bps"], batch, beat_mask=batch["beat_mask"].int())
-    with pytest.raises(AudioError, match="seed_beat_mask: expected a \\(3, 20\\) bool tensor"):
+    with pytest.raises(ValueError, match="seed_beat_mask: expected a \\(3, 20\\) bool tensor"):
         bps_call(nets["bps"], batch, seed_beat_mask=batch["seed_beat_mask"][:, :3])
-    with pytest.raises(MotionFormatError, match="beat_bones: expected a \\(b, t, 23, 3\\) tensor"):
+    with pytest.raises(ValueError, match="beat_bones: expected a \\(b, t, 23, 3\\) tensor"):
         bps_call(nets["bps"], batch, beat_bones=batch["beat_bones"][..., :2])
-    with pytest.raises(MotionFormatError, match="beat_bones: 19 frames, expected 20"):
+    with pytest.raises(ValueError, match="beat_bones: 19 frames, expected 20"):
         bps_call(nets["bps"], batch, beat_bones=batch["beat_bones"][:, 1:])
-    with pytest.raises(MotionFormatError, match="seed_bones: 70 frames, expected 1..69"):
+    with pytest.raises(ValueError, match="seed_bones: 70 frames, expected 1..69"):
         rps_call(nets["rps"], batch, seed_bones=batch["bones"])
-    with pytest.raises(MotionFormatError, match="seed_bones: batch size 1, expected 3"):
+    with pytest.raises(ValueError, match="seed_bones: batch size 1, expected 3"):
         rps_call(nets["rps"], batch, seed_bones=batch["bones"][:1, :TS])
-    with pytest.raises(MotionFormatError, match="noise: expected shape \\(3, 70, 4\\)"):
+    with pytest.raises(ValueError, match="noise: expected shape \\(3, 70, 4\\)"):
         rps_call(nets["rps"], batch, noise=torch.zeros(3, 70, 5))
-    with pytest.raises(MotionFormatError, match="bones: expected a \\(b, t, 23, 3\\) tensor, got \\(3, 70, 69\\)"):
+    with pytest.raises(ValueError, match="bones: expected a \\(b, t, 23, 3\\) tensor, got \\(3, 70, 69\\)"):
         nets["disc"](batch["bones"].flatten(2))
-    with pytest.raises(MotionFormatError, match="root: expected shape \\(3, 70, 3\\)"):
+    with pytest.raises(ValueError, match="root: expected shape \\(3, 70, 3\\)"):
         nets["traj"](bones=batch["bones"], root=batch["root"][:, :5])
-    with pytest.raises(MotionFormatError, match="seed_root: expected shape \\(3, T_S, 3\\) with 1 <= T_S <= 70"):
+    with pytest.raises(ValueError, match="seed_root: expected shape \\(3, T_S, 3\\) with 1 <= T_S <= 70"):
         nets["traj"].generate(bones=batch["bones"], seed_root=batch["root"][:, :0])
-    with pytest.raises(MotionFormatError, match="the model accepts at most 512"):
+    with pytest.raises(ValueError, match="the model accepts at most 512"):
         nets["traj"].generate(bones=torch.ones(1, 513, 23, 3), seed_root=torch.zeros(1, 2, 3))

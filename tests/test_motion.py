@@ -8,18 +8,14 @@ import pickle
 import numpy as np
 import pytest
 
-from aist_fixtures import SCALING, make_motion
 from danceanyway.errors import ConfigError, DatasetError, MotionFormatError
 from danceanyway.metrics import geometric_features, kinetic_features
 from danceanyway.motion import check_fps, check_joints, read_motion, resample_joints, up_axis
 from danceanyway.skeleton import SMPL_J0
-from test_metrics import random_walk, rest_pose, still
 
-
-def dump(path, obj):
-    with open(path, "wb") as fh:
-        pickle.dump(obj, fh)
-    return path
+from fixtures.aist import SCALING, make_motion
+from fixtures.motion import random_walk, rest_pose, still
+from fixtures.pickles import RunsCode, dump
 
 
 # ----------------------------------------------------------------------------- checks
@@ -192,13 +188,8 @@ def test_load_motion_errors(tmp_path):
         read_motion(dump(tmp_path / "scale.pkl", zero))
 
 
-class _Evil:
-    def __reduce__(self):
-        return (os.system, ("echo pwned",))
-
-
 def test_load_motion_refuses_code_in_pickles(tmp_path):
-    path = dump(tmp_path / "evil.pkl", {"smpl_poses": _Evil()})
+    path = dump(tmp_path / "evil.pkl", {"smpl_poses": RunsCode(os.system, "echo pwned")})
     with pytest.raises(MotionFormatError, match="evil.pkl: .*refusing to load"):
         read_motion(path)
 

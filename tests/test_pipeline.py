@@ -1,4 +1,7 @@
-"""Music -> dance: upsampling, seeds, the npz layout and the generate pipeline end to end.
+"""Music -> dance: the generate pipeline end to end.
+
+Upsampling, seeds and the npz layout have their own files (test_upsample.py, test_seeds.py,
+test_npz.py).
 
 The model is the real DanceAnyWayModel at the tiny preset with random weights (what is tested
 is the pipeline, not the dance quality); songs are synthetic click tracks.
@@ -6,75 +9,23 @@ is the pipeline, not the dance quality); songs are synthetic click tracks.
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from danceanyway.errors import (
     AudioError, CheckpointError, ConfigError, MotionFormatError, OutputExistsError,
 )
-from danceanyway.skeleton import (
-    PARENTS, REST_BONE_LENGTHS, bones_to_joints, forward_kinematics, joints_to_bones,
-)
+from danceanyway.skeleton import REST_BONE_LENGTHS, bones_to_joints, forward_kinematics
 
-SR = 15360  # AudioConfig().sample_rate: no resampling in tests
-
-
-# --------------------------------------------------------------------------------------------
-# Helpers shared with test_generate_cli.py
-
-
-def click_track(path: Path, *, seconds: float, bpm: float = 120.0, sr: int = SR) -> Path:
-    """A decaying 1 kHz click on every beat (first at 0.25 s), plus faint noise."""
-    import soundfile as sf
-
-    t = np.arange(int(seconds * sr)) / sr
-    y = 0.001 * np.random.default_rng(0).standard_normal(t.size)
-    click = np.sin(2 * np.pi * 1000 * t[: int(0.05 * sr)]) * np.exp(-t[: int(0.05 * sr)] * 80)
-    for onset in np.arange(0.25, seconds, 60.0 / bpm):
-        i = int(onset * sr)
-        seg = y[i:i + click.size]
-        seg += 0.8 * click[: seg.size]
-    sf.write(path, y.astype(np.float32), sr)
-    return path
-
-
-def make_model_file(path: Path, *, seed_bank_size: int = 3) -> Path:
-    """A tiny random-initialised model file with a seed bank of idle poses swaying their arms."""
-    import torch
-
-    from danceanyway.checkpoint import save_checkpoint
-    from danceanyway.config import AudioConfig, ClipConfig, ModelConfig
-    from danceanyway.models import DanceAnyWayModel
-    from danceanyway.seeds import idle_seed
-
-    torch.manual_seed(0)
-    model = DanceAnyWayModel(ModelConfig.preset("tiny"))
-    clip = ClipConfig()
-    base = idle_seed(seed_frames=clip.seed_frames)
-    bones = np.repeat(base.bones[None], seed_bank_size, axis=0).astype(np.float64)
-    for i in range(seed_bank_size):  # distinct entries: different arm swings
-        phase = np.linspace(0, np.pi, clip.seed_frames) * (i + 1) * 0.2
-        bones[i, :, 17, 1] += 0.3 * np.sin(phase)
-    bones /= np.linalg.norm(bones, axis=-1, keepdims=True)
-    payload = model.model_payload(
-        audio_config=AudioConfig(), clip_config=clip, stages=("bps", "rps", "traj"),
-        seed_bank={
-            "bones": torch.tensor(bones, dtype=torch.float32),
-            "root": torch.tensor(np.repeat(base.root[None], seed_bank_size, 0), dtype=torch.float32),
-        },
-    )
-    save_checkpoint(path, payload)
-    return path
+from fixtures.audio import SR, click_track
+from fixtures.motion import bone_lengths
 
 
 @pytest.fixture(scope="module")
-def assets(tmp_path_factory):
+def assets(tmp_path_factory, tiny_model):
     root = tmp_path_factory.mktemp("pipeline")
     return {
-        "model": make_model_file(root / "tiny.pt"),
+        "model": tiny_model,
         "short": click_track(root / "short.wav", seconds=3.0),
         "long": click_track(root / "long.wav", seconds=25.0),
         "root": root,
@@ -83,7 +34,7 @@ def assets(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def loaded(assets):
-    from danceanyway.pipeline import load_model
+    from danceanyway.model_file import load_model
 
     return load_model(assets["model"], device="cpu")
 
@@ -100,211 +51,6 @@ def long10(assets, loaded):
     from danceanyway.pipeline import generate
 
     return generate(assets["long"], model=loaded, fps=10, seed=0)
-
-
-def bone_lengths(joints: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(joints[..., 1:, :] - joints[..., list(PARENTS[1:]), :], axis=-1)
-
-
-# --------------------------------------------------------------------------------------------
-# Upsampling
-
-
-def _spinning_bones(n: int, *, step: float) -> np.ndarray:
-    """Every bone, laid horizontal, turns about y at ``step`` radians per frame: a great circle."""
-    from danceanyway.skeleton import REST_OFFSETS
-
-    rest = REST_OFFSETS[1:] * np.array([1.0, 0.0, 1.0])
-    rest /= np.linalg.norm(rest, axis=-1, keepdims=True)
-    angles = np.arange(n) * step
-    c, s = np.cos(angles), np.sin(angles)
-    rot = np.zeros((n, 3, 3))
-    rot[:, 0, 0], rot[:, 0, 2], rot[:, 1, 1], rot[:, 2, 0], rot[:, 2, 2] = c, s, 1, -s, c
-    return np.einsum("nij,kj->nki", rot, rest)
-
-
-@pytest.mark.parametrize("factor", [3, 6])
-def test_upsample_bones_is_slerp_and_keeps_lengths(factor):
-    from danceanyway.upsample import upsample_bones, upsample_root
-
-    bones = _spinning_bones(8, step=0.3)
-    up = upsample_bones(bones, factor=factor)
-    assert up.shape == (8 * factor, 23, 3)
-    np.testing.assert_array_equal(up[::factor], bones)  # model frames pass through
-    # Constant angular speed: slerp lands exactly on the intermediate angles.
-    expected = _spinning_bones(7 * factor + 1, step=0.3 / factor)
-    np.testing.assert_allclose(up[: 7 * factor + 1], expected, atol=1e-9)
-    np.testing.assert_allclose(up[7 * factor + 1:], np.repeat(bones[-1:], factor - 1, 0))
-    root = np.linspace([0, 1, 0], [0.7, 1.1, -0.35], 8)
-    joints = bones_to_joints(up, upsample_root(root, factor=factor))
-    np.testing.assert_allclose(bone_lengths(joints), np.broadcast_to(REST_BONE_LENGTHS, (8 * factor, 23)), atol=1e-6)
-
-
-@pytest.mark.parametrize("method", ["cubic", "linear"])
-def test_upsample_root_passes_through_and_is_exact_on_lines(method):
-    from danceanyway.upsample import upsample_root
-
-    root = np.linspace([0.0, 0.9, 0.0], [1.0, 0.9, 2.0], 10)
-    up = upsample_root(root, factor=3, method=method)
-    np.testing.assert_array_equal(up[::3], root)
-    np.testing.assert_allclose(up[:28], np.linspace(root[0], root[-1], 28), atol=1e-12)
-    wiggly = np.random.default_rng(0).normal(size=(12, 3))
-    np.testing.assert_array_equal(upsample_root(wiggly, factor=6, method=method)[::6], wiggly)
-
-
-def test_upsample_rejects_bad_rates():
-    from danceanyway.upsample import upsample_factor, upsample_root
-
-    assert upsample_factor(model_fps=10, fps=60) == 6
-    with pytest.raises(ConfigError, match="fps=25: expected a positive multiple of the model rate 10"):
-        upsample_factor(model_fps=10, fps=25)
-    with pytest.raises(ConfigError, match="method='quintic'"):
-        upsample_root(np.zeros((3, 3)), factor=3, method="quintic")
-
-
-# --------------------------------------------------------------------------------------------
-# Seeds
-
-
-def test_idle_seed_stands_on_the_floor_with_lowered_arms():
-    from danceanyway.seeds import idle_seed
-    from danceanyway.skeleton import JOINT_INDEX
-
-    seed = idle_seed(seed_frames=20)
-    assert seed.bones.shape == (20, 23, 3) and seed.root.shape == (20, 3)
-    joints = bones_to_joints(seed.bones, seed.root)
-    assert abs(joints[..., 1].min()) < 1e-6  # lowest joint on the floor
-    np.testing.assert_allclose(np.diff(joints, axis=0), 0.0)  # held still
-    for side in ("left", "right"):
-        assert joints[0, JOINT_INDEX[f"{side}_wrist"], 1] < joints[0, JOINT_INDEX[f"{side}_shoulder"], 1] - 0.3
-
-
-def _moving_poses(n: int) -> tuple[np.ndarray, np.ndarray]:
-    t = np.arange(n)[:, None]
-    poses = np.zeros((n, 24, 3))
-    poses[:, 18] = np.hstack([0 * t, 0 * t, 0.8 * np.sin(t / 7.0)])  # left elbow swings
-    poses[:, 4] = np.hstack([0.5 * np.sin(t / 11.0), 0 * t, 0 * t])  # left knee
-    trans = np.hstack([0.01 * t, 0.9 + 0 * t, 0.005 * t])
-    return poses, trans
-
-
-def test_seed_from_aist_pkl_matches_its_60fps_frames(tmp_path):
-    from danceanyway.motion.formats.pkl import write_aist_pkl
-    from danceanyway.seeds import load_seed
-
-    poses, root = _moving_poses(150)
-    path = write_aist_pkl(tmp_path / "m.pkl", rotations=poses, root=root, scaling=93.0)
-    seed = load_seed(path, seed_frames=20, model_fps=10)
-    bones, pelvis = joints_to_bones(forward_kinematics(poses[::6][:20], root[::6][:20]))
-    np.testing.assert_allclose(seed.bones, bones, atol=1e-5)
-    np.testing.assert_allclose(seed.root[:, 1], pelvis[:, 1], atol=1e-5)
-    np.testing.assert_allclose(seed.root[:, [0, 2]], pelvis[:, [0, 2]] - pelvis[0, [0, 2]], atol=1e-5)
-    assert seed.source == str(path)
-
-
-def test_seed_from_bvh_and_npz_round_trip(tmp_path):
-    from danceanyway.motion.formats.bvh import write_bvh
-    from danceanyway.motion.formats.npz import write_npz
-    from danceanyway.seeds import load_seed
-
-    poses, root = _moving_poses(70)  # 30 fps -> 23 model frames
-    bvh = write_bvh(tmp_path / "m.bvh", rotations=poses, root=root, fps=30)
-    seed = load_seed(bvh, seed_frames=20, model_fps=10)
-    bones, _ = joints_to_bones(forward_kinematics(poses[::3][:20], root[::3][:20]))
-    np.testing.assert_allclose(seed.bones, bones, atol=1e-4)
-
-    joints10 = forward_kinematics(poses[::3], root[::3])
-    b10, r10 = joints_to_bones(joints10)
-    meta = {"fps": 10, "model_fps": 10, "duration": 2.4, "checkpoint_sha256": None, "seed": 0,
-            "package_version": "0", "music": None}
-    npz = write_npz(tmp_path / "d.npz", joints=joints10, bones=b10, root=r10,
-                    beat_times=np.zeros(0), metadata=meta)
-    seed = load_seed(npz, seed_frames=20, model_fps=10)
-    np.testing.assert_allclose(seed.bones, b10[:20], atol=1e-5)
-
-
-def test_short_seed_motion_is_padded_at_the_front(tmp_path):
-    from danceanyway.seeds import seed_from_joints
-
-    poses, root = _moving_poses(5)
-    joints = forward_kinematics(poses, root)
-    seed = seed_from_joints(joints, fps=10, seed_frames=20, model_fps=10, source="x")
-    bones, _ = joints_to_bones(joints)
-    np.testing.assert_allclose(seed.bones[-5:], bones, atol=1e-6)  # ends on the motion's end
-    np.testing.assert_allclose(seed.bones[:15], np.repeat(bones[:1], 15, 0), atol=1e-6)
-
-
-def test_seed_bank_draw_is_deterministic_and_validated():
-    from danceanyway.seeds import bank_seed, idle_seed
-
-    base = idle_seed(seed_frames=20)
-    bank = {"bones": np.stack([base.bones] * 5), "root": np.stack([base.root + i for i in range(5)])}
-    picks = {bank_seed(bank, seed=s, seed_frames=20).source for s in range(30)}
-    assert len(picks) > 1
-    assert bank_seed(bank, seed=7, seed_frames=20).source == bank_seed(bank, seed=7, seed_frames=20).source
-    with pytest.raises(CheckpointError, match=r"seed_bank has bones \(5, 20, 23, 3\).*expected \(S, 10, 23, 3\)"):
-        bank_seed(bank, seed=0, seed_frames=10)
-
-
-def test_bad_seed_files_name_the_file(tmp_path):
-    import pickle
-
-    from danceanyway.seeds import load_seed
-
-    with pytest.raises(MotionFormatError, match="nope.pkl: seed motion file not found"):
-        load_seed(tmp_path / "nope.pkl", seed_frames=20, model_fps=10)
-    kp = tmp_path / "kp.pkl"
-    kp.write_bytes(pickle.dumps({"keypoints3d": np.zeros((3, 17, 3))}))
-    with pytest.raises(MotionFormatError, match="kp.pkl: this is an AIST\\+\\+ keypoints3d file"):
-        load_seed(kp, seed_frames=20, model_fps=10)
-    txt = tmp_path / "motion.txt"
-    txt.write_text("hello")
-    with pytest.raises(MotionFormatError, match="motion.txt: unknown seed motion format '.txt'"):
-        load_seed(txt, seed_frames=20, model_fps=10)
-    junk = tmp_path / "junk.npz"
-    junk.write_bytes(b"not a zip")
-    with pytest.raises(MotionFormatError, match="junk.npz: cannot read npz"):
-        load_seed(junk, seed_frames=20, model_fps=10)
-    bvh = tmp_path / "broken.bvh"
-    bvh.write_text("HIERARCHY\nROOT hips\n{")
-    with pytest.raises(MotionFormatError, match="broken.bvh"):
-        load_seed(bvh, seed_frames=20, model_fps=10)
-    from danceanyway.seeds import seed_from_joints
-
-    with pytest.raises(MotionFormatError, match="x: joint positions contain NaN"):
-        seed_from_joints(np.full((3, 24, 3), np.nan), fps=10, seed_frames=20, model_fps=10, source="x")
-
-
-# --------------------------------------------------------------------------------------------
-# npz layout
-
-
-def test_npz_layout_round_trip_and_errors(tmp_path):
-    from danceanyway.motion.formats.npz import read_npz, write_npz
-
-    meta = {"fps": 30, "model_fps": 10, "duration": 0.2, "checkpoint_sha256": "ab", "seed": 3,
-            "package_version": "0.1.0", "music": "song.wav"}
-    args = dict(joints=np.zeros((6, 24, 3)), bones=np.ones((2, 23, 3)), root=np.zeros((2, 3)),
-                beat_times=np.array([0.5]), metadata=meta)
-    path = write_npz(tmp_path / "d.npz", **args)
-    with np.load(path) as raw:  # plain arrays only: readable without allow_pickle
-        assert sorted(raw.files) == ["beat_times", "bones", "joints", "metadata", "root"]
-        assert json.loads(str(raw["metadata"]))["seed"] == 3
-    back = read_npz(path)
-    assert back["joints"].shape == (6, 24, 3) and back["metadata"] == meta
-    with pytest.raises(OutputExistsError, match="d.npz: already exists"):
-        write_npz(path, **args)
-    with pytest.raises(MotionFormatError, match=r"metadata lacks \['seed'\]"):
-        write_npz(tmp_path / "e.npz", **{**args, "metadata": {k: v for k, v in meta.items() if k != "seed"}})
-    with pytest.raises(MotionFormatError, match=r"root has shape \(3, 3\); expected \(2, 3\)"):
-        write_npz(tmp_path / "f.npz", **{**args, "root": np.zeros((3, 3))})
-    np.savez(tmp_path / "other.npz", x=np.zeros(3))
-    with pytest.raises(MotionFormatError, match="other.npz: not a danceanyway dance"):
-        read_npz(tmp_path / "other.npz")
-
-
-# --------------------------------------------------------------------------------------------
-# generate
 
 
 def test_dance_shapes_at_every_fps(assets, loaded, short30):
@@ -371,7 +117,7 @@ def test_start_end_select_part_of_the_song(assets, loaded):
     assert dance.bones.shape[0] == 25
     assert dance.metadata["start"] == pytest.approx(10.0) and dance.metadata["end"] == pytest.approx(12.5)
     assert dance.beat_times.min() >= 0 and dance.beat_times.max() < 2.5
-    with pytest.raises(ConfigError, match=r"long.wav: start=30 s, end=25 s do not select.*<= 25.000 s"):
+    with pytest.raises(AudioError, match=r"long.wav: start=30 s, end=25 s do not select.*<= 25.000 s"):
         generate(assets["long"], model=loaded, start=30.0)
     with pytest.raises(ConfigError, match=r"start=5.0, end=2.0: expected start < end"):
         generate(assets["long"], model=loaded, start=5.0, end=2.0)
@@ -434,10 +180,9 @@ def test_check_inputs_names_the_argument(assets, loaded, tmp_path):
     song = assets["short"]
     with pytest.raises(AudioError, match="missing.wav: music file not found"):
         generate(tmp_path / "missing.wav", model=loaded)
-    with pytest.raises(ConfigError, match=r"fps=0: expected a positive integer"):
-        generate(song, model=loaded, fps=0)
-    with pytest.raises(ConfigError, match=r"fps=25: expected a positive multiple of the model rate 10"):
-        generate(song, model=loaded, fps=25)
+    for fps in (0, 25, 20, 10**6):  # the CLI's rates only: 10**6 fps would ask for gigabytes
+        with pytest.raises(ConfigError, match=rf"fps={fps}: expected one of 10, 30, 60"):
+            generate(song, model=loaded, fps=fps)
     with pytest.raises(ConfigError, match=r"seed=-1: expected an integer"):
         generate(song, model=loaded, seed=-1)
     with pytest.raises(ConfigError, match=r"device='tpu'"):
@@ -504,7 +249,7 @@ def test_a_start_later_in_the_song_meets_the_same_noise(assets, loaded):
 
 def test_training_checkpoint_is_refused(tmp_path):
     from danceanyway.checkpoint import save_checkpoint
-    from danceanyway.pipeline import load_model
+    from danceanyway.model_file import load_model
 
     path = save_checkpoint(tmp_path / "train.pt", {"kind": "train", "model_config": {}, "state_dict": {}})
     with pytest.raises(CheckpointError, match="train.pt: kind='train', expected a model file"):
@@ -513,7 +258,7 @@ def test_training_checkpoint_is_refused(tmp_path):
 
 def test_window_plan_and_trajectory_chaining():
     from danceanyway.config import ClipConfig
-    from danceanyway.pipeline import chain_trajectories, window_starts
+    from danceanyway.windows import chain_trajectories, window_starts
 
     clip = ClipConfig()
     assert window_starts(30, clip=clip).tolist() == [0]

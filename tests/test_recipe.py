@@ -12,7 +12,9 @@ from danceanyway.errors import ConfigError
 from danceanyway.losses import (LEG_BONES, LossWeights, bps_loss, femur_shin_angles, knee_bend_loss,
                                 motion_statistics_loss, pose_motion_loss, rps_generator_loss)
 from danceanyway.training import TrainConfig
-from _training_fixtures import cli, tiny_cache
+
+from fixtures.cli import run_cli
+from fixtures.training import tiny_cache
 
 
 def waves(b: int, t: int, *, amplitude: float, seed: int) -> torch.Tensor:
@@ -62,7 +64,7 @@ def _fit(loss_fn, steps: int = 300) -> float:
 
 
 def test_pose_loss_alone_collapses_to_the_mean_and_motion_statistics_keep_it_moving():
-    """The mechanism of docs/design.md: L_pm of a phase-uncertain target is lowest for the mean
+    """The mechanism of docs/findings/paper-recipe-mean-pose.md: L_pm of a phase-uncertain target is lowest for the mean
     pose; adding L_ms brings the motion back."""
     paper = _fit(lambda p, t: 5 * pose_motion_loss(p, t, kind="smooth_l1"))
     dance = _fit(lambda p, t: 5 * pose_motion_loss(p, t, kind="smooth_l1")
@@ -100,7 +102,7 @@ def test_knee_bend_is_zero_on_the_target_and_the_bend_of_straight_legs():
 
 
 def test_averaged_directions_straighten_the_knees_and_the_bend_term_keeps_them_bent():
-    """The mechanism of docs/design.md ("Straight legs"): one prediction for bent legs whose
+    """The mechanism of docs/findings/straight-legs.md: one prediction for bent legs whose
     direction it cannot know is, under L_pm, a straighter leg; L_bend keeps the bend."""
     target = bent_legs(256, 4, angle=0.6, seed=1)
 
@@ -140,15 +142,16 @@ def test_recipes_and_the_paper_flag():
     for weights in (LossWeights(), TrainConfig().loss_weights):
         bps_parts = bps_loss(legs[:, :20], legs[:, :20], mask=mask, weights=weights)[1]
         rps_parts = rps_generator_loss(legs, legs, z=z, rtc_mode=None, weights=weights)[1]
-        assert ("bend" in bps_parts) == ("bend" in rps_parts) == (weights.bend > 0)
+        assert "bend" not in bps_parts  # RPS's term only (docs/findings/straight-legs.md)
+        assert ("bend" in rps_parts) == (weights.bend > 0)
 
 
 @pytest.mark.parametrize("recipe", ["paper", "dance"])
 def test_train_cli_recipe_flag(tmp_path_factory, tmp_path, recipe):
     cache = tiny_cache(tmp_path_factory)
     out = tmp_path / "run"
-    proc = cli("train", "--data", str(cache), "--out", str(out), "--stage", "bps", "--preset", "tiny",
-               "--max-steps", "2", "--batch-size", "4", "--recipe", recipe, "--device", "cpu", "--quiet")
+    proc = run_cli("train", "--data", str(cache), "--out", str(out), "--stage", "bps", "--preset", "tiny",
+                   "--max-steps", "2", "--batch-size", "4", "--recipe", recipe, "--device", "cpu", "--quiet")
     assert proc.returncode == 0, proc.stderr
     steps = [json.loads(line) for line in (out / "bps" / "log.jsonl").read_text().splitlines()]
     assert all(("ms" in s) == (recipe == "dance") for s in steps if s["type"] == "step")
@@ -210,8 +213,8 @@ def test_dance_recipe_model_file_carries_the_training_sets_feature_statistics(tm
 
     cache = tiny_cache(tmp_path_factory)
     out = tmp_path / "run"
-    proc = cli("train", "--data", str(cache), "--out", str(out), "--stage", "bps", "--preset", "tiny",
-               "--max-steps", "1", "--batch-size", "4", "--device", "cpu", "--quiet")
+    proc = run_cli("train", "--data", str(cache), "--out", str(out), "--stage", "bps", "--preset", "tiny",
+                   "--max-steps", "1", "--batch-size", "4", "--device", "cpu", "--quiet")
     assert proc.returncode == 0, proc.stderr
     payload = torch.load(out / "model.pt", map_location="cpu", weights_only=False)
     assert payload["model_config"]["feature_norm"] is True

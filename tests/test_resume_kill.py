@@ -16,7 +16,8 @@ import torch
 
 from danceanyway.training.state import load_train_state
 
-from _training_fixtures import cli, cli_env, tiny_cache
+from fixtures.cli import cli_env, run_cli
+from fixtures.training import tiny_cache
 
 
 @pytest.fixture(scope="session")
@@ -63,9 +64,9 @@ def test_killed_run_leaves_a_loadable_checkpoint_and_resumes(cache, tmp_path, si
     state = load_train_state(last, stage="bps")
     done = state["epoch"]
     assert done >= 1 and not state["finished"]
-    res = cli("train", "--data", str(cache), "--out", str(tmp_path), "--stage", "bps", "--preset",
-              "tiny", "--epochs", str(done + 1), "--batch-size", "2", "--device", "cpu", "--quiet",
-              "--resume")
+    res = run_cli("train", "--data", str(cache), "--out", str(tmp_path), "--stage", "bps", "--preset",
+                  "tiny", "--epochs", str(done + 1), "--batch-size", "2", "--device", "cpu", "--quiet",
+                  "--resume")
     assert res.returncode == 0, res.stderr[-2000:]
     final = load_train_state(last, stage="bps")
     assert final["epoch"] == done + 1 and final["finished"]

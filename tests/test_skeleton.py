@@ -21,6 +21,15 @@ def random_rigid_pose(rng: np.random.Generator, n: int = 16) -> tuple[np.ndarray
     return poses, root, sk.forward_kinematics(poses, root)
 
 
+def global_rotations(poses: np.ndarray) -> np.ndarray:
+    """(..., 24, 3, 3) each joint's rotation in the world: its parent's times its own local one."""
+    local = sk.axis_angle_to_matrix(poses)
+    glob = local.copy()
+    for j in range(1, 24):
+        glob[..., j, :, :] = glob[..., sk.PARENTS[j], :, :] @ local[..., j, :, :]
+    return glob
+
+
 # ---------------------------------------------------------------- rotation utilities
 
 @pytest.mark.parametrize(
@@ -189,8 +198,8 @@ def test_bones_to_rotations_reproduces_rigid_poses():
     assert rot.shape == (64, 24, 3)
     np.testing.assert_allclose(sk.forward_kinematics(rot, root), joints, atol=1e-6)
     # Multi-child joints are fully determined: their global rotations are recovered exactly.
-    g_true = sk._global_rotations(poses)
-    g_fit = sk._global_rotations(rot)
+    g_true = global_rotations(poses)
+    g_fit = global_rotations(rot)
     np.testing.assert_allclose(g_fit[:, [0, 9]], g_true[:, [0, 9]], atol=1e-9)
     # Leaves get identity local rotations.
     np.testing.assert_allclose(rot[:, [10, 11, 15, 22, 23]], 0.0, atol=1e-12)

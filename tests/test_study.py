@@ -25,9 +25,12 @@ from danceanyway.cli import main  # noqa: E402
 from danceanyway.study.manifest import load_manifest  # noqa: E402
 from danceanyway.study.results import holm, write_results  # noqa: E402
 from danceanyway.study.store import DB_NAME, Store  # noqa: E402
-from test_pipeline import click_track, make_model_file  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]
+from fixtures.audio import click_track  # noqa: E402
+from fixtures.browser import headless_chromium  # noqa: E402
+from fixtures.cli import REPO  # noqa: E402
+from fixtures.models import make_model_file  # noqa: E402
+
 TOKEN = "test-token-0123456789"
 
 
@@ -281,9 +284,7 @@ def test_holm_by_hand():
 # ----------------------------------------------------------------------------- a participant
 
 def test_a_participant_completes_the_study_in_a_real_browser(server):
-    from test_viewer import _browser
-
-    driver = _browser()
+    driver = headless_chromium()
     try:
         driver.get(server.url + "/")
         wait = lambda js, t=30: _until(driver, js, t)  # noqa: E731

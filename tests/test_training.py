@@ -19,7 +19,8 @@ from danceanyway.training.loop import derive_seed
 from danceanyway.training.stages import BPSTrainer, RPSTrainer, gather_beats, local_root
 from danceanyway.training.trainer import stages_to_run
 
-from _training_fixtures import REPO, cli, tiny_cache, weights
+from fixtures.cli import REPO, run_cli
+from fixtures.training import tiny_cache, weights
 
 
 @pytest.fixture(scope="session")
@@ -106,7 +107,8 @@ def test_gather_beats_and_local_root_have_analytic_answers():
 
 # --- learning -------------------------------------------------------------------------------
 def _one_batch(trainer):
-    loader, _ = trainer._loader(trainer.train_set, shuffle=False)
+    """The stage's first training batch, unshuffled: the first ``batch_size`` clips."""
+    loader = torch.utils.data.DataLoader(trainer.train_set, batch_size=trainer.hyper.batch_size, shuffle=False)
     return next(iter(loader))
 
 
@@ -212,8 +214,8 @@ def test_corrupt_and_incompatible_checkpoints_are_refused(cache, tmp_path):
     last.write_bytes(last.read_bytes()[:200])
     with pytest.raises(CheckpointError, match=r"last.pt: not a readable checkpoint"):
         _run(cache, tmp_path, max_steps=2, resume=True)
-    res = cli("train", "--data", str(cache), "--out", str(tmp_path), "--stage", "bps", "--preset",
-              "tiny", "--resume", "--quiet", "--device", "cpu")
+    res = run_cli("train", "--data", str(cache), "--out", str(tmp_path), "--stage", "bps", "--preset",
+                  "tiny", "--resume", "--quiet", "--device", "cpu")
     assert res.returncode == 1
     assert res.stderr.strip().count("\n") == 0 and "not a readable checkpoint" in res.stderr
 

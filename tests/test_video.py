@@ -12,7 +12,7 @@ import pytest
 from danceanyway.data.synth import write_example_song
 from danceanyway.data.synth_dance import generate_dance
 from danceanyway.errors import AudioError, ConfigError, MotionFormatError, OutputExistsError
-from danceanyway.export.video import _LEFT, _RIGHT, _StickFigure, render_video
+from danceanyway.export.video import render_filmstrip, render_video
 from danceanyway.skeleton import forward_kinematics
 
 FPS = 30
@@ -56,15 +56,17 @@ def test_video_with_longer_audio_is_cut_to_the_dance(tmp_path, joints):
     assert abs(_container_seconds(info) - 1.0) < 0.1
 
 
-def test_frame_draws_left_and_right_colours(joints):
-    scene = _StickFigure(size=SIZE, title=None)
-    img = np.frombuffer(scene.frame(joints[0], joints[0, 0, [0, 2]], 0.0), np.uint8).reshape(SIZE[1], SIZE[0], 3)
+def test_frame_draws_left_and_right_colours(tmp_path, joints):
+    from matplotlib.image import imread
 
-    def count(colour: str) -> int:
-        rgb = np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])
-        return int(np.sum(np.abs(img.astype(int) - rgb).max(axis=-1) < 40))
-
-    assert count(_LEFT) > 20 and count(_RIGHT) > 20
+    # A filmstrip of one frame: the frame the video starts with, losslessly, in the last SIZE[0] columns.
+    strip = render_filmstrip(tmp_path / "f.png", [("", joints)], fps=FPS, times=[0.0], size=SIZE)
+    img = np.round(imread(strip)[:, -SIZE[0]:, :3] * 255).astype(int)
+    assert img.shape == (SIZE[1], SIZE[0], 3)
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    blue = (b - r > 80) & (b - g > 30)  # the left limbs
+    red = (r - b > 80) & (r - g > 80)  # the right limbs
+    assert blue.sum() > 20 and red.sum() > 20
     # The dancer is drawn in the picture's upper part only above the floor: background dominates.
     assert np.mean(img.min(axis=-1) > 240) > 0.5
 

@@ -1,7 +1,7 @@
 """The browser viewer: one self-contained page, and what a real headless Chromium makes of it.
 
 The browser tests need Debian's ``chromium`` and ``chromium-driver`` and the ``selenium``
-package; without them they skip with the reason.
+package; without them they skip with the reason (fixtures/browser.py).
 """
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ from __future__ import annotations
 import base64
 import json
 import re
-import shutil
 import time
 from pathlib import Path
 
@@ -19,10 +18,10 @@ import pytest
 from danceanyway.cli import main
 from danceanyway.motion.formats.npz import read_npz
 from danceanyway.viewer import ViewerDance, build_page
-from test_pipeline import click_track, make_model_file
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CHROMEDRIVER = shutil.which("chromedriver")
+from fixtures.audio import click_track
+from fixtures.browser import headless_chromium
+from fixtures.models import make_model_file
 
 
 @pytest.fixture(scope="module")
@@ -79,21 +78,6 @@ def test_build_page_refuses_broken_joints():
 
 # ----------------------------------------------------------------------------- the browser
 
-def _browser():
-    if CHROMIUM is None or CHROMEDRIVER is None:
-        pytest.skip("needs Debian's chromium and chromium-driver (apt install chromium chromium-driver)")
-    webdriver = pytest.importorskip("selenium.webdriver", reason="needs selenium (pip install selenium)")
-    from selenium.webdriver.chrome.service import Service
-
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    for arg in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--enable-unsafe-swiftshader",
-                "--use-angle=swiftshader", "--window-size=1000,640", "--autoplay-policy=no-user-gesture-required"):
-        options.add_argument(arg)
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
-
-
 def _open(driver, page: Path) -> None:
     driver.get(page.resolve().as_uri())
     for _ in range(100):
@@ -105,7 +89,7 @@ def _open(driver, page: Path) -> None:
 
 @pytest.fixture(scope="module")
 def browser():
-    driver = _browser()
+    driver = headless_chromium()
     yield driver
     driver.quit()
 

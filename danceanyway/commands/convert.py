@@ -13,7 +13,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..batch import check_out_dir, run_batch
+from ..batch import run_batch
+from ..io import check_out_folder
 from ..errors import MotionFormatError
 from ..motion import describe_sources, writable_formats
 from ..upsample import OUTPUT_FPS
@@ -37,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: int,
                   overwrite: bool, quiet: bool, prog: str = "danceanyway convert") -> int:
     """Convert every motion; returns the exit status (1 if any failed)."""
-    from ..pipeline import dance_from_source
+    from ..dance import dance_from_source
 
     def show_error(item: str, reason: str) -> None:
         print(f"{prog}: error: {reason}", file=sys.stderr) if len(motions) > 1 else None
@@ -45,7 +46,7 @@ def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: 
     def show_done(item: str, outputs: list[Path], dance: Any, seconds: float) -> None:
         print(f"{item} -> {', '.join(str(p) for p in outputs)} ({dance.joints.shape[0]} frames at {fps} fps)")
 
-    result = run_batch(motions, out_dir=check_out_dir(out_dir), formats=formats, overwrite=overwrite,
+    result = run_batch(motions, out_dir=check_out_folder(out_dir, flag="-o"), formats=formats, overwrite=overwrite,
                        name_of=lambda p: p.name if p.is_dir() else p.stem, check=_check_source,
                        make=lambda p: dance_from_source(p, fps=fps), on_error=show_error,
                        on_done=None if quiet else show_done)

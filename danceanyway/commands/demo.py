@@ -13,7 +13,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..pipeline import BUNDLED_CHECKPOINT, BUNDLED_SONG
+    from ..model_file import BUNDLED_CHECKPOINT, BUNDLED_SONG
 
     formats = parse_formats(args.format)
     if not BUNDLED_CHECKPOINT.is_file():

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..config import DEVICES
+from . import add_device_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=20.0,
                         help="seconds generated per song, also the FID/diversity window (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="base seed of the generation noise (default 0)")
-    parser.add_argument("--device", default="auto", choices=DEVICES)
+    add_device_argument(parser, help="where the networks run")
     parser.add_argument("--label", default=None, help="row name in report.md (default: DanceAnyWay)")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace an existing report and regenerate every dance")

@@ -8,14 +8,16 @@ line and the others still dance.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import warnings
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
-from ..batch import BatchResult, check_out_dir, run_batch
-from ..config import DEVICES
+from ..batch import BatchResult, run_batch
+from . import add_device_argument
+from ..io import check_out_folder
 from ..floor import TRAVEL_SOURCES
 from ..upsample import OUTPUT_FPS
 from ..errors import AudioError, ConfigError, DanceAnyWayError
@@ -35,8 +37,7 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output frame rate (default: 30)")
     parser.add_argument("--seed", type=int, default=0, metavar="K",
                         help="random seed; the same seed gives the same dance (default: 0)")
-    parser.add_argument("--device", default="auto", choices=DEVICES,
-                        help="where the networks run (default: auto = cuda if available)")
+    add_device_argument(parser, help="where the networks run")
     parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
     parser.add_argument("--quiet", action="store_true", help="print only errors and warnings")
 
@@ -88,24 +89,21 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
     Errors that concern every song (checkpoint, seed motion, options) raise; errors of one
     song are printed as one line and the other songs continue.
     """
-    from ..pipeline import check_options, generate, load_model
-    from ..seeds import load_seed
+    from ..inputs import check_options
+    from ..model_file import read_model_file
+    from ..pipeline import dance_song, first_seed
 
-    out = check_out_dir(out_dir)
-    check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
-                  fps=fps, seed=seed, device=device, model=None, travel=travel)
-    loaded = load_model(checkpoint, device=device)
-    load_seed(seed_motion, seed_frames=loaded.clip_config.seed_frames,  # a bad seed fails every song
-              model_fps=loaded.audio_config.fps, seed_bank=loaded.seed_bank, seed=seed)
+    out = check_out_folder(out_dir, flag="-o")
+    dev = check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
+                        fps=fps, seed=seed, device=device, model=None, travel=travel)
+    loaded = read_model_file(checkpoint, dev)
+    with _warnings_as_lines(prog):  # a bad seed fails every song: loaded once, before any song
+        seed_src = first_seed(seed_motion, loaded, seed=seed)
 
     def make(path: Path) -> Any:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            dance = generate(path, model=loaded, device=loaded.device, seed_motion=seed_motion,
-                             start=start, end=end, fps=fps, seed=seed, travel=travel, progress=not quiet)
-        for w in caught:
-            print(f"{prog}: warning: {w.message}", file=sys.stderr)
-        return dance
+        with _warnings_as_lines(prog):
+            return dance_song(path, loaded, seed_src, start=start, end=end, fps=fps, seed=seed,
+                              travel=travel, progress=not quiet)
 
     result = run_batch(music, out_dir=out, formats=formats, overwrite=overwrite, name_of=lambda p: p.stem,
                        check=_check_song, make=make, on_error=_print_error(prog, len(music)),
@@ -113,7 +111,20 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
     return report(result, inputs=music, noun="songs", verb="danced", quiet=quiet)
 
 
+@contextlib.contextmanager
+def _warnings_as_lines(prog: str) -> Iterator[None]:
+    """Print the block's warnings as ``<prog>: warning: ...`` lines on stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            for w in caught:
+                print(f"{prog}: warning: {w.message}", file=sys.stderr)
+
+
 def _check_song(path: Path) -> None:
+    """The door of one song: the only check of its file (the steps after it trust it)."""
     if path.is_dir():
         raise AudioError(f"{path}: is a folder, expected a music file")
     if not path.is_file():

@@ -12,7 +12,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..config import ABLATIONS, DEVICES, NO_ABLATION, PRESETS, RECIPES, STAGES
+from . import add_device_argument
+from ..config import ABLATIONS, NO_ABLATION, PRESETS, RECIPES, STAGES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-size", type=int, default=None, help="batch size for every stage (default 8)")
     parser.add_argument("--lr", type=float, default=None,
                         help="learning rate for every net (default: 1e-4, trajectory 1e-5)")
-    parser.add_argument("--device", default="auto", choices=DEVICES)
+    add_device_argument(parser, help="where training runs")
     parser.add_argument("--resume", action="store_true",
                         help="continue from RUN/<stage>/last.pt; finished stages are skipped")
     parser.add_argument("--overwrite", action="store_true",

@@ -211,10 +211,6 @@ class AistDataset:
     def music_id(self, seq: str) -> str:
         return parse_sequence_name(seq).music_id
 
-    def check(self, seq: str) -> None:
-        """Its music exists (the motion file was checked when the split was read)."""
-        self.music_path(seq)
-
     def seed_source(self, seq: str) -> Path:
         """What ``generate(seed_motion=...)`` reads to start from this sequence's first 2 s."""
         return self.motion_path(seq)

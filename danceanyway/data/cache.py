@@ -1,6 +1,6 @@
 """The training cache: AIST++ motions and their music, preprocessed once at the model rate.
 
-Layout (docs/design.md, "Cache")::
+Layout (docs/design/contracts.md, "Cache"; decisions in docs/design/data.md)::
 
     CACHE/index.json        format, version, audio_config, splits, ignore, sequences
     CACHE/seqs/<seq>.npz    bones (T, 23, 3) f32, root (T, 3) f32, mfcc (T, 3*n_mfcc) f32,
@@ -28,7 +28,7 @@ from tqdm.auto import tqdm
 from ..audio import load_features
 from ..config import AudioConfig
 from ..errors import DatasetError
-from ..io import atomic_path, atomic_write_text, remove_stale_temps
+from ..io import atomic_path, atomic_write_text, check_out_folder, remove_stale_temps
 from .aist import SPLITS, AistDataset
 from .dwm import DwmDataset
 
@@ -111,13 +111,23 @@ def load_entry(path: str | os.PathLike, *, audio_config: AudioConfig) -> dict[st
         audio config different from ``audio_config``.
     """
     path = Path(path)
+    return _checked_entry(_read_entry(path), path, audio_config=audio_config)
+
+
+def _read_entry(path: Path) -> dict[str, np.ndarray]:
+    """Every array of a cache entry, read once; DatasetError naming the file."""
     try:
         with np.load(path, allow_pickle=False) as npz:
-            data = {k: npz[k] for k in npz.files}
+            return {k: npz[k] for k in npz.files}
     except FileNotFoundError:
         raise DatasetError(f"{path}: cache entry not found (rerun danceanyway prepare)") from None
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
         raise DatasetError(f"{path}: unreadable cache entry ({exc})") from None
+
+
+def _checked_entry(data: dict[str, np.ndarray], path: Path, *,
+                   audio_config: AudioConfig) -> dict[str, np.ndarray]:
+    """The checks of :func:`load_entry` on arrays already read."""
     missing = [k for k in ARRAY_KEYS + ("audio_config",) if k not in data]
     if missing:
         raise DatasetError(f"{path}: cache entry lacks arrays {missing}")
@@ -150,18 +160,8 @@ def load_entry(path: str | os.PathLike, *, audio_config: AudioConfig) -> dict[st
     return data
 
 
-def _entry_config_matches(path: Path, audio_config: AudioConfig) -> bool | None:
-    """True/False if the entry's stored audio config matches; None if it cannot be read."""
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            return str(npz["audio_config"]) == _config_json(audio_config)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError):
-        return None
-
-
 def _check_out_dir(out_dir: Path, audio_config: AudioConfig) -> None:
-    if out_dir.exists() and not out_dir.is_dir():
-        raise DatasetError(f"{out_dir}: exists and is not a folder")
+    check_out_folder(out_dir)
     if not (out_dir / INDEX_NAME).exists():
         return
     index = read_cache_index(out_dir)
@@ -274,17 +274,20 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
     out_dir = Path(out_dir)
     splits, owner = _merged_splits(datasets)
     ordered = list(dict.fromkeys(seq for s in SPLITS for seq in splits[s]))
-    for seq in ordered:  # every sequence's files, before anything is written
-        owner[seq].check(seq)
     _check_out_dir(out_dir, audio_config)
+    # Every entry kept from an earlier run opened once, every other sequence read and checked
+    # once, before anything is written.
+    kept = {seq: _kept_entry(entry_path(out_dir, seq), audio_config) for seq in ordered}
+    sources = {seq: _read_source(owner[seq], seq, audio_config)
+               for seq in tqdm(ordered, desc="read", unit="seq", disable=not progress) if kept[seq] is None}
     remove_stale_temps(out_dir / SEQ_DIR)  # a killed run's (SIGKILL, power loss)
     report = PrepareReport(cache_dir=out_dir, index={})
     song_features: dict[Any, Any] = {}  # many sequences share a song: extract it once
     sequences: dict[str, dict[str, Any]] = {}
     for seq in tqdm(ordered, desc="prepare", unit="seq", disable=not progress):
-        entry = _kept_entry(entry_path(out_dir, seq), audio_config)
+        entry = kept[seq]
         if entry is None:
-            entry = _new_entry(owner[seq], seq, audio_config, song_features)
+            entry = _new_entry(sources.pop(seq), seq, audio_config, song_features)
             _write_entry(entry_path(out_dir, seq), entry)
             report.written.append(seq)
         else:
@@ -316,23 +319,44 @@ def _merged_splits(datasets: list[Any]) -> tuple[dict[str, list[str]], dict[str,
 
 
 def _kept_entry(path: Path, audio_config: AudioConfig) -> dict[str, Any] | None:
-    """The valid entry at ``path`` (to resume), or None if it is missing or damaged."""
+    """The valid entry at ``path`` (to resume), or None if it is missing or damaged; the file is
+    opened once."""
     if not path.exists():
         return None
-    if _entry_config_matches(path, audio_config) is False:
+    try:
+        data = _read_entry(path)
+    except DatasetError:
+        return None  # damaged (not by this package's atomic writes): rebuild it
+    if "audio_config" in data and str(data["audio_config"]) != _config_json(audio_config):
         raise DatasetError(f"{path}: prepared with a different audio config than {_config_json(audio_config)}; "
                            f"use a new --out folder for a different config")
     try:
-        entry = load_entry(path, audio_config=audio_config)
+        entry = _checked_entry(data, path, audio_config=audio_config)
     except DatasetError:
-        return None  # damaged (not by this package's atomic writes): rebuild it
+        return None
     return entry if {"motion_frames", "audio_frames"} <= set(entry) else None
 
 
-def _new_entry(dataset: Any, seq: str, audio_config: AudioConfig, song_features: dict[Any, Any]) -> dict[str, Any]:
-    """A sequence's motion at the model rate and its song's features, cropped to the shorter."""
-    song = (dataset.music_path(seq), dataset.music_start(seq))
-    if song not in song_features:
-        song_features[song] = load_features(song[0], config=audio_config, start=song[1])
+@dataclass
+class _Source:
+    """What a new cache entry is made of, read and checked once, before anything is written."""
+
+    bones: np.ndarray
+    root: np.ndarray
+    motion_frames: int
+    song: tuple[Path, float]  # (music file, start in seconds)
+
+
+def _read_source(dataset: Any, seq: str, audio_config: AudioConfig) -> _Source:
+    """A sequence's motion at the model rate and its song; the dataset's errors name the file."""
     bones, root, motion_frames = dataset.motion(seq, fps=audio_config.fps)
-    return build_entry(bones, root, motion_frames, song_features[song], audio_config=audio_config, where=seq)
+    return _Source(bones=bones, root=root, motion_frames=motion_frames,
+                   song=(dataset.music_path(seq), dataset.music_start(seq)))
+
+
+def _new_entry(source: _Source, seq: str, audio_config: AudioConfig, song_features: dict[Any, Any]) -> dict[str, Any]:
+    """A sequence's motion and its song's features, cropped to the shorter."""
+    if source.song not in song_features:
+        song_features[source.song] = load_features(source.song[0], config=audio_config, start=source.song[1])
+    return build_entry(source.bones, source.root, source.motion_frames, song_features[source.song],
+                       audio_config=audio_config, where=seq)

@@ -1,6 +1,6 @@
 """Torch dataset of training clips sliced from a prepared cache.
 
-Items follow docs/design.md "Batch dict" (T = clip_frames, B = max_beats)::
+Items follow docs/design/contracts.md "Batch dict" (T = clip_frames, B = max_beats)::
 
     bones (T, 23, 3) f32   root (T, 3) f32   mfcc (T, 3*n_mfcc) f32   chroma (T, 12) f32
     onset (T,) f32         beat_frames (B,) i64   beat_mask (B,) bool   seed_beat_mask (B,) bool

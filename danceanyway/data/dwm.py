@@ -3,7 +3,7 @@
 Reading a sequence folder (layout, markers -> SMPL-24 joints, the rigid skeleton, the floor) is
 the motion layer's: :mod:`danceanyway.motion.formats.dwm`. This module decides which sequences
 train, validate and test, and gives ``prepare_cache`` and ``evaluate`` what they ask of a
-dataset (``sequences``, ``check``, ``music_path``, ``music_start``, ``seed_source``, ``motion``).
+dataset (``sequences``, ``music_path``, ``music_start``, ``seed_source``, ``motion``).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from ..motion.formats.dwm import (
 
 __all__ = ["DWM_FPS", "DwmDataset", "DwmSequence", "split_for_genre"]
 
-# Split shares per genre (rounded, see split_for_genre): docs/design.md, "Dance with Melody".
+# Split shares per genre (rounded, see split_for_genre): docs/design/data.md, "Data: Dance with Melody".
 TEST_SHARE = 0.15
 VAL_SHARE = 0.10
 
@@ -75,10 +75,6 @@ class DwmDataset:
         if seq not in self._loaded:
             self._loaded = {seq: read_sequence(self.root / seq)}  # keep one: sequences are big
         return self._loaded[seq]
-
-    def check(self, seq: str) -> None:
-        """Read and check one sequence (before anything is written); DatasetError naming it."""
-        self.load(seq)
 
     def music_id(self, seq: str) -> str:
         return seq

@@ -30,7 +30,7 @@ import soundfile as sf
 from tqdm import tqdm
 
 from ..errors import ConfigError, OutputExistsError
-from ..io import atomic_write_bytes, atomic_write_text
+from ..io import atomic_write_bytes, atomic_write_text, check_out_folder
 from ..skeleton import SMPL_J0
 from .synth_dance import FPS, GENRES, generate_dance
 from .synth_music import SAMPLE_RATES, aist_music_bpm, synthesize_song
@@ -134,8 +134,7 @@ def _check_destination(out: Path, *, overwrite: bool, settings: dict[str, Any]) 
     The same settings again write the same bytes, so a rerun (an interrupted one included) needs
     no ``overwrite``.
     """
-    if out.exists() and not out.is_dir():
-        raise OutputExistsError(f"{out}: exists and is not a folder")
+    check_out_folder(out)
     if not out.exists() or not any(out.iterdir()):
         return []
     marker = out / MARKER

@@ -22,9 +22,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..config import ModelConfig
-from ..errors import AudioError
 from ..skeleton import NUM_BONES
-from .encoders import (EPS, AudioConvEncoder, Block, PoseEncoder, check_audio, check_beats,
+from .encoders import (EPS, Block, audio_encoders, PoseEncoder, check_audio, check_beats,
                        check_bones, key_mask, sinusoidal_encoding)
 
 
@@ -35,11 +34,7 @@ class BPS(nn.Module):
         super().__init__()
         self.cfg = cfg
         w = cfg.bps_width
-        self.mfcc_enc = AudioConvEncoder(cfg.mfcc_channels, cfg.d_mfcc, kernel=cfg.audio_kernel,
-                                         layers=cfg.audio_layers, standardize=cfg.feature_norm)
-        self.chroma_enc = AudioConvEncoder(cfg.chroma_channels, cfg.d_chroma_bps,
-                                           kernel=cfg.audio_kernel, layers=cfg.audio_layers,
-                                           standardize=cfg.feature_norm)
+        self.mfcc_enc, self.chroma_enc = audio_encoders(cfg, d_chroma=cfg.d_chroma_bps)
         # Beat slots are irregular in time: no temporal convolution across slots.
         self.pose_enc = PoseEncoder(3, cfg.d_pose, hidden=cfg.pose_hidden, part_hidden=cfg.part_hidden,
                                     layers=cfg.pose_layers, temporal_kernel=1)
@@ -84,7 +79,7 @@ class BPS(nn.Module):
         n_slots = beat_frames.shape[1]
         check_bones("beat_bones", beat_bones, batch=b, frames=n_slots)
         if seed_beat_mask.shape != beat_mask.shape or seed_beat_mask.dtype != torch.bool:
-            raise AudioError(f"seed_beat_mask: expected a {tuple(beat_mask.shape)} bool tensor, got "
+            raise ValueError(f"seed_beat_mask: expected a {tuple(beat_mask.shape)} bool tensor, got "
                              f"{tuple(seed_beat_mask.shape)} {seed_beat_mask.dtype}")
         seed = seed_beat_mask & beat_mask
         # 1. audio at full rate, gathered at the beats

@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ..errors import AudioError, MotionFormatError
+from ..config import ModelConfig
 from ..skeleton import BODY_PARTS, NUM_BONES, PARENTS
 
 EPS = 1e-8
@@ -94,6 +94,15 @@ class AudioConvEncoder(nn.Module):
         if self.standardize:
             x = (x - self.mean.to(x.dtype)) / self.std.to(x.dtype)
         return self.net(x.transpose(1, 2)).transpose(1, 2)
+
+
+def audio_encoders(cfg: ModelConfig, *, d_chroma: int) -> tuple[AudioConvEncoder, AudioConvEncoder]:
+    """The MFCC and chroma encoders of BPS and RPS (they differ in the chroma width only)."""
+    mfcc = AudioConvEncoder(cfg.mfcc_channels, cfg.d_mfcc, kernel=cfg.audio_kernel,
+                            layers=cfg.audio_layers, standardize=cfg.feature_norm)
+    chroma = AudioConvEncoder(cfg.chroma_channels, d_chroma, kernel=cfg.audio_kernel,
+                              layers=cfg.audio_layers, standardize=cfg.feature_norm)
+    return mfcc, chroma
 
 
 class GraphConv(nn.Module):
@@ -304,14 +313,14 @@ def check_audio(mfcc: torch.Tensor, chroma: torch.Tensor, *, mfcc_channels: int,
                 chroma_channels: int, max_frames: int) -> tuple[int, int]:
     """Validate (b, T, mfcc_channels) and (b, T, chroma_channels); return (b, T)."""
     if not torch.is_tensor(mfcc) or mfcc.ndim != 3 or mfcc.shape[-1] != mfcc_channels:
-        raise AudioError(f"mfcc: expected a (b, T, {mfcc_channels}) tensor, got "
+        raise ValueError(f"mfcc: expected a (b, T, {mfcc_channels}) tensor, got "
                          f"{tuple(mfcc.shape) if torch.is_tensor(mfcc) else type(mfcc).__name__}")
     if not torch.is_tensor(chroma) or chroma.shape != (*mfcc.shape[:2], chroma_channels):
-        raise AudioError(f"chroma: expected shape {(*mfcc.shape[:2], chroma_channels)} to match mfcc, got "
+        raise ValueError(f"chroma: expected shape {(*mfcc.shape[:2], chroma_channels)} to match mfcc, got "
                          f"{tuple(chroma.shape) if torch.is_tensor(chroma) else type(chroma).__name__}")
     b, t = mfcc.shape[:2]
     if not 0 < t <= max_frames:
-        raise AudioError(f"mfcc: {t} frames; the model accepts 1..{max_frames} (ModelConfig.max_frames)")
+        raise ValueError(f"mfcc: {t} frames; the model accepts 1..{max_frames} (ModelConfig.max_frames)")
     return b, t
 
 
@@ -320,11 +329,11 @@ def check_bones(name: str, bones: torch.Tensor, *, batch: int | None = None,
     """Validate a (b, t, 23, 3) bone tensor, optionally its batch size and frame count."""
     if not torch.is_tensor(bones) or bones.ndim != 4 or bones.shape[-2:] != (NUM_BONES, 3):
         got = tuple(bones.shape) if torch.is_tensor(bones) else type(bones).__name__
-        raise MotionFormatError(f"{name}: expected a (b, t, {NUM_BONES}, 3) tensor, got {got}")
+        raise ValueError(f"{name}: expected a (b, t, {NUM_BONES}, 3) tensor, got {got}")
     if batch is not None and bones.shape[0] != batch:
-        raise MotionFormatError(f"{name}: batch size {bones.shape[0]}, expected {batch}")
+        raise ValueError(f"{name}: batch size {bones.shape[0]}, expected {batch}")
     if frames is not None and bones.shape[1] != frames:
-        raise MotionFormatError(f"{name}: {bones.shape[1]} frames, expected {frames}")
+        raise ValueError(f"{name}: {bones.shape[1]} frames, expected {frames}")
 
 
 def check_beats(beat_frames: torch.Tensor, beat_mask: torch.Tensor, *, batch: int, frames: int,
@@ -333,13 +342,13 @@ def check_beats(beat_frames: torch.Tensor, beat_mask: torch.Tensor, *, batch: in
     if not torch.is_tensor(beat_frames) or beat_frames.ndim != 2 or beat_frames.shape[0] != batch \
             or beat_frames.dtype.is_floating_point:
         got = (tuple(beat_frames.shape), str(beat_frames.dtype)) if torch.is_tensor(beat_frames) else type(beat_frames).__name__
-        raise AudioError(f"beat_frames: expected a ({batch}, B) integer tensor, got {got}")
+        raise ValueError(f"beat_frames: expected a ({batch}, B) integer tensor, got {got}")
     if not torch.is_tensor(beat_mask) or beat_mask.shape != beat_frames.shape or beat_mask.dtype != torch.bool:
         got = (tuple(beat_mask.shape), str(beat_mask.dtype)) if torch.is_tensor(beat_mask) else type(beat_mask).__name__
-        raise AudioError(f"beat_mask: expected a {tuple(beat_frames.shape)} bool tensor, got {got}")
+        raise ValueError(f"beat_mask: expected a {tuple(beat_frames.shape)} bool tensor, got {got}")
     if max_beats is not None and beat_frames.shape[1] > max_beats:
-        raise AudioError(f"beat_frames: {beat_frames.shape[1]} slots, the model has {max_beats} (max_beats)")
+        raise ValueError(f"beat_frames: {beat_frames.shape[1]} slots, the model has {max_beats} (max_beats)")
     valid = beat_frames[beat_mask]
     if valid.numel() and (int(valid.min()) < 0 or int(valid.max()) >= frames):
-        raise AudioError(f"beat_frames: valid beats must lie in [0, {frames}), got "
+        raise ValueError(f"beat_frames: valid beats must lie in [0, {frames}), got "
                          f"{int(valid.min())}..{int(valid.max())}")

@@ -9,7 +9,7 @@ from torch import nn
 from torch.utils.flop_counter import FlopCounterMode
 
 from ..config import NO_ABLATION, NO_BPS, Ablation, AudioConfig, ClipConfig, ModelConfig
-from ..errors import CheckpointError, DanceAnyWayError
+from ..errors import CheckpointError
 from ..skeleton import NUM_BONES
 from .bps import BPS
 from .rps import Discriminator, RPSGenerator
@@ -26,7 +26,7 @@ class DanceAnyWayModel(nn.Module):
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
         if not isinstance(cfg, ModelConfig):
-            raise DanceAnyWayError(f"DanceAnyWayModel: cfg must be a ModelConfig, got {type(cfg).__name__}")
+            raise TypeError(f"DanceAnyWayModel: cfg must be a ModelConfig, got {type(cfg).__name__}")
         self.cfg = cfg
         self.bps = BPS(cfg)
         self.rps = RPSGenerator(cfg)
@@ -36,7 +36,7 @@ class DanceAnyWayModel(nn.Module):
     def model_payload(self, *, audio_config: AudioConfig | None = None,
                       clip_config: ClipConfig | None = None, stages: tuple[str, ...] | list[str] = (),
                       seed_bank: dict[str, torch.Tensor] | None = None) -> dict[str, Any]:
-        """A model-file dict (design.md "Model file"); pass it to ``save_checkpoint``.
+        """A model-file dict (docs/design/contracts.md, "Model file"); pass it to ``save_checkpoint``.
 
         ``clip_config`` defaults to the clip geometry of the model config; tensors are copied
         to the CPU so the file loads anywhere.
@@ -207,7 +207,7 @@ def network_call(name: str, net: nn.Module, x: dict[str, torch.Tensor], *,
         return net(x["bones"])
     if name == "traj":
         return net.generate(bones=x["bones"], seed_root=x["root"][:, :seed_frames])
-    raise DanceAnyWayError(f"unknown network {name!r}; expected one of {list(NETWORKS)}")
+    raise ValueError(f"unknown network {name!r}; expected one of {list(NETWORKS)}")
 
 
 def _gru_flops(gru: nn.GRU, batch: int, frames: int) -> int:

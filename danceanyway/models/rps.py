@@ -23,9 +23,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..config import ModelConfig
-from ..errors import MotionFormatError
 from ..skeleton import NUM_BONES
-from .encoders import (EPS, AudioConvEncoder, Block, PoseEncoder, check_audio, check_beats,
+from .encoders import (EPS, Block, audio_encoders, PoseEncoder, check_audio, check_beats,
                        check_bones, frame_positions, sinusoidal_encoding)
 
 
@@ -69,11 +68,7 @@ class RPSGenerator(nn.Module):
         super().__init__()
         self.cfg = cfg
         w, dz = cfg.rps_width, cfg.d_z
-        self.mfcc_enc = AudioConvEncoder(cfg.mfcc_channels, cfg.d_mfcc, kernel=cfg.audio_kernel,
-                                         layers=cfg.audio_layers, standardize=cfg.feature_norm)
-        self.chroma_enc = AudioConvEncoder(cfg.chroma_channels, cfg.d_chroma_rps,
-                                           kernel=cfg.audio_kernel, layers=cfg.audio_layers,
-                                           standardize=cfg.feature_norm)
+        self.mfcc_enc, self.chroma_enc = audio_encoders(cfg, d_chroma=cfg.d_chroma_rps)
         self.pose_enc = PoseEncoder(4, cfg.d_pose, hidden=cfg.pose_hidden, part_hidden=cfg.part_hidden,
                                     layers=cfg.pose_layers, temporal_kernel=cfg.pose_temporal_kernel)
         self.encoder = nn.ModuleList([
@@ -128,7 +123,7 @@ class RPSGenerator(nn.Module):
                            chroma_channels=cfg.chroma_channels, max_frames=cfg.max_frames)
         check_bones("seed_bones", seed_bones, batch=b)
         if not 0 < seed_bones.shape[1] < t:
-            raise MotionFormatError(f"seed_bones: {seed_bones.shape[1]} frames, expected 1..{t - 1} "
+            raise ValueError(f"seed_bones: {seed_bones.shape[1]} frames, expected 1..{t - 1} "
                                     f"(fewer than the {t} audio frames)")
         check_beats(beat_frames, beat_mask, batch=b, frames=t)
         check_bones("beat_bones", beat_bones, batch=b, frames=beat_frames.shape[1])
@@ -136,7 +131,7 @@ class RPSGenerator(nn.Module):
             noise = torch.randn((b, t, cfg.rps_noise_dim), generator=generator, device=mfcc.device,
                                 dtype=mfcc.dtype)
         elif noise.shape != (b, t, cfg.rps_noise_dim):
-            raise MotionFormatError(f"noise: expected shape {(b, t, cfg.rps_noise_dim)}, got {tuple(noise.shape)}")
+            raise ValueError(f"noise: expected shape {(b, t, cfg.rps_noise_dim)}, got {tuple(noise.shape)}")
         # 1-2. features
         seed = F.normalize(seed_bones, dim=-1, eps=EPS)
         beats = F.normalize(beat_bones, dim=-1, eps=EPS)

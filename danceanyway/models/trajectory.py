@@ -2,7 +2,7 @@
 
 Shape legend: b batch, T frames, T_S seed frames, c channels.
 
-Root values are *window-local* (design.md): the clip's first-frame x and z subtracted, y kept.
+Root values are *window-local* (docs/design/contracts.md, "Models"): the clip's first-frame x and z subtracted, y kept.
 Θ_T encodes the pose features of all T frames (non-causal: the whole pose sequence is known);
 Φ_T decodes the root causally. Decoder token t carries root_{t-1} (a learned start token at
 t = 0) and predicts a *step*: root_t = root_{t-1} + Δ_t, so an untrained or uncertain decoder
@@ -15,7 +15,6 @@ import torch
 from torch import nn
 
 from ..config import ModelConfig
-from ..errors import MotionFormatError
 from .encoders import Block, PoseEncoder, check_bones, frame_positions, sinusoidal_encoding
 
 
@@ -49,7 +48,7 @@ class TrajectoryPredictor(nn.Module):
         """Θ_T: (b, T, 23, 3) -> memory (b, T, traj_width)."""
         b, t = bones.shape[:2]
         if t > self.cfg.max_frames:
-            raise MotionFormatError(f"bones: {t} frames; the model accepts at most {self.cfg.max_frames} "
+            raise ValueError(f"bones: {t} frames; the model accepts at most {self.cfg.max_frames} "
                                     f"(ModelConfig.max_frames)")
         x = self.pose_in(self.pose_enc(bones))
         x = x + sinusoidal_encoding(frame_positions(b, t, bones.device), self.cfg.traj_width).to(x.dtype)
@@ -94,7 +93,7 @@ class TrajectoryPredictor(nn.Module):
         check_bones("bones", bones)
         b, t = bones.shape[:2]
         if root.shape != (b, t, 3):
-            raise MotionFormatError(f"root: expected shape {(b, t, 3)} to match bones, got {tuple(root.shape)}")
+            raise ValueError(f"root: expected shape {(b, t, 3)} to match bones, got {tuple(root.shape)}")
         memory = self.encode(bones)
         prev = root[:, :-1]
         pe = sinusoidal_encoding(torch.arange(t, device=bones.device), self.cfg.traj_width)
@@ -120,7 +119,7 @@ class TrajectoryPredictor(nn.Module):
         b, t = bones.shape[:2]
         if seed_root.ndim != 3 or seed_root.shape[0] != b or seed_root.shape[2] != 3 \
                 or not 0 < seed_root.shape[1] <= t:
-            raise MotionFormatError(f"seed_root: expected shape ({b}, T_S, 3) with 1 <= T_S <= {t}, "
+            raise ValueError(f"seed_root: expected shape ({b}, T_S, 3) with 1 <= T_S <= {t}, "
                                     f"got {tuple(seed_root.shape)}")
         n_seed = seed_root.shape[1]
         seed_root = seed_root.to(bones.dtype)

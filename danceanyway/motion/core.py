@@ -88,7 +88,7 @@ class Motion:
 
 class Exportable(Protocol):
     """What the writers of :mod:`danceanyway.motion.formats` take: a generated dance, or any motion
-    brought to the same fields (``pipeline.Dance``)."""
+    brought to the same fields (``danceanyway.dance.Dance``)."""
 
     joints: np.ndarray  # (m, 24, 3) at fps
     fps: int

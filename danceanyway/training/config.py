@@ -14,10 +14,10 @@ from ..config import ABLATIONS, RECIPES, STAGES, ModelConfig, _Config
 from ..errors import ConfigError
 from ..losses import LossWeights
 DANCE_MS_WEIGHT = 10.0
-# "dance": weight of L_bend, the knees' bend statistics (docs/design.md, "Straight legs").
+# "dance": weight of L_bend, the knees' bend statistics (docs/findings/straight-legs.md).
 DANCE_BEND_WEIGHT = 10.0
 # "dance": the share of RPS training clips that get the ground-truth beat poses instead of the
-# frozen BPS's, so RPS learns to pass through the beat poses it is given (docs/design.md).
+# frozen BPS's, so RPS learns to pass through the beat poses it is given (docs/design/training.md, "The dance recipe").
 DANCE_GT_BEATS = 0.5
 # "dance": RPS's frame encoding counts song frames modulo this period (5 minutes at 10 fps);
 # training clips get a random start in [0, period), so no pose can be tied to a window position.
@@ -105,7 +105,7 @@ class TrainConfig(_Config):
     @property
     def rps_dropout(self) -> float | None:
         """Dropout of the RPS generator and discriminator while training: 0 for ``"dance"``
-        (dropout jitter passes for motion in training mode, docs/design.md), None = the model
+        (dropout jitter passes for motion in training mode, docs/findings/paper-recipe-mean-pose.md), None = the model
         config's for ``"paper"``."""
         return 0.0 if self.recipe == "dance" else None
 

@@ -17,7 +17,7 @@ import torch
 import torch.distributed as dist
 from torch.nn.parallel import DistributedDataParallel
 
-from ..errors import ConfigError
+from ..devices import resolve_device
 
 #: When set to 1, every rank writes ``RUN/<stage>/rank<k>.sha`` (a hash of its trained weights)
 #: at the end of a stage, so tests can check that the ranks agree.
@@ -40,17 +40,6 @@ class DistInfo:
     @property
     def distributed(self) -> bool:
         return self.world_size > 1
-
-
-def resolve_device(name: str, *, local_rank: int = 0) -> torch.device:
-    """``"auto"`` → CUDA when available, else CPU; ``"cuda"`` without a GPU is a ConfigError."""
-    if name not in ("auto", "cpu", "cuda"):
-        raise ConfigError(f"--device must be auto, cpu or cuda, got {name!r}")
-    if name == "cpu" or (name == "auto" and not torch.cuda.is_available()):
-        return torch.device("cpu")
-    if not torch.cuda.is_available():
-        raise ConfigError("--device cuda: no CUDA device is available (use --device cpu or auto)")
-    return torch.device("cuda", local_rank % max(torch.cuda.device_count(), 1))
 
 
 def setup_distributed(device: str = "auto") -> DistInfo:

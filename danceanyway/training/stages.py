@@ -51,7 +51,28 @@ def local_root(root: torch.Tensor) -> torch.Tensor:
     return root - offset
 
 
-class BPSTrainer(StageTrainer):
+class _OneNetwork(StageTrainer):
+    """A stage that trains one network (its ``stage`` name) on one loss: ``_loss(net, batch)``.
+
+    Training steps the network on the loss; validation is the same loss on the bare network.
+    """
+
+    def _loss(self, net: nn.Module, batch: dict[str, Any]) -> tuple[torch.Tensor, dict[str, float]]:
+        raise NotImplementedError
+
+    def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
+        opt = self.optimizers[self.stage]
+        loss, parts = self._loss(self.nets[self.stage], batch)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        return parts
+
+    def val_loss(self, batch: dict[str, Any]) -> torch.Tensor:
+        return self._loss(self.bare[self.stage], batch)[0]
+
+
+class BPSTrainer(_OneNetwork):
     """Stage 1: beat poses from audio at the beats and the seed beat poses (L_BPS, MSE)."""
 
     stage = "bps"
@@ -71,16 +92,6 @@ class BPSTrainer(StageTrainer):
                                weights=self.train_config.loss_weights,
                                stats_mask=batch["beat_mask"]))
 
-    def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
-        opt = self.optimizers["bps"]
-        loss, parts = self._loss(self.nets["bps"], batch)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        return parts
-
-    def val_loss(self, batch: dict[str, Any]) -> torch.Tensor:
-        return self._loss(self.bare["bps"], batch)[0]
 
 
 def _total(result: Any) -> tuple[torch.Tensor, dict[str, float]]:
@@ -210,7 +221,7 @@ class RPSTrainer(_UsesRPSInputs):
         return total
 
 
-class TrajectoryTrainer(_UsesRPSInputs):
+class TrajectoryTrainer(_UsesRPSInputs, _OneNetwork):
     """Stage 3: window-local root trajectory from the bones the frozen RPS generates."""
 
     stage = "traj"
@@ -233,16 +244,6 @@ class TrajectoryTrainer(_UsesRPSInputs):
             pred = net(bones=bones, root=root)
         return _total(root_translation_loss(pred.float(), root))
 
-    def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
-        opt = self.optimizers["traj"]
-        loss, parts = self._loss(self.nets["traj"], batch)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        return parts
-
-    def val_loss(self, batch: dict[str, Any]) -> torch.Tensor:
-        return self._loss(self.bare["traj"], batch)[0]
 
 
 TRAINERS: dict[str, type[StageTrainer]] = {"bps": BPSTrainer, "rps": RPSTrainer, "traj": TrajectoryTrainer}

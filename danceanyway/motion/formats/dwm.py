@@ -13,7 +13,7 @@ Motion frame ``i`` plays at audio time ``(S + i) / 25`` s. Global marker positio
 The 23 markers are mapped to SMPL-24 joints by :func:`markers_to_joints`; the joints SMPL has
 and the capture has not (spine1-3, neck, collars, hands) are constructed from the markers, and
 the result is made rigid with SMPL's rest bone lengths by keeping only the bone directions
-(docs/design.md, "Dance with Melody"). The dataset (split, cache protocol) is
+(docs/design/data.md, "Data: Dance with Melody"). The dataset (split, cache protocol) is
 :mod:`danceanyway.data.dwm`.
 """
 
@@ -49,7 +49,7 @@ LENGTH_TOLERANCE = 3 * DWM_FPS
 # waltz, ~1 s, survive it).
 FLOOR_WINDOW_S = 8.0
 FLOOR_PERCENTILE = 10
-# Marker indices (README of the dataset, verified in docs/design.md). Side B is the dancer's
+# Marker indices (README of the dataset, verified in docs/design/data.md). Side B is the dancer's
 # left, side A the right: heel->toe gives "forward", and with y up the frame is right-handed
 # only if B is on the left; in the waltz hold B's hand is the raised one (the leader's left).
 HEAD_R, HEAD_L = 0, 1

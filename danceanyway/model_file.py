@@ -1,0 +1,114 @@
+"""A model file, loaded once for any number of songs: :class:`LoadedModel` and
+:func:`load_model` (the bundled ``assets/demo.pt`` by default)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import torch
+
+from .checkpoint import load_checkpoint
+from .config import NO_ABLATION, NO_BPS, STAGES, Ablation, AudioConfig, ClipConfig, ModelConfig
+from .devices import resolve_device
+from .errors import CheckpointError, DanceAnyWayError
+from .io import file_sha256
+from .models import DanceAnyWayModel
+
+ASSETS = Path(__file__).resolve().parent / "assets"
+BUNDLED_CHECKPOINT = ASSETS / "demo.pt"
+BUNDLED_SONG = ASSETS / "example.wav"
+
+
+@dataclass
+class LoadedModel:
+    """A model file, loaded once and reusable across songs (``generate(..., model=loaded)``)."""
+
+    model: Any  # DanceAnyWayModel, in eval mode on ``device``
+    audio_config: AudioConfig
+    clip_config: ClipConfig
+    seed_bank: Mapping[str, Any] | None
+    device: Any  # torch.device
+    checkpoint: str | None = None
+    checkpoint_sha256: str | None = None
+    ablation: Ablation = NO_ABLATION  # NO_BPS: trained without BPS (the paper's -BPS row)
+
+
+def load_model(checkpoint: str | os.PathLike | None = None, *, device: Any = "auto") -> LoadedModel:
+    """Load a model file (``kind="model"``); ``None`` is the bundled ``assets/demo.pt``.
+
+    Raises
+    ------
+    CheckpointError
+        Naming the file if it is missing, unreadable, a training checkpoint, or its weights do
+        not fit its config.
+    """
+    return read_model_file(checkpoint, resolve_device(device))
+
+
+def read_model_file(checkpoint: str | os.PathLike | None, device: torch.device) -> LoadedModel:
+    """:func:`load_model` for a device already resolved (``generate``'s door resolved it)."""
+    if checkpoint is None:
+        if not BUNDLED_CHECKPOINT.is_file():
+            raise CheckpointError(
+                f"{BUNDLED_CHECKPOINT}: the bundled model is missing from this installation; "
+                f"pass --checkpoint with a model file"
+            )
+        checkpoint = BUNDLED_CHECKPOINT
+    path = Path(checkpoint)
+    payload = load_checkpoint(path, require=("model_config", "state_dict"))
+    if payload.get("kind") != "model":
+        raise CheckpointError(
+            f"{path}: kind={payload.get('kind')!r}, expected a model file (kind='model'); "
+            f"training checkpoints are exported to model files by `danceanyway train`"
+        )
+    try:
+        audio_config = AudioConfig.from_dict(dict(payload.get("audio_config", {})))
+        clip_config = ClipConfig.from_dict(dict(payload.get("clip_config", {})))
+        model = DanceAnyWayModel.from_payload(payload)
+    except DanceAnyWayError as exc:
+        raise CheckpointError(f"{path}: {exc}") from None
+    except (RuntimeError, KeyError, TypeError, ValueError) as exc:
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CheckpointError(f"{path}: weights do not match the model config ({reason[:200]})") from None
+    _check_trained(payload, path)
+    model.to(device).eval()
+    bank = payload.get("seed_bank")
+    return LoadedModel(model=model, audio_config=audio_config, clip_config=clip_config,
+                       seed_bank=bank, device=device, checkpoint=str(path),
+                       checkpoint_sha256=file_sha256(path),
+                       ablation=str(payload.get("ablation", "none")))
+
+
+def _check_trained(payload: dict[str, Any], path: Path) -> None:
+    """Refuse a model file whose networks were not all trained, or whose weights are not finite.
+
+    ``RUN/model.pt`` is written after every stage, so after an interrupted run it may hold only
+    BPS: its untrained RPS and trajectory would dance (badly, with metres of jitter) without a
+    word. Finish the run with ``danceanyway train --resume``.
+    """
+    ablation = str(payload.get("ablation", NO_ABLATION))
+    needed = [s for s in STAGES if not (s == "bps" and ablation == NO_BPS)]
+    stages = payload.get("stages")
+    missing = [s for s in needed if s not in (stages or [])] if stages is not None else []
+    if missing:
+        raise CheckpointError(f"{path}: stage(s) {', '.join(missing)} not trained (the file has "
+                              f"{', '.join(stages) or 'none'}); finish it with `danceanyway train --resume`")
+    for name, tensor in payload["state_dict"].items():
+        if torch.is_tensor(tensor) and tensor.is_floating_point() and not torch.isfinite(tensor).all():
+            raise CheckpointError(f"{path}: weights {name} contain NaN or infinite values")
+
+
+def as_loaded(model: Any, device: torch.device) -> LoadedModel:
+    """A :class:`LoadedModel` as it is, or a bare DanceAnyWayModel wrapped: clip geometry from its
+    config, default audio, no seed bank, moved to ``device`` (resolved)."""
+    if isinstance(model, LoadedModel):
+        return model
+    dev = device
+    cfg = getattr(model, "cfg", None)
+    clip_config = cfg.clip_config() if isinstance(cfg, ModelConfig) else ClipConfig()
+    model.to(dev).eval()
+    return LoadedModel(model=model, audio_config=AudioConfig(), clip_config=clip_config,
+                       seed_bank=None, device=dev)

@@ -1,0 +1,160 @@
+"""Window maths of the long form: where windows start, how a window joins the one before
+(poses and trajectory), and the per-song inputs that a seed sets (RPS's noise, the take's phase).
+
+Shape legend: W windows, T = 70 window frames, s = T_S = 20 seed frames, k = 23 bones.
+Window ``w`` starts at frame ``w * (T - s)`` and is seeded with the last ``s`` frames of the
+dance so far, so each window adds ``T - s`` = 50 new frames.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import ClipConfig
+from .skeleton import bones_to_joints, rotation_between, slerp_directions
+
+# New frames after a window boundary over which the window is bent onto the previous one:
+# 0.5 s, about one beat at typical dance tempi, short enough to keep the new window's motion.
+BLEND_FRAMES = 5
+
+
+def window_starts(n_frames: int, *, clip: ClipConfig) -> np.ndarray:
+    """Start frame of every window covering ``n_frames`` (at least one window)."""
+    step = clip.clip_frames - clip.seed_frames
+    if n_frames <= clip.clip_frames:
+        return np.zeros(1, dtype=np.int64)
+    count = 1 + math.ceil((n_frames - clip.clip_frames) / step)
+    return np.arange(count, dtype=np.int64) * step
+
+
+def _fade(count: int) -> np.ndarray:
+    """Weights from ~1 down to ~0 over ``count`` frames (raised cosine, never exactly 0 or 1)."""
+    x = np.arange(1, count + 1) / (count + 1)
+    return 0.5 * (1.0 + np.cos(np.pi * x))
+
+
+def blend_onto_seed(new: np.ndarray, *, seed: np.ndarray, frames: int = BLEND_FRAMES) -> np.ndarray:
+    """Bend the first new frames of a window so they continue the seed's motion.
+
+    The network's first new frame need not follow the seed it was given (exactly so with
+    untrained weights, approximately with trained ones). The frame the seed's own last step
+    predicts (that step repeated, per bone) is taken as the target of the first new frame; the
+    per-bone rotation from the network's frame to it is applied there in full and faded out
+    over ``frames`` frames. The boundary step is thus the seed's last step, and any gap to the
+    network's motion is spread over ``frames`` frames instead of one.
+
+    Parameters
+    ----------
+    new : np.ndarray [shape=(t, 23, 3)] the window's new frames (after its seed).
+    seed : np.ndarray [shape=(s, 23, 3)] the seed the window was given, s >= 1.
+
+    Returns
+    -------
+    np.ndarray [shape=(t, 23, 3)]
+    """
+
+    out = np.array(new, dtype=np.float64)
+    count = min(frames, out.shape[0])
+    if count == 0:
+        return out
+    last = np.asarray(seed[-1], dtype=np.float64)
+    if len(seed) >= 2:
+        step = rotation_between(np.asarray(seed[-2], dtype=np.float64), last)
+        expected = np.einsum("kij,kj->ki", step, last)
+    else:
+        expected = last
+    rot = rotation_between(out[0], expected)  # (23, 3, 3)
+    target = np.einsum("kij,tkj->tki", rot, out[:count])
+    weights = np.concatenate([[1.0], _fade(count - 1)]) if count > 1 else np.ones(1)
+    weights = np.broadcast_to(weights[:, None], (count, out.shape[1]))
+    out[:count] = slerp_directions(out[:count], target, np.ascontiguousarray(weights))
+    return out
+
+
+def standing_height(bones: np.ndarray) -> np.ndarray:
+    """Pelvis height that puts the lowest joint on the floor, per frame.
+
+    ``bones`` [shape=(..., 23, 3)] -> [shape=(...)].
+    """
+    joints = bones_to_joints(bones, np.zeros(bones.shape[:-2] + (3,)))
+    return -joints[..., 1].min(axis=-1)
+
+
+def chain_trajectories(local: np.ndarray, *, starts: np.ndarray, clip: ClipConfig,
+                       total: int) -> np.ndarray:
+    """Join window-local root trajectories into one global trajectory.
+
+    Window 0 is global as is (its seed starts at x = z = 0). Window ``w`` is shifted in x and z
+    so its root at its last seed frame coincides with the dance so far at that frame (the
+    frames are the same song frames); the height difference there is faded out over
+    :data:`BLEND_FRAMES` frames, since heights are absolute and only the seed's guess differs.
+
+    Parameters
+    ----------
+    local : np.ndarray [shape=(W, T, 3)] window-local roots.
+    starts : np.ndarray [shape=(W,)] window start frames.
+    total : int
+        Frames covered, ``starts[-1] + T``.
+
+    Returns
+    -------
+    np.ndarray [shape=(total, 3)]
+    """
+    T, s = clip.clip_frames, clip.seed_frames
+    out = np.zeros((total, 3))
+    out[:T] = local[0]
+    fade = np.zeros(T - s)
+    count = min(BLEND_FRAMES, T - s)
+    fade[:count] = _fade(count)
+    for w in range(1, len(starts)):
+        a = int(starts[w])
+        anchor = out[a + s - 1]
+        offset = anchor - local[w, s - 1]
+        shifted = local[w, s:] + np.array([offset[0], 0.0, offset[2]])
+        shifted[:, 1] += offset[1] * fade
+        out[a + s:a + T] = shifted
+    return out
+
+
+#: Frames of song noise drawn per block of :func:`song_noise`.
+NOISE_BLOCK = 100
+
+
+def song_noise(seed: int, *, first: int, frames: int, dim: int) -> np.ndarray:
+    """RPS's noise for song frames ``first .. first + frames``: a fixed field over the song's time.
+
+    Frame ``t`` of the song always gets the same standard-normal vector for a given ``seed``,
+    whatever the window it falls in and wherever the excerpt starts (``--start``): the seed
+    picks a take of the whole song, and a window's noise is set by the music's time, not by
+    the window's place. Drawn in blocks of :data:`NOISE_BLOCK` frames, each from its own
+    ``numpy`` generator seeded with ``(seed, block)``.
+
+    Returns
+    -------
+    np.ndarray [shape=(frames, dim)] float32
+    """
+    lo, hi = first // NOISE_BLOCK, (first + frames - 1) // NOISE_BLOCK
+    blocks = [np.random.default_rng([seed, block]).standard_normal((NOISE_BLOCK, dim), dtype=np.float32)
+              for block in range(lo, hi + 1)]
+    field = np.concatenate(blocks)
+    offset = first - lo * NOISE_BLOCK
+    return field[offset:offset + frames]
+
+
+#: Key of the seed's song-position phase in :func:`seed_phase` (the noise blocks use 0, 1, ...).
+PHASE_KEY = 2**40
+
+
+def seed_phase(seed: int, *, period: int) -> int:
+    """Where a take starts on RPS's song-position clock (``ModelConfig.position_period``).
+
+    A model trained with song positions saw every clip at a uniformly random place on a clock of
+    ``period`` frames, so it treats the clock's phase as a free choice, like its noise. The seed
+    picks that phase: each seed is its own take of the song, and within a take the clock follows
+    the song's time. 0 for a model with window positions (``period`` 0, the paper's).
+    """
+    if period <= 0:
+        return 0
+    return int(np.random.default_rng([seed, PHASE_KEY]).integers(period))

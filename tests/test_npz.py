@@ -1,0 +1,34 @@
+"""The dance npz (motion/formats/npz.py): its layout, a round trip, and what it refuses."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from danceanyway.errors import MotionFormatError, OutputExistsError
+
+
+def test_npz_layout_round_trip_and_errors(tmp_path):
+    from danceanyway.motion.formats.npz import read_npz, write_npz
+
+    meta = {"fps": 30, "model_fps": 10, "duration": 0.2, "checkpoint_sha256": "ab", "seed": 3,
+            "package_version": "0.1.0", "music": "song.wav"}
+    args = dict(joints=np.zeros((6, 24, 3)), bones=np.ones((2, 23, 3)), root=np.zeros((2, 3)),
+                beat_times=np.array([0.5]), metadata=meta)
+    path = write_npz(tmp_path / "d.npz", **args)
+    with np.load(path) as raw:  # plain arrays only: readable without allow_pickle
+        assert sorted(raw.files) == ["beat_times", "bones", "joints", "metadata", "root"]
+        assert json.loads(str(raw["metadata"]))["seed"] == 3
+    back = read_npz(path)
+    assert back["joints"].shape == (6, 24, 3) and back["metadata"] == meta
+    with pytest.raises(OutputExistsError, match="d.npz: already exists"):
+        write_npz(path, **args)
+    with pytest.raises(MotionFormatError, match=r"metadata lacks \['seed'\]"):
+        write_npz(tmp_path / "e.npz", **{**args, "metadata": {k: v for k, v in meta.items() if k != "seed"}})
+    with pytest.raises(MotionFormatError, match=r"root has shape \(3, 3\); expected \(2, 3\)"):
+        write_npz(tmp_path / "f.npz", **{**args, "root": np.zeros((3, 3))})
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(MotionFormatError, match="other.npz: not a danceanyway dance"):
+        read_npz(tmp_path / "other.npz")

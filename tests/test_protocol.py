@@ -1,0 +1,55 @@
+"""The evaluation protocol's helpers (danceanyway/protocol.py): splits, per-sequence seeds, the
+reference set and report.json. The protocol end to end is in test_evaluate.py."""
+
+from __future__ import annotations
+
+import pytest
+
+from danceanyway.errors import ConfigError, DatasetError
+from danceanyway.protocol import parse_splits, read_report, reference_sequences, sequence_seed
+
+from fixtures.aist import fake_aist
+
+
+def test_parse_splits():
+    assert parse_splits("test+val") == ("test", "val")
+    assert parse_splits("val") == ("val",)
+    assert parse_splits(" test + test+train") == ("test", "train")
+    with pytest.raises(ConfigError, match="unknown split 'dev'"):
+        parse_splits("test+dev")
+    with pytest.raises(ConfigError, match="joined by '\\+'"):
+        parse_splits("test++val")
+
+
+def test_sequence_seed_is_a_function_of_seed_and_name():
+    a = sequence_seed(0, "gBR_sBM_cAll_d04_mBR0_ch01")
+    assert a == sequence_seed(0, "gBR_sBM_cAll_d04_mBR0_ch01")
+    assert a != sequence_seed(1, "gBR_sBM_cAll_d04_mBR0_ch01")
+    assert a != sequence_seed(0, "gBR_sBM_cAll_d04_mBR0_ch02")
+    assert 0 <= a < 2**60
+
+
+def test_reference_set_is_every_motion_minus_the_ignore_list(tmp_path):
+    from danceanyway.data import AistDataset
+
+    names = {"train": ["gBR_sBM_cAll_d04_mBR0_ch01", "gPO_sBM_cAll_d10_mPO1_ch02"],
+             "val": ["gHO_sFM_cAll_d20_mHO5_ch13"], "test": ["gJB_sBM_cAll_d07_mJB5_ch03"]}
+    root = fake_aist(tmp_path / "aist", names=names, ignore=["gPO_sBM_cAll_d10_mPO1_ch02"],
+                     extra=["gKR_sBM_cAll_d28_mKR2_ch04"])  # in no split, like 388 AIST++ motions
+    ref = reference_sequences(AistDataset(root, root / "music"))
+    assert ref == sorted(["gBR_sBM_cAll_d04_mBR0_ch01", "gHO_sFM_cAll_d20_mHO5_ch13",
+                          "gJB_sBM_cAll_d07_mJB5_ch03", "gKR_sBM_cAll_d28_mKR2_ch04"])
+    (root / "motions" / "notes.pkl").write_bytes(b"")
+    with pytest.raises(DatasetError, match="notes.pkl: not an AIST\\+\\+ motion name"):
+        reference_sequences(AistDataset(root, root / "music"))
+
+
+def test_read_report_errors(tmp_path):
+    with pytest.raises(DatasetError, match="report not found"):
+        read_report(tmp_path)
+    (tmp_path / "report.json").write_text("{not json")
+    with pytest.raises(DatasetError, match="not a readable report.json"):
+        read_report(tmp_path)
+    (tmp_path / "report.json").write_text('{"pred": {}}')
+    with pytest.raises(DatasetError, match="keys pred, gt and protocol"):
+        read_report(tmp_path / "report.json")
