@@ -4,8 +4,10 @@ Everything long-running (checkpoints, cache entries, dances) is written to a tem
 the destination folder and renamed into place, so an interrupted run never leaves a truncated
 file behind: the destination either has the old content, the new content, or does not exist.
 
-Temporary files are named ``.<destination name>.<random><suffix>`` (hidden, beside the
-destination) and hold an exclusive ``flock`` for as long as their writer lives. A run killed
+Temporary files are named ``.<destination name>.dancetmp-<random><suffix>`` (hidden, beside
+the destination; :data:`TEMP_MARK` and :func:`own_temp` tell them from anything a user keeps
+there, such as an editor's ``.song.npz.swp``) and hold an exclusive ``flock`` for as long as
+their writer lives. A run killed
 with SIGKILL (or a power cut) leaves its temporary files behind, unlocked: the next write to the
 same destination, or :func:`remove_stale_temps` on its folder, deletes them, while a temporary
 file still locked by a live writer is never touched. Without ``overwrite`` the last step is a no-replace rename (a hard link, then the
@@ -21,11 +23,18 @@ import glob
 import hashlib
 import json
 import os
+import re
+import stat
 import tempfile
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from .errors import DatasetError, OutputExistsError
+
+#: What every temporary file of this package has after ``.<destination name>.`` (then 8 random
+#: characters of ``tempfile`` and the suffix). The sweep removes nothing else.
+TEMP_MARK = "dancetmp-"
+_TEMP_RANDOM = re.compile(r"[a-z0-9_]{8}")
 
 try:
     import fcntl
@@ -111,7 +120,7 @@ def atomic_files(paths: Sequence[str | os.PathLike], *, overwrite: bool = True,
             temps.append(tmp)
         yield temps
         for tmp, final in zip(temps, finals):
-            _finish(tmp)
+            _finish(tmp, final)
             _place(tmp, final, overwrite=overwrite)
             placed.append(final)
     except BaseException:
@@ -133,7 +142,7 @@ def _locked_temp(final: Path, suffix: str) -> tuple[int, Path]:
     for stale and delete it; then the name is ours no more, and we make another.
     """
     while True:
-        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", dir=final.parent, suffix=suffix)
+        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.{TEMP_MARK}", dir=final.parent, suffix=suffix)
         if fcntl is None:
             return fd, Path(tmp)
         fcntl.flock(fd, fcntl.LOCK_EX)  # a fresh file: never blocks
@@ -146,17 +155,35 @@ def _locked_temp(final: Path, suffix: str) -> tuple[int, Path]:
         os.close(fd)
 
 
+def own_temp(path: str | os.PathLike, *, name: str | None = None) -> bool:
+    """Whether ``path`` is named as this package's temporary files are (of destination ``name``,
+    or of any): ``.<name>.dancetmp-<8 random characters><suffix>``."""
+    base = Path(path).name
+    if name is not None:
+        lead = f".{name}.{TEMP_MARK}"
+        return base.startswith(lead) and bool(_TEMP_RANDOM.match(base[len(lead):len(lead) + 8]))
+    head, mark, rest = base.partition(f".{TEMP_MARK}")
+    return base.startswith(".") and bool(mark) and len(head) > 1 and bool(_TEMP_RANDOM.match(rest[:8]))
+
+
 def remove_stale_temps(folder: str | os.PathLike, *, name: str | None = None) -> list[Path]:
     """Delete the temporary files a killed writer left in ``folder`` (of destination ``name``, or
-    of any); returns them. A file whose lock a live writer still holds is kept."""
+    of any); returns them.
+
+    Only regular files named by this package's writer (:func:`own_temp`) are candidates, so a
+    user's ``.song.npz.swp``, ``.notes.txt`` or hidden folder is never touched; and a file
+    whose lock a live writer still holds is kept.
+    """
     folder = Path(folder)
     if fcntl is None or not folder.is_dir():
         return []
-    pattern = f".{glob.escape(name)}.*" if name is not None else ".*.*"
+    pattern = f".{glob.escape(name)}.{TEMP_MARK}*" if name is not None else f".*.{TEMP_MARK}*"
     removed = []
     for candidate in folder.glob(pattern):
         try:
-            fd = os.open(candidate, os.O_RDONLY)
+            if not own_temp(candidate, name=name) or not stat.S_ISREG(candidate.lstat().st_mode):
+                continue
+            fd = os.open(candidate, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
         except OSError:
             continue
         try:
@@ -191,13 +218,20 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def _finish(tmp: Path) -> None:
-    """Flush to disk and give the file the permissions a plain ``open()`` would (mkstemp: 0600)."""
+def _finish(tmp: Path, final: Path) -> None:
+    """Flush to disk and give the file its permissions (mkstemp's are 0600): those of the file
+    it replaces, as ``cp`` and ``rsync`` keep them; else what a plain ``open()`` would give."""
     with open(tmp, "rb+") as fh:
         os.fsync(fh.fileno())
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
+    try:
+        mode = stat.S_IMODE(final.stat().st_mode) if final.is_file() else None
+    except OSError:
+        mode = None
+    if mode is None:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
+    os.chmod(tmp, mode)
 
 
 def _place(tmp: Path, final: Path, *, overwrite: bool) -> None:

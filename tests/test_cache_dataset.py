@@ -19,6 +19,7 @@ from danceanyway.data import (
 from danceanyway.motion import read_motion
 from danceanyway.data import cache as cache_mod
 from danceanyway.errors import DatasetError
+from danceanyway.io import TEMP_MARK
 
 from fixtures.aist import EXPECTED_FRAMES, IGNORED, MUSIC_SECONDS, SPLITS, write_tiny_aist
 
@@ -152,13 +153,15 @@ def test_damaged_entry_and_stale_temp_are_repaired(tiny, cache, tmp_path):
     shutil.copytree(cache[0], out)
     victim = out / "seqs" / f"{ALL[1]}.npz"
     victim.write_bytes(victim.read_bytes()[:100])  # truncated by something outside this package
-    stale = out / "seqs" / f".{ALL[2]}.npz.abc123.npz"
+    stale = out / "seqs" / f".{ALL[2]}.npz.{TEMP_MARK}abc12345.npz"
     stale.write_bytes(b"left by a killed run")
+    notes = out / "seqs" / ".notes.txt"  # the user's: kept
+    notes.write_text("mine")
     with pytest.raises(DatasetError, match=f"{ALL[1]}.npz: unreadable cache entry"):
         load_entry(victim, audio_config=AudioConfig())
     report = prepare_cache(aist, music, out, progress=False)
     assert report.written == [ALL[1]]
-    assert hidden_files(out) == []
+    assert hidden_files(out) == [".notes.txt"]
     assert load_entry(victim, audio_config=AudioConfig())["bones"].shape == (EXPECTED_FRAMES[ALL[1]], 23, 3)
 
 

@@ -25,6 +25,7 @@ import pytest
 import torch
 
 from danceanyway.cli import main
+from danceanyway.io import TEMP_MARK
 
 from fixtures.audio import click_track
 from fixtures.cli import REPO
@@ -353,11 +354,16 @@ def test_debug_shows_the_traceback(corpus, tmp_path, capsys, monkeypatch):
 def test_stale_temp_files_of_a_killed_run_are_removed_by_the_next(corpus, tmp_path, capsys):
     out = tmp_path / "out"
     out.mkdir()
-    stale = out / ".song.npz.abc123.npz"
+    stale = out / f".song.npz.{TEMP_MARK}abc12345.npz"
     stale.write_bytes(b"left by a SIGKILL")
+    theirs = [".song.npz.swp", ".song.npz.sha256", ".song.npz.abc12345.npz", f".song.npz.{TEMP_MARK}x"]
+    for name in theirs:  # the user's, even where the name looks like ours
+        (out / name).write_bytes(b"the user's")
+    (out / ".song.npz.d").mkdir()  # a user's hidden folder
     assert main(["generate", str(corpus["song"]), "--checkpoint", str(corpus["model"]), "-o", str(out),
                  "--format", "npz", "--quiet"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["song.npz"]
+    assert sorted(p.name for p in out.iterdir()) == sorted(["song.npz", ".song.npz.d", *theirs])
+    assert all((out / name).read_bytes() == b"the user's" for name in theirs)
 
 
 def test_metrics_counts_each_dance_once(tmp_path, capsys):

@@ -28,3 +28,41 @@ def test_a_file_that_appears_while_writing_is_not_replaced(tmp_path):
             tmp.write_text("ours")
             target.write_text("theirs")  # another process wins the race
     assert target.read_text() == "theirs" and sorted(p.name for p in tmp_path.iterdir()) == ["x.txt"]
+
+
+@pytest.mark.parametrize("theirs", [".x.npz.swp", ".x.npz.sha256", ".x.npz.abc12345.npz", ".x.npz.dancetmp-",
+                                    ".x.npz.dancetmp-AB", ".x.npz.dancetmp-abc", ".other.npz.dancetmp-abc12345.npz"])
+def test_the_sweep_removes_only_its_own_temp_files(tmp_path, theirs):
+    """A killed writer's temporary file goes; whatever else a user keeps beside the output stays,
+    files and folders alike, even where the name is close to ours (rsync's care)."""
+    from danceanyway.io import TEMP_MARK, atomic_write_bytes, own_temp
+
+    stale = tmp_path / f".x.npz.{TEMP_MARK}k3j9_q0z.npz"
+    stale.write_bytes(b"left by a SIGKILL")
+    (tmp_path / theirs).write_bytes(b"the user's")
+    (tmp_path / f"{theirs}.d").mkdir()
+    (tmp_path / f".x.npz.{TEMP_MARK}abcdefgh.dir").mkdir()  # a folder is never a temp file
+    assert own_temp(stale, name="x.npz") and not own_temp(tmp_path / theirs, name="x.npz")
+    atomic_write_bytes(tmp_path / "x.npz", b"new")
+    assert not stale.exists() and (tmp_path / theirs).read_bytes() == b"the user's"
+    assert (tmp_path / f"{theirs}.d").is_dir() and (tmp_path / f".x.npz.{TEMP_MARK}abcdefgh.dir").is_dir()
+    assert (tmp_path / "x.npz").read_bytes() == b"new"
+
+
+@pytest.mark.parametrize("mode", [0o600, 0o640, 0o755, 0o444])
+def test_overwriting_keeps_the_mode_of_the_file_it_replaces(tmp_path, mode):
+    import os
+    import stat
+
+    from danceanyway.io import atomic_write_bytes
+
+    target = tmp_path / "x.bvh"
+    target.write_bytes(b"old")
+    os.chmod(target, mode)
+    atomic_write_bytes(target, b"new")
+    assert target.read_bytes() == b"new" and stat.S_IMODE(target.stat().st_mode) == mode
+    fresh = tmp_path / "fresh.bvh"
+    atomic_write_bytes(fresh, b"x")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(fresh.stat().st_mode) == 0o666 & ~umask

@@ -194,3 +194,104 @@ def test_load_motion_refuses_code_in_pickles(tmp_path):
         read_motion(path)
 
 
+
+
+# --- what a file declares, against what it holds (issue 20: sizes, rates, nesting) ----------
+
+def _bvh(fps: float = 30.0, frames: int = 4) -> str:
+    from danceanyway.motion.formats.bvh import bvh_text
+
+    return bvh_text(rotations=np.zeros((frames, 24, 3)), root=np.zeros((frames, 3)) + [0, 0.9, 0], fps=fps)
+
+
+def _with_rate(tmp_path, kind: str, fps: float):
+    """A motion file of ``kind`` that declares ``fps`` (and holds 4 ordinary frames)."""
+    joints = still(4)
+    if kind == "bvh":
+        path = tmp_path / "r.bvh"
+        text = _bvh()
+        path.write_text(text.replace("Frame Time: 0.03333333", f"Frame Time: {1.0 / fps!r}"))
+    elif kind == "npz-joints":
+        path = tmp_path / "r.npz"
+        np.savez(path, joints=joints, fps=np.float64(fps))
+    else:  # npz-metadata
+        path = tmp_path / "r.npz"
+        np.savez(path, joints=joints, metadata=np.array(f'{{"fps": {fps!r}}}'))
+    return path
+
+
+@pytest.mark.parametrize("kind", ["bvh", "npz-joints", "npz-metadata"])
+@pytest.mark.parametrize("fps", [1e-300, 1e-5, 0.5, 1e4, 1e300])
+def test_frame_rates_outside_a_sane_range_are_refused(tmp_path, kind, fps):
+    """A rate a file declares is bounded (1 to 1000 fps) before anything is resampled: 1e-5 fps
+    would ask for gigabytes, 1e300 passed as 1 frame."""
+    path = _with_rate(tmp_path, kind, fps)
+    with pytest.raises(MotionFormatError, match=rf"{path.name}.*frame rate .* expected 1 to 1000 fps"):
+        read_motion(path)
+
+
+@pytest.mark.parametrize("kind", ["bvh", "npz-joints"])
+@pytest.mark.parametrize("fps", [1.0, 24.0, 1000.0])
+def test_ordinary_frame_rates_are_read(tmp_path, kind, fps):
+    assert read_motion(_with_rate(tmp_path, kind, fps)).fps == pytest.approx(fps, rel=1e-6)
+
+
+@pytest.mark.parametrize("suffix", [".bvh", ".npz"])
+@pytest.mark.parametrize("what", ["device", "fifo", "folder"])
+def test_devices_pipes_and_folders_are_refused_before_they_are_read(tmp_path, suffix, what):
+    """``/dev/zero`` behind a motion name would be read until memory runs out, a FIFO would block
+    forever: both are refused from their stat, before they are opened."""
+    import signal
+
+    path = tmp_path / f"x{suffix}"
+    if what == "device":
+        path.symlink_to("/dev/zero")
+    elif what == "fifo":
+        os.mkfifo(path)
+    else:
+        path.mkdir()
+    signal.signal(signal.SIGALRM, lambda *_: pytest.fail("the reader blocked"))
+    signal.alarm(10)
+    try:
+        with pytest.raises(MotionFormatError, match=rf"x{suffix}: not a regular file|x{suffix}: .*folder"):
+            read_motion(path, fps=30)
+    finally:
+        signal.alarm(0)
+
+
+def test_a_bvh_with_a_byte_order_mark_is_read(tmp_path):
+    plain, marked = tmp_path / "plain.bvh", tmp_path / "marked.bvh"
+    plain.write_text(_bvh(), encoding="utf-8")
+    marked.write_text(_bvh(), encoding="utf-8-sig")
+    assert marked.read_bytes().startswith(b"\xef\xbb\xbf")
+    np.testing.assert_array_equal(read_motion(marked).joints, read_motion(plain).joints)
+
+
+@pytest.mark.parametrize("depth", [65, 1000, 10_000])
+def test_a_bvh_nested_deeper_than_a_skeleton_is_refused_in_one_line(tmp_path, depth):
+    head = "HIERARCHY\nROOT hips\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n"
+    body = "".join(f"JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 0\n" for i in range(depth))
+    text = head + body + "}\n" * (depth + 1) + "MOTION\nFrames: 1\nFrame Time: 0.0333\n0 0 0\n"
+    path = tmp_path / "deep.bvh"
+    path.write_text(text)
+    with pytest.raises(MotionFormatError, match="deep.bvh: malformed BVH: joints nested deeper than 64"):
+        read_motion(path)
+
+
+@pytest.mark.parametrize("unused_mb", [50, 200])
+def test_an_unused_array_in_an_npz_costs_no_memory(tmp_path, unused_mb):
+    """Only the arrays the layout uses are decompressed: a small file that declares a huge extra
+    array costs what its used arrays cost."""
+    import tracemalloc
+
+    path = tmp_path / "extra.npz"
+    np.savez_compressed(path, joints=still(4), fps=np.float64(30),
+                        junk=np.zeros(unused_mb << 20, dtype=np.uint8))
+    assert path.stat().st_size < (unused_mb << 20) // 50
+    tracemalloc.start()
+    try:
+        motion = read_motion(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert motion.joints.shape == (4, 24, 3) and peak < 10 << 20

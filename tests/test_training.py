@@ -197,6 +197,17 @@ def test_finished_stage_is_skipped_on_resume_and_protected_without_it(cache, tmp
                        weights(tmp_path / "bps" / "last.pt")["bps"][next(iter(before["bps"]))])
     with pytest.raises(CheckpointError, match=r"trained with ablation 'none', resuming with 'no-rtc'"):
         _run(cache, tmp_path, max_steps=3, resume=True, train_config=quick(ablation="no-rtc"))
+    changed = [({"recipe": "paper"}, r"trained with recipe 'dance', resuming with 'paper'; pass the same --recipe"),
+               ({"bps_lr": 3e-4}, r"trained with lr 0.0001, resuming with 0.0003; pass the same --lr"),
+               ({"bps_batch_size": 5}, r"trained with batch size 4, resuming with 5; pass the same --batch-size"),
+               ({"seed": 3}, r"trained with seed 0, resuming with 3; pass the same --seed"),
+               ({"bps_betas": (0.9, 0.99)}, r"trained with betas \[0.5, 0.99\], resuming with")]
+    for change, message in changed:
+        with pytest.raises(CheckpointError, match=message):
+            _run(cache, tmp_path, max_steps=3, resume=True, train_config=quick(**change))
+    # Another stage's settings, and more epochs, are not this stage's business.
+    (result,) = _run(cache, tmp_path, max_steps=2, resume=True, train_config=quick(rps_lr=1e-3, traj_batch_size=2))
+    assert result.skipped
     (result,) = _run(cache, tmp_path, max_steps=1, overwrite=True)
     assert result.steps == 1 and not result.skipped
 

@@ -11,6 +11,7 @@ Shape legend: T frames, 24 joints, 23 bones.
 from __future__ import annotations
 
 import math
+import stat
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -160,11 +161,38 @@ def check_rotations(rotations: np.ndarray, root: np.ndarray) -> tuple[np.ndarray
     return rotations, root
 
 
+#: Frame rates a motion may declare: from 1 fps (slower is not motion capture) to 1000 fps (the
+#: fastest optical capture); anything else would make resampling allocate by the gigabyte.
+MOTION_FPS_RANGE = (1.0, 1000.0)
+
+
 def check_fps(fps: float, *, name: str = "fps") -> float:
-    """Return ``fps`` as a float, or raise :class:`MotionFormatError` unless it is positive."""
-    return _positive(fps, name=name, error=MotionFormatError,
-                     not_number="{name}: frame rate {value!r} is not a number",
-                     not_positive="{name}: frame rate {value!r}, expected a positive number")
+    """Return ``fps`` as a float, or raise :class:`MotionFormatError` unless it lies in
+    :data:`MOTION_FPS_RANGE`."""
+    value = _positive(fps, name=name, error=MotionFormatError,
+                      not_number="{name}: frame rate {value!r} is not a number",
+                      not_positive="{name}: frame rate {value!r}, expected a positive number")
+    lo, hi = MOTION_FPS_RANGE
+    if not lo <= value <= hi:
+        raise MotionFormatError(f"{name}: frame rate {value:g} fps, expected {lo:g} to {hi:g} fps")
+    return value
+
+
+def check_regular_file(path: Path, *, limit: int, what: str) -> int:
+    """``path``'s size in bytes, after checking that it is a regular file of at most ``limit``
+    bytes: a device (``/dev/zero``), a pipe (which would block) or a folder is refused before
+    it is opened, and so is a file larger than any real one of its kind.
+
+    Raises FileNotFoundError when it is missing (each reader words that itself), else
+    :class:`MotionFormatError`.
+    """
+    info = path.stat()
+    if not stat.S_ISREG(info.st_mode):
+        raise MotionFormatError(f"{path}: not a regular file (a folder, device or pipe), expected a {what}")
+    if info.st_size > limit:
+        raise MotionFormatError(f"{path}: {info.st_size / 2**20:.0f} MiB, more than the {limit / 2**20:.0f} MiB "
+                                f"of any real {what}")
+    return info.st_size
 
 
 def check_positive(value: float, *, name: str) -> float:

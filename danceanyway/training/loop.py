@@ -35,7 +35,7 @@ from ..errors import CheckpointError, ConfigError, DatasetError, OutputExistsErr
 from ..io import atomic_write_text
 from . import distributed as ddp
 from .config import TrainConfig
-from .state import load_train_state, restore_nets, restore_optimizers, save_train_state
+from .state import check_model_config, load_train_state, restore_nets, restore_optimizers, save_train_state
 
 #: The nets each stage trains; names are the attributes of ``DanceAnyWayModel``.
 STAGE_NETS: dict[str, tuple[str, ...]] = {"bps": ("bps",), "rps": ("rps", "disc"), "traj": ("traj",)}
@@ -370,12 +370,9 @@ class StageTrainer:
         last_path, epochs = self.stage_dir / LAST, self.hyper.epochs
         run = _RunState()
         if last_path.exists() and resume:
-            payload = load_train_state(last_path, stage=self.stage, model_config=self.model_config.to_dict())
-            previous = payload["train_config"].get("ablation", "none")
-            if previous != self.train_config.ablation:
-                raise CheckpointError(
-                    f"{last_path}: trained with ablation {previous!r}, resuming with "
-                    f"{self.train_config.ablation!r}; pass the same --ablation")
+            payload = load_train_state(last_path, stage=self.stage)
+            self._check_same_settings(payload["train_config"], last_path)  # names the flag
+            check_model_config(payload, self.model_config.to_dict(), path=last_path)
             restore_nets(payload, self.bare, path=last_path)
             restore_optimizers(payload, self.optimizers, path=last_path)
             run.epochs_done, run.step = int(payload["epoch"]), int(payload["step"])
@@ -390,6 +387,28 @@ class StageTrainer:
         elif resume:
             self._say(f"{self.stage}: nothing to resume in {self.stage_dir}; starting from scratch")
         return run
+
+    def _check_same_settings(self, previous: dict[str, Any], last_path: Path) -> None:
+        """Refuse to resume a stage under settings that change what it learns: the ablation, the
+        recipe, the seed and the stage's learning rates, betas and batch size (more epochs are
+        allowed: that is what resuming is for)."""
+        now = self.train_config.to_dict()
+        keys = [("ablation", "--ablation"), ("recipe", "--recipe"), ("seed", "--seed"),
+                (f"{self.stage}_lr", "--lr"), (f"{self.stage}_batch_size", "--batch-size"),
+                (f"{self.stage}_betas", f"{self.stage}_betas")]
+        if self.stage == "rps":
+            keys.append(("rps_disc_lr", "--lr"))
+        for key, flag in keys:
+            if key not in previous:  # a checkpoint from before the setting existed
+                continue
+            was, is_ = previous[key], now[key]
+            if isinstance(was, (list, tuple)):
+                was, is_ = list(was), list(is_)
+            if was != is_:
+                label = key.removeprefix(f"{self.stage}_").replace("_", " ")
+                raise CheckpointError(
+                    f"{last_path}: trained with {label} {was!r}, resuming with {is_!r}; pass the same "
+                    f"{flag}, or --overwrite to train the stage again")
 
     def _steps_done(self, step: int) -> bool:
         return self.max_steps is not None and step >= self.max_steps

@@ -133,13 +133,20 @@ def load_train_state(path: str | os.PathLike, *, stage: str,
         raise CheckpointError(f"{path}: kind is {payload['kind']!r}, expected a training checkpoint ({TRAIN_KIND!r})")
     if payload["stage"] != stage:
         raise CheckpointError(f"{path}: checkpoint of stage {payload['stage']!r}, expected {stage!r}")
-    if model_config is not None and dict(payload["model_config"]) != dict(model_config):
+    if model_config is not None:
+        check_model_config(payload, model_config, path=path)
+    return payload
+
+
+def check_model_config(payload: Mapping[str, Any], model_config: Mapping[str, Any], *,
+                       path: str | os.PathLike) -> None:
+    """CheckpointError unless the checkpoint was trained with ``model_config``'s network sizes."""
+    if dict(payload["model_config"]) != dict(model_config):
         diff = sorted(k for k in set(payload["model_config"]) | set(model_config)
                       if payload["model_config"].get(k) != model_config.get(k))
         raise CheckpointError(
             f"{path}: trained with a different model config (keys {diff[:6]} differ); "
             f"use the same --preset or start a new run")
-    return payload
 
 
 def restore_nets(payload: Mapping[str, Any], nets: Mapping[str, torch.nn.Module], *,

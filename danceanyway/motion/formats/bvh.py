@@ -31,8 +31,13 @@ import numpy as np
 from ...errors import ConfigError, MotionFormatError
 from ...io import atomic_path, check_writable
 from ...skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_matrix
-from ..core import Exportable, Motion, check_positive, check_rotations
+from ..core import Exportable, Motion, check_fps, check_positive, check_regular_file, check_rotations
 from . import MotionFormat
+
+#: The largest BVH read: 1 GiB (2 hours at 120 fps of an SMPL-24 skeleton is about 0.6 GiB).
+MAX_BVH_BYTES = 1 << 30
+#: The deepest joint nesting read (SMPL-24: 9 below the pelvis; mocap rigs with fingers ~15).
+MAX_BVH_DEPTH = 64
 
 # Rotation channel order written for every joint (R_local = Rz @ Rx @ Ry).
 ROTATION_CHANNELS: tuple[str, str, str] = ("Zrotation", "Xrotation", "Yrotation")
@@ -278,7 +283,8 @@ def read_bvh(path: str | os.PathLike) -> BvhMotion:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        check_regular_file(path, limit=MAX_BVH_BYTES, what="BVH file")
+        text = path.read_bytes().decode("utf-8-sig")  # a UTF-8 byte-order mark is allowed
     except FileNotFoundError:
         raise MotionFormatError(f"{path}: no such BVH file") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -315,8 +321,11 @@ class _Hierarchy:
         self.toks.expect("OFFSET")
         return [self.toks.number("an OFFSET number") for _ in range(3)]
 
-    def joint(self, parent: int) -> None:
+    def joint(self, parent: int, depth: int = 0) -> None:
         toks, index = self.toks, len(self.names)
+        if depth > MAX_BVH_DEPTH:
+            raise MotionFormatError(f"{toks.path}: malformed BVH: joints nested deeper than {MAX_BVH_DEPTH} levels "
+                                    f"(a human skeleton has about 10)")
         self.names.append(toks.next("a joint name"))
         self.parents.append(parent)
         toks.expect("{")
@@ -326,7 +335,7 @@ class _Hierarchy:
             word = toks.peek()
             if word == "JOINT":
                 toks.pos += 1
-                self.joint(index)
+                self.joint(index, depth + 1)
             elif word == "End":
                 toks.pos += 1
                 toks.expect("Site")
@@ -462,8 +471,7 @@ def read(path: Path, fps: float | None) -> Motion:
     unit = file_len / np.linalg.norm(REST_OFFSETS[1:], axis=-1).sum()
     if not (np.isfinite(unit) and unit > 0) or bvh.frames.shape[0] == 0:
         raise MotionFormatError(f"{path}: BVH has no frames or zero-length OFFSETs")
-    if not (np.isfinite(bvh.frame_time) and bvh.frame_time > 0):
-        raise MotionFormatError(f"{path}: BVH Frame Time {bvh.frame_time!r} is not positive")
+    check_fps(1.0 / bvh.frame_time, name=f"{path}: BVH Frame Time {bvh.frame_time:g} s")
     joints = bvh_forward_kinematics(bvh)[:, order] / unit
     return Motion(name=path.stem, fps=1.0 / float(bvh.frame_time), positions=joints, path=path)
 

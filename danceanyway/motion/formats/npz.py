@@ -32,7 +32,7 @@ import numpy as np
 
 from ...errors import MotionFormatError
 from ...io import atomic_path, check_writable
-from ..core import Exportable, Motion, check_fps
+from ..core import Exportable, Motion, check_fps, check_regular_file
 from . import MotionFormat
 
 REQUIRED_METADATA = ("fps", "model_fps", "duration", "checkpoint_sha256", "seed",
@@ -80,7 +80,7 @@ def read_npz(path: str | os.PathLike) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise MotionFormatError(f"{path}: dance file not found")
-    return _dance(_load(path), path)
+    return _dance(_load(path)[0], path)
 
 
 def _dance(contents: dict[str, np.ndarray], path: Path) -> dict[str, Any]:
@@ -126,9 +126,9 @@ def read(path: Path, fps: float | None) -> Motion:
 
     A dance npz keeps its arrays and metadata in ``Motion.source``.
     """
-    contents = _load(path)
+    contents, names = _load(path)
     if "joints" not in contents:
-        raise MotionFormatError(f"{path}: npz has keys {sorted(contents)}, expected 'joints' (T, 24, 3)")
+        raise MotionFormatError(f"{path}: npz has keys {sorted(names)}, expected 'joints' (T, 24, 3)")
     if all(k in contents for k in ("bones", "root", "beat_times", "metadata")):
         dance = _dance(contents, path)
         return Motion(name=path.stem, fps=float(dance["metadata"]["fps"]), positions=dance["joints"],
@@ -150,10 +150,23 @@ def write(path: Path, dance: Exportable) -> None:
           metadata=dance.metadata, where=str(path))
 
 
-def _load(path: Path) -> dict[str, np.ndarray]:
+#: The arrays of an npz that are read; any other is left compressed in the file (an unused
+#: array costs no memory, however large it declares itself).
+USED_KEYS = ("joints", "bones", "root", "beat_times", "metadata", "fps")
+#: The largest npz read (a 2-hour dance at 60 fps is about 0.2 GiB).
+MAX_NPZ_BYTES = 4 << 30
+
+
+def _load(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The used arrays of ``path`` (:data:`USED_KEYS`) and the names of all its arrays."""
     try:
+        check_regular_file(path, limit=MAX_NPZ_BYTES, what="npz file")
         with np.load(path, allow_pickle=False) as data:
-            return {key: data[key] for key in data.files}
+            return {key: data[key] for key in data.files if key in USED_KEYS}, list(data.files)
+    except MotionFormatError:
+        raise
+    except FileNotFoundError:
+        raise MotionFormatError(f"{path}: no such npz file") from None
     except Exception as exc:  # zipfile / numpy raise many types for foreign files
         raise MotionFormatError(f"{path}: cannot read npz ({type(exc).__name__}: {exc})") from None
 
