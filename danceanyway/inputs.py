@@ -18,6 +18,8 @@ import torch
 from .devices import resolve_device
 from .errors import AudioError, CheckpointError, ConfigError, MotionFormatError
 from .floor import TRAVEL_SOURCES
+from .model_file import LoadedModel
+from .models import DanceAnyWayModel
 from .upsample import OUTPUT_FPS
 
 
@@ -37,6 +39,9 @@ def check_options(*, checkpoint: Any, seed_motion: Any, start: Any, end: Any, fp
                   seed: Any, device: Any, model: Any, travel: Any = "feet") -> torch.device:
     """The checks of :func:`check_inputs` that do not depend on the music file (a command
     with many songs makes them once). Returns the resolved device."""
+    if model is not None and not isinstance(model, (LoadedModel, DanceAnyWayModel)):
+        raise ConfigError(f"model: got a {type(model).__name__}, expected a LoadedModel "
+                          f"(danceanyway.model_file.load_model) or a DanceAnyWayModel")
     if travel not in TRAVEL_SOURCES:
         raise ConfigError(f"travel={travel!r}: expected one of {', '.join(TRAVEL_SOURCES)}")
     if checkpoint is not None:

@@ -29,7 +29,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from .errors import DatasetError, OutputExistsError
+from .errors import ConfigError, DatasetError, OutputExistsError
 
 #: What every temporary file of this package has after ``.<destination name>.`` (then 8 random
 #: characters of ``tempfile`` and the suffix). The sweep removes nothing else.
@@ -60,6 +60,14 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool) -> Path:
     if path.exists() and not overwrite:
         raise OutputExistsError(f"{path}: already exists (pass --overwrite to replace it)")
     return path
+
+
+def as_path(value: Any, *, what: str) -> Path:
+    """``value`` as a Path; :class:`ConfigError` naming ``what`` (e.g. "a motion file") unless it
+    is a ``str`` or ``os.PathLike`` (a number or an array passed by mistake is one clear line)."""
+    if isinstance(value, bool) or not isinstance(value, (str, os.PathLike)):
+        raise ConfigError(f"expected a path to {what}, got a {type(value).__name__}")
+    return Path(value)
 
 
 def check_out_folder(path: str | os.PathLike, *, flag: str | None = None) -> Path:

@@ -295,3 +295,15 @@ def test_an_unused_array_in_an_npz_costs_no_memory(tmp_path, unused_mb):
     finally:
         tracemalloc.stop()
     assert motion.joints.shape == (4, 24, 3) and peak < 10 << 20
+
+
+@pytest.mark.parametrize("value", [5, 2.5, None, np.zeros(3), ["a.npz"], b"a.npz", True])
+def test_api_misuse_is_one_clear_error_not_a_type_error(tmp_path, value):
+    """A number, an array or a list where a path belongs is the package's ConfigError, naming
+    what was expected (issue 20), in the readers and the writers alike."""
+    from danceanyway.motion import write_motion
+
+    with pytest.raises(ConfigError, match="expected a path to a motion file, got"):
+        read_motion(value)
+    with pytest.raises(ConfigError, match="expected a path to an output file, got"):
+        write_motion(value, object())

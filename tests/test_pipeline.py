@@ -199,6 +199,9 @@ def test_check_inputs_names_the_argument(assets, loaded, tmp_path):
         generate(song, checkpoint=bad)
     with pytest.raises(ConfigError, match="travel='wings': expected one of feet, predictor"):
         generate(song, model=loaded, travel="wings")
+    for model, kind in (("x", "str"), (5, "int"), ({"model": loaded}, "dict")):
+        with pytest.raises(ConfigError, match=rf"^model: got a {kind}, expected a LoadedModel"):
+            generate(song, model=model)
 
 
 def test_travel_from_the_feet_or_the_predictor(assets, loaded, long10):

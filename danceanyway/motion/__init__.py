@@ -21,7 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ConfigError, MotionFormatError
-from ..io import atomic_files, check_writable
+from ..io import as_path, atomic_files, check_writable
 from ..skeleton import joints_to_bones
 from ..upsample import resample_motion
 from ..skeleton import SMPL_FPS
@@ -92,7 +92,7 @@ def read_motion(path: str | os.PathLike, *, fps: float | None = None, min_frames
     MotionFormatError
         One line naming the path: missing, of an unknown kind, malformed, or too short.
     """
-    path = Path(path)
+    path = as_path(path, what="a motion file")
     if fps is not None:
         fps = check_fps(fps)
     if not path.exists():
@@ -123,7 +123,7 @@ def write_motions(dance: Exportable, paths: Sequence[str | os.PathLike], *,
     OutputExistsError
         If a path exists and ``overwrite`` is false (also one that appears while writing).
     """
-    finals = [Path(p) for p in paths]
+    finals = [as_path(p, what="an output file") for p in paths]
     formats = [format_for(p, reading=False) for p in finals]
     for final in finals:
         check_writable(final, overwrite=overwrite)
