@@ -192,6 +192,60 @@ def test_bad_input_is_refused_and_nothing_is_stored(server):
     assert server.call(f"/api/results?token={TOKEN}")[0] == 200
 
 
+def _post(server: "Server", path: str, data: bytes, content_type: str) -> tuple[int, dict]:
+    req = urllib.request.Request(server.url + path, data=data, headers={"Content-Type": content_type})
+    try:
+        with urllib.request.urlopen(req, timeout=30) as r:
+            return r.status, dict(r.headers)
+    except urllib.error.HTTPError as e:
+        return e.code, dict(e.headers)
+
+
+def test_the_server_as_a_public_service(server):
+    """Issue 20: a body cap (413), JSON only (415: a cross-site form cannot join), deep JSON is
+    a 400, security headers on every answer, and none of the refused requests stores anything."""
+    from danceanyway.study.app import MAX_BODY_BYTES, SECURITY_HEADERS
+
+    join = json.dumps({"consent": True}).encode()
+    body = b'{"consent": true, "pad": "' + b"x" * MAX_BODY_BYTES + b'"}'
+    assert _post(server, "/api/join", body, "application/json")[0] == 413
+    for declared in (4 * MAX_BODY_BYTES, 400 << 20):  # answered from the header, the body unsent
+        with socket.create_connection(("127.0.0.1", server.port), timeout=30) as sock:
+            sock.sendall(f"POST /api/join HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+                         f"Content-Length: {declared}\r\n\r\n{{".encode())
+            assert sock.recv(64).split(b" ")[1] == b"413", declared
+    for kind in ("text/plain", "application/x-www-form-urlencoded", "multipart/form-data; boundary=x", ""):
+        assert _post(server, "/api/join", join, kind)[0] == 415, kind
+    for depth in (1000, 100_000):
+        deep = b'{"consent": ' + b"[" * depth + b"]" * depth + b"}"
+        assert _post(server, "/api/join", deep[:MAX_BODY_BYTES], "application/json")[0] == 400, depth
+    assert list(Store(server.folder / DB_NAME).participants()) == []
+    status, headers = _post(server, "/api/join", join, "application/json; charset=utf-8")
+    assert status == 200
+    for path in ("/", "/static/study.js", "/api/results", "/media/" + "0" * 16 + ".html", "/admin?token=" + TOKEN):
+        try:
+            with urllib.request.urlopen(server.url + path, timeout=30) as r:
+                got = r.headers
+        except urllib.error.HTTPError as e:
+            got = e.headers
+        for name, value in SECURITY_HEADERS.items():
+            assert got.get(name) == value, (path, name)
+
+
+def test_the_admin_page_escapes_the_study_path(study, tmp_path):
+    import shutil
+
+    folder = tmp_path / "<img src=x onerror=alert(1)>"
+    shutil.copytree(study, folder)
+    s = Server(folder).start()
+    try:
+        with urllib.request.urlopen(f"{s.url}/admin?token={TOKEN}", timeout=30) as r:
+            page = r.read().decode()
+    finally:
+        s.stop()
+    assert "<img src=x" not in page and "&lt;img src=x onerror=alert(1)&gt;" in page
+
+
 def test_twenty_participants_at_once_store_every_answer_once(server):
     pids, errors = [], []
 
@@ -348,3 +402,38 @@ def test_serve_binds_to_this_machine_and_warns_for_any_other_host(study):
     parser = argparse.ArgumentParser()
     add_arguments(parser)
     assert parser.parse_args(["serve", "S"]).host == "127.0.0.1"
+
+
+@pytest.mark.parametrize("lead", ["=", "+", "-", "@", "\t"])
+def test_answers_csv_cells_never_run_as_formulas(study, tmp_path, lead):
+    """A participant id (random ids begin with '-' in 1 % of rows) or a method name that begins
+    like a formula is kept as text; a '|' in a method name does not break results.md."""
+    import csv as csv_mod
+    import shutil
+
+    folder = tmp_path / "F"
+    shutil.copytree(study, folder)
+    manifest_path = folder / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    renamed = {m: f"{lead}SUM(A1)|{m}" for m in manifest["methods"]}
+    manifest["methods"] = [renamed[m] for m in manifest["methods"]]
+    for song in manifest["songs"]:
+        for item in song["items"]:
+            item["method"] = renamed[item["method"]]
+    manifest_path.write_text(json.dumps(manifest))
+    manifest = load_manifest(folder)
+    store = Store(folder / DB_NAME)
+    plan = [{"items": [it["id"] for it in s["items"]]} for s in manifest["songs"]]
+    pid = f"{lead}cmd-xxxxxxxxxxxxxxxx"
+    store.add_participant(pid, plan=plan, attention_page=0, attention_answer=3)
+    store.set_attention(pid, 3)
+    for page in plan:
+        for item in page["items"]:
+            store.add_answer(pid, item, quality=4, sync=4, watched=2.0)
+    write_results(folder)
+    rows = list(csv_mod.reader((folder / "results" / "answers.csv").read_text().splitlines()))[1:]
+    assert rows and all(not cell[:1] in ("=", "+", "-", "@", "\t") for row in rows for cell in row)
+    assert {row[0] for row in rows} == {"'" + pid} and all(row[2].startswith(f"'{lead}SUM") for row in rows)
+    table = [line for line in (folder / "results" / "results.md").read_text().splitlines()
+             if line.startswith(f"| {lead}SUM")]
+    assert table and all(line.count("|") - line.count("\\|") == 7 for line in table)

@@ -21,6 +21,8 @@ request. No answer and no method name ever reaches a participant.
 from __future__ import annotations
 
 import hmac
+import html
+import json
 import re
 import secrets
 from pathlib import Path
@@ -41,6 +43,20 @@ GENDERS = ("female", "male", "non-binary", "prefer not to say")
 AGES = ("18-24", "25-35", "over 35", "prefer not to say")  # the paper's bands
 _MEDIA_NAME = re.compile(r"^[0-9a-f]{16}\.html$")
 _ID = re.compile(r"^[A-Za-z0-9_-]{16,64}$")
+#: The largest request body read (a participant's answer is about 200 bytes): 64 KiB. Larger
+#: bodies are refused with 413 before they are read to the end.
+MAX_BODY_BYTES = 64 << 10
+#: Headers on every response, a web framework's production defaults: the pages may be framed by
+#: the study itself only (its viewer iframe), scripts and media come from the page or the server.
+SECURITY_HEADERS = {
+    "Content-Security-Policy": (
+        "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; "
+        "img-src 'self' data: blob:; media-src 'self' data: blob:; connect-src 'self'; "
+        "frame-ancestors 'self'; object-src 'none'; base-uri 'none'; form-action 'none'"),
+    "X-Frame-Options": "SAMEORIGIN",
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "no-referrer",
+}
 
 
 class _Refused(Exception):
@@ -65,19 +81,42 @@ def build_app(study: str | Path, *, token: str | None = None) -> Starlette:
 
 
 def _guarded(handler: Any) -> Any:
-    """A refused request is its status and one JSON line; nothing was stored."""
+    """A refused request is its status and one JSON line; nothing was stored. Every response
+    carries :data:`SECURITY_HEADERS`."""
     async def run(request: Request) -> Response:
         try:
-            return await handler(request)
+            response = await handler(request)
         except _Refused as exc:
-            return JSONResponse({"error": str(exc)}, status_code=exc.status)
+            response = JSONResponse({"error": str(exc)}, status_code=exc.status)
+        response.headers.update(SECURITY_HEADERS)
+        return response
     return run
 
 
+async def _body(request: Request) -> bytes:
+    """The request body, at most :data:`MAX_BODY_BYTES` (413 beyond, before reading it all)."""
+    declared = request.headers.get("content-length", "")
+    if declared.isdigit() and int(declared) > MAX_BODY_BYTES:
+        raise _Refused(413, f"the body is over {MAX_BODY_BYTES} bytes")
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > MAX_BODY_BYTES:
+            raise _Refused(413, f"the body is over {MAX_BODY_BYTES} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
 async def _json_of(request: Request, *keys: str) -> dict[str, Any]:
+    """The JSON object of a POST: ``application/json`` only (a cross-site form cannot send it),
+    within the size cap, with ``keys``."""
+    kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if kind != "application/json":
+        raise _Refused(415, "expected Content-Type: application/json")
+    body = await _body(request)
     try:
-        data = await request.json()
-    except ValueError:
+        data = json.loads(body)
+    except (ValueError, RecursionError):  # RecursionError: JSON nested thousands deep
         raise _Refused(400, "the body is not JSON") from None
     if not isinstance(data, dict) or any(k not in data for k in keys):
         raise _Refused(422, f"expected a JSON object with {', '.join(keys)}")
@@ -192,7 +231,7 @@ class _Study:
         return HTMLResponse(f"<!doctype html><meta charset=utf-8><title>Study admin</title>"
                             f"<h1>Study admin</h1><p>{len(people)} participants, {done} finished, "
                             f"{len(self.store.answers())} answers stored.</p>"
-                            f"<p>Results: <code>danceanyway study results {self.study}</code>.</p>")
+                            f"<p>Results: <code>danceanyway study results {html.escape(str(self.study))}</code>.</p>")
 
 
 def _state(record: dict[str, Any], manifest: dict[str, Any]) -> dict[str, Any]:

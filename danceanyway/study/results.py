@@ -143,8 +143,22 @@ def _csv(manifest: dict[str, Any], store: Store, excluded: set[str]) -> str:
     writer.writerow(["participant", "song", "method", "item", "quality", "sync", "watched_s", "excluded"])
     for pid, item, quality, sync, watched in store.answers():
         song, method = items[item]
-        writer.writerow([pid, song, method, item, quality, sync, f"{watched:.2f}", int(pid in excluded)])
+        writer.writerow([_inert(v) for v in (pid, song, method, item, quality, sync, f"{watched:.2f}",
+                                             int(pid in excluded))])
     return buf.getvalue()
+
+
+def _inert(value: Any) -> Any:
+    """A CSV cell no spreadsheet runs as a formula: text that begins with ``= + - @``, a tab or a
+    carriage return gets a leading ``'`` (OWASP's advice); numbers are kept."""
+    if isinstance(value, str) and value[:1] in ("=", "+", "-", "@", "\t", "\r"):
+        return "'" + value
+    return value
+
+
+def _md(text: Any) -> str:
+    """A markdown table cell: ``|`` escaped, line breaks made spaces."""
+    return str(text).replace("|", "\\|").replace("\n", " ").replace("\r", " ")
 
 
 def _figure(path: Path, summary: dict[str, Any]) -> None:
@@ -185,14 +199,14 @@ def _markdown(summary: dict[str, Any]) -> str:
              "|---|---:|---:|---:|---:|---:|"]
     for method, row in summary["table"].items():
         q, s = row["quality"], row["sync"]
-        lines.append(f"| {method} | {cell(q['mean'], '.2f')} ± {cell(q['sd'], '.2f')} | "
+        lines.append(f"| {_md(method)} | {cell(q['mean'], '.2f')} ± {cell(q['sd'], '.2f')} | "
                      f"{cell(q['share_3_or_more'], '.0%')} | {cell(s['mean'], '.2f')} ± {cell(s['sd'], '.2f')} | "
                      f"{cell(s['share_3_or_more'], '.0%')} | {row['n']} |")
     for aspect, title in ASPECTS:
         lines += ["", f"## Paired tests: {title.lower()} (Wilcoxon signed-rank, Holm-corrected)", "",
                   "| A | B | pairs | mean A − B | p | p (Holm) |", "|---|---|---:|---:|---:|---:|"]
         for t in summary["tests"][aspect]:
-            lines.append(f"| {t['a']} | {t['b']} | {t['pairs']} | {cell(t['mean_difference'], '+.2f')} | "
+            lines.append(f"| {_md(t['a'])} | {_md(t['b'])} | {t['pairs']} | {cell(t['mean_difference'], '+.2f')} | "
                          f"{t['p']:.4f} | {t['p_holm']:.4f} |")
     lines += ["", "## Excluded", ""] + ([f"- `{e['participant']}`: {e['reason']}" for e in summary["excluded"]]
                                         or ["- none"])
