@@ -50,7 +50,7 @@ MAX_BODY_BYTES = 64 << 10
 #: the study itself only (its viewer iframe), scripts and media come from the page or the server.
 SECURITY_HEADERS = {
     "Content-Security-Policy": (
-        "default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; "
+        "default-src 'self'; script-src 'self' 'unsafe-inline' data: blob:; style-src 'self' 'unsafe-inline'; "
         "img-src 'self' data: blob:; media-src 'self' data: blob:; connect-src 'self'; "
         "frame-ancestors 'self'; object-src 'none'; base-uri 'none'; form-action 'none'"),
     "X-Frame-Options": "SAMEORIGIN",
