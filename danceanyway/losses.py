@@ -38,13 +38,11 @@ class LossWeights(_Config):
     rtc: float = 0.1
     rtc_segment: int = 25  # m
     rtc_stride: int = 5  # d
-    # Not in the paper (0 = the paper's losses): motion statistics, see motion_statistics_loss,
-    # and the knees' bend, see knee_bend_loss.
+    # Not in the paper (0 = the paper's losses): motion statistics, see motion_statistics_loss.
     ms: float = 0.0
-    bend: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("pm", "lm", "gen", "rtc", "ms", "bend"):
+        for name in ("pm", "lm", "gen", "rtc", "ms"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or value < 0:
                 raise ConfigError(f"LossWeights.{name} must be a number >= 0, got {value!r}")
@@ -316,42 +314,10 @@ def motion_statistics_loss(pred: torch.Tensor, target: torch.Tensor, *,
     return total
 
 
-def _masked_moments(x: torch.Tensor, mask: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
-    """Per clip mean and standard deviation over time of ``x`` (b, t, c) -> two (b, c)."""
-    w = torch.ones_like(x[..., :1]) if mask is None else mask.to(x.dtype)[..., None]
-    count = w.sum(dim=1).clamp_min(1.0)
-    mean = (x * w).sum(dim=1) / count
-    var = ((x - mean[:, None]).square() * w).sum(dim=1) / count
-    return mean, (var + 1e-8).sqrt()
-
-
-def knee_bend_loss(pred: torch.Tensor, target: torch.Tensor, *,
-                   mask: torch.Tensor | None = None) -> torch.Tensor:
-    """L_bend: how much the knees bend, not when (not in the paper; docs/findings/straight-legs.md).
-
-    For every clip and leg, the mean and the standard deviation over time of the femur-shin
-    angle of ``pred`` must match ``target``'s (L1, radians). A generator unsure of a step's
-    phase averages the bone directions of bent and straight legs, and the average of bent legs
-    pointing different ways is a straighter leg; L_pm and L_ms do not see it (the bones still
-    move as fast). This term asks the legs to bend as much, and as variously, as the dancer's.
-
-    Parameters
-    ----------
-    pred, target : torch.Tensor [shape=(b, t, 23, 3)]
-    mask : torch.Tensor [shape=(b, t), bool], optional
-        Frames (or beat slots) that count.
-    """
-    _check_pair(pred, target, mask, "knee_bend_loss")
-    pred_mean, pred_std = _masked_moments(femur_shin_angles(pred), mask)
-    target_mean, target_std = _masked_moments(femur_shin_angles(target), mask)
-    return (pred_mean - target_mean).abs().mean() + (pred_std - target_std).abs().mean()
-
-
 def bps_loss(pred: torch.Tensor, target: torch.Tensor, *, mask: torch.Tensor | None = None,
              weights: LossWeights = LossWeights(), stats_mask: torch.Tensor | None = None
              ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """L_BPS = 5 L_pm (MSE) + 3e-3 L_lm over beat slots (+ w_ms L_ms on beat speed when ``weights.ms``;
-    L_bend is RPS's only: docs/findings/straight-legs.md).
+    """L_BPS = 5 L_pm (MSE) + 3e-3 L_lm over beat slots (+ w_ms L_ms on beat speed when ``weights.ms``).
 
     Parameters
     ----------
@@ -383,7 +349,7 @@ def rps_generator_loss(pred: torch.Tensor, target: torch.Tensor, *, z: torch.Ten
                        fake_logits: torch.Tensor | None = None, rtc_mode: str | None = "random",
                        generator: torch.Generator | None = None, rtc_start: int = 0,
                        weights: LossWeights = LossWeights()) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """L_RPSGen = 5 L_pm (smooth L1) + 3e-3 L_lm + 5e-2 L_gen + λ_rtc L_RTC (+ w_ms L_ms + w_bend L_bend).
+    """L_RPSGen = 5 L_pm (smooth L1) + 3e-3 L_lm + 5e-2 L_gen + λ_rtc L_RTC (+ w_ms L_ms).
 
     The pose, leg and GAN terms cover all T frames; the RTC segments cover the repletion span
     ``rtc_start..T`` (the frames after the seed, ``rtc_start = T_S``), as the paper defines them.
@@ -415,10 +381,6 @@ def rps_generator_loss(pred: torch.Tensor, target: torch.Tensor, *, z: torch.Ten
         ms = motion_statistics_loss(pred[:, span], target[:, span])
         total = total + weights.ms * ms
         parts["ms"] = ms.detach()
-    if weights.bend > 0:
-        bend = knee_bend_loss(pred[:, rtc_start:], target[:, rtc_start:])
-        total = total + weights.bend * bend
-        parts["bend"] = bend.detach()
     if fake_logits is not None:
         gen = generator_loss(fake_logits)
         total = total + weights.gen * gen

@@ -9,8 +9,7 @@ import pytest
 import torch
 
 from danceanyway.errors import ConfigError
-from danceanyway.losses import (LEG_BONES, LossWeights, bps_loss, femur_shin_angles, knee_bend_loss,
-                                motion_statistics_loss, pose_motion_loss, rps_generator_loss)
+from danceanyway.losses import LossWeights, bps_loss, motion_statistics_loss, pose_motion_loss
 from danceanyway.training import TrainConfig
 
 from fixtures.cli import run_cli
@@ -73,55 +72,6 @@ def test_pose_loss_alone_collapses_to_the_mean_and_motion_statistics_keep_it_mov
     assert dance > 0.6
 
 
-def bent_legs(b: int, t: int, *, angle: float, seed: int) -> torch.Tensor:
-    """(b, t, 23, 3) bones: femurs straight down, shins bent by ``angle`` towards a random
-    direction per clip (the pose a generator cannot place), every other bone straight up."""
-    g = torch.Generator().manual_seed(seed)
-    bones = torch.zeros(b, t, 23, 3)
-    bones[..., 1] = 1.0
-    azimuth = torch.rand(b, 1, generator=g) * 2 * torch.pi
-    shin = torch.stack([torch.sin(torch.tensor(angle)) * torch.cos(azimuth).expand(b, t),
-                        -torch.cos(torch.tensor(angle)).expand(b, t),
-                        torch.sin(torch.tensor(angle)) * torch.sin(azimuth).expand(b, t)], dim=-1)
-    for femur, shin_bone in LEG_BONES:
-        bones[:, :, femur] = torch.tensor([0.0, -1.0, 0.0])
-        bones[:, :, shin_bone] = shin
-    return bones
-
-
-def test_knee_bend_is_zero_on_the_target_and_the_bend_of_straight_legs():
-    target = bent_legs(3, 10, angle=0.5, seed=0)
-    assert float(knee_bend_loss(target, target)) == 0.0
-    straight = bent_legs(3, 10, angle=0.0, seed=0)
-    assert torch.isclose(knee_bend_loss(straight, target), torch.tensor(0.5), atol=1e-4)
-    mask = torch.zeros(3, 10, dtype=torch.bool)
-    mask[:, :4] = True
-    garbage = target.clone()
-    garbage[:, 4:] = straight[:, 4:]
-    assert float(knee_bend_loss(garbage, target, mask=mask)) < 1e-6
-
-
-def test_averaged_directions_straighten_the_knees_and_the_bend_term_keeps_them_bent():
-    """The mechanism of docs/findings/straight-legs.md: one prediction for bent legs whose
-    direction it cannot know is, under L_pm, a straighter leg; L_bend keeps the bend."""
-    target = bent_legs(256, 4, angle=0.6, seed=1)
-
-    def fit(loss_fn) -> float:
-        pred = bent_legs(1, 4, angle=0.05, seed=2).requires_grad_(True)
-        opt = torch.optim.Adam([pred], lr=0.01)
-        for _ in range(300):
-            loss = loss_fn(pred.expand_as(target), target)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-        return float(femur_shin_angles(pred.detach()).mean())
-
-    paper = fit(lambda p, t: 5 * pose_motion_loss(p, t, kind="mse"))
-    dance = fit(lambda p, t: 5 * pose_motion_loss(p, t, kind="mse") + 10 * knee_bend_loss(p, t))
-    assert paper < 0.3
-    assert dance > 0.5
-
-
 def test_recipes_and_the_paper_flag():
     assert TrainConfig().recipe == "dance"
     assert TrainConfig().loss_weights.ms > 0 and TrainConfig().rps_gt_beats > 0
@@ -136,14 +86,6 @@ def test_recipes_and_the_paper_flag():
     mask = torch.ones(2, 20, dtype=torch.bool)
     assert "ms" not in bps_loss(pred, target, mask=mask)[1]
     assert "ms" in bps_loss(pred, target, mask=mask, weights=TrainConfig().loss_weights)[1]
-    assert TrainConfig().loss_weights.bend > 0 and paper.loss_weights.bend == 0.0
-    legs = bent_legs(2, 30, angle=0.4, seed=5)
-    z = torch.randn(2, 30, 8)
-    for weights in (LossWeights(), TrainConfig().loss_weights):
-        bps_parts = bps_loss(legs[:, :20], legs[:, :20], mask=mask, weights=weights)[1]
-        rps_parts = rps_generator_loss(legs, legs, z=z, rtc_mode=None, weights=weights)[1]
-        assert "bend" not in bps_parts  # RPS's term only (docs/findings/straight-legs.md)
-        assert ("bend" in rps_parts) == (weights.bend > 0)
 
 
 @pytest.mark.parametrize("recipe", ["paper", "dance"])

@@ -14,8 +14,6 @@ from ..config import ABLATIONS, RECIPES, STAGES, ModelConfig, _Config
 from ..errors import ConfigError
 from ..losses import LossWeights
 DANCE_MS_WEIGHT = 10.0
-# "dance": weight of L_bend, the knees' bend statistics (docs/findings/straight-legs.md).
-DANCE_BEND_WEIGHT = 10.0
 # "dance": the share of RPS training clips that get the ground-truth beat poses instead of the
 # frozen BPS's, so RPS learns to pass through the beat poses it is given (docs/design/training.md, "The dance recipe").
 DANCE_GT_BEATS = 0.5
@@ -40,8 +38,7 @@ class TrainConfig(_Config):
     ``ablation`` selects the paper's Table 1 ablations: ``"no-bps"`` trains RPS on audio and
     seed beats only, ``"no-rtc"`` drops the RTC term, ``"fixed-ref"`` takes the first segment as
     the RTC reference instead of a random one. ``recipe`` picks the losses and inputs:
-    ``"dance"`` (default) adds the motion-statistics term L_ms and the knee-bend term L_bend to
-    BPS and RPS, feeds RPS the
+    ``"dance"`` (default) adds the motion-statistics term L_ms to BPS and RPS, feeds RPS the
     ground-truth beat poses on half of its training clips and trains RPS without dropout;
     ``"paper"`` is exactly the paper's.
     Epochs, learning rates and batch sizes are the paper's either way.
@@ -97,10 +94,8 @@ class TrainConfig(_Config):
 
     @property
     def loss_weights(self) -> "LossWeights":
-        """The loss weights of the recipe: the paper's, plus L_ms and L_bend for ``"dance"``."""
-        if self.recipe != "dance":
-            return LossWeights()
-        return LossWeights(ms=DANCE_MS_WEIGHT, bend=DANCE_BEND_WEIGHT)
+        """The loss weights of the recipe: the paper's, plus L_ms for ``"dance"``."""
+        return LossWeights(ms=DANCE_MS_WEIGHT if self.recipe == "dance" else 0.0)
 
     @property
     def rps_dropout(self) -> float | None:
