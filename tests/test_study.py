@@ -232,18 +232,36 @@ def test_the_server_as_a_public_service(server):
             assert got.get(name) == value, (path, name)
 
 
-def test_the_admin_page_escapes_the_study_path(study, tmp_path):
+def _asgi_get(app, path: str, query: str = "") -> tuple[int, bytes]:
+    """One GET through the app itself (no server, no HTTP client)."""
+    import asyncio
+
+    sent: list[dict] = []
+
+    async def receive():
+        return {"type": "http.request", "body": b"", "more_body": False}
+
+    async def send(message):
+        sent.append(message)
+
+    scope = {"type": "http", "method": "GET", "path": path, "raw_path": path.encode(), "query_string": query.encode(),
+             "headers": [], "scheme": "http", "server": ("test", 80), "root_path": "", "http_version": "1.1"}
+    asyncio.run(app(scope, receive, send))
+    status = next(m["status"] for m in sent if m["type"] == "http.response.start")
+    return status, b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body")
+
+
+@pytest.mark.parametrize("name", ["<img src=x onerror=alert(1)>", "a&b\"<script>x</script>"])
+def test_the_admin_page_escapes_the_study_path(study, tmp_path, name):
+    import html
     import shutil
 
-    folder = tmp_path / "<img src=x onerror=alert(1)>"
+    from danceanyway.study.app import build_app
+
+    folder = tmp_path / name
     shutil.copytree(study, folder)
-    s = Server(folder).start()
-    try:
-        with urllib.request.urlopen(f"{s.url}/admin?token={TOKEN}", timeout=30) as r:
-            page = r.read().decode()
-    finally:
-        s.stop()
-    assert "<img src=x" not in page and "&lt;img src=x onerror=alert(1)&gt;" in page
+    status, page = _asgi_get(build_app(folder, token=TOKEN), "/admin", f"token={TOKEN}")
+    assert status == 200 and name not in page.decode() and html.escape(str(folder)) in page.decode()
 
 
 def test_twenty_participants_at_once_store_every_answer_once(server):
@@ -404,18 +422,18 @@ def test_serve_binds_to_this_machine_and_warns_for_any_other_host(study):
     assert parser.parse_args(["serve", "S"]).host == "127.0.0.1"
 
 
-@pytest.mark.parametrize("lead", ["=", "+", "-", "@", "\t"])
-def test_answers_csv_cells_never_run_as_formulas(study, tmp_path, lead):
+def test_answers_csv_cells_never_run_as_formulas(study, tmp_path):
     """A participant id (random ids begin with '-' in 1 % of rows) or a method name that begins
     like a formula is kept as text; a '|' in a method name does not break results.md."""
     import csv as csv_mod
     import shutil
 
+    leads = ["=", "+", "-", "@", "\t"]
     folder = tmp_path / "F"
     shutil.copytree(study, folder)
     manifest_path = folder / "manifest.json"
     manifest = json.loads(manifest_path.read_text())
-    renamed = {m: f"{lead}SUM(A1)|{m}" for m in manifest["methods"]}
+    renamed = {m: f"{leads[k % len(leads)]}SUM(A1)|{m}" for k, m in enumerate(manifest["methods"])}
     manifest["methods"] = [renamed[m] for m in manifest["methods"]]
     for song in manifest["songs"]:
         for item in song["items"]:
@@ -424,16 +442,19 @@ def test_answers_csv_cells_never_run_as_formulas(study, tmp_path, lead):
     manifest = load_manifest(folder)
     store = Store(folder / DB_NAME)
     plan = [{"items": [it["id"] for it in s["items"]]} for s in manifest["songs"]]
-    pid = f"{lead}cmd-xxxxxxxxxxxxxxxx"
-    store.add_participant(pid, plan=plan, attention_page=0, attention_answer=3)
-    store.set_attention(pid, 3)
-    for page in plan:
-        for item in page["items"]:
-            store.add_answer(pid, item, quality=4, sync=4, watched=2.0)
+    pids = [f"{lead}cmd-{k}xxxxxxxxxxxxxxx" for k, lead in enumerate(leads)]
+    for pid in pids:
+        store.add_participant(pid, plan=plan, attention_page=0, attention_answer=3)
+        store.set_attention(pid, 3)
+        for page in plan:
+            for item in page["items"]:
+                store.add_answer(pid, item, quality=4, sync=4, watched=2.0)
     write_results(folder)
     rows = list(csv_mod.reader((folder / "results" / "answers.csv").read_text().splitlines()))[1:]
-    assert rows and all(not cell[:1] in ("=", "+", "-", "@", "\t") for row in rows for cell in row)
-    assert {row[0] for row in rows} == {"'" + pid} and all(row[2].startswith(f"'{lead}SUM") for row in rows)
+    assert len(rows) == len(pids) * sum(len(p["items"]) for p in plan)
+    assert all(not cell[:1] in leads for row in rows for cell in row)
+    assert {row[0] for row in rows} == {"'" + pid for pid in pids}
+    assert {row[2] for row in rows} == {"'" + m for m in renamed.values()}
     table = [line for line in (folder / "results" / "results.md").read_text().splitlines()
-             if line.startswith(f"| {lead}SUM")]
-    assert table and all(line.count("|") - line.count("\\|") == 7 for line in table)
+             if "SUM(A1)" in line and line.startswith("| ") and "±" in line]
+    assert len(table) == len(renamed) and all(line.count("|") - line.count("\\|") == 7 for line in table)
