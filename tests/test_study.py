@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -83,6 +84,43 @@ def test_create_refuses_missing_dances_and_an_existing_study(study, tmp_path, ca
     assert main(["study", "create", str(study), "--method", f"A={study.parent / 'ours'}", "--music",
                  str(study.parent / "music"), "--songs", "1"]) == 1
     assert "already holds a study" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option, value, message", [
+    ("--seconds", "-5", r"--seconds -5.0: expected a number of seconds from 1 to 600"),
+    ("--seconds", "nan", r"--seconds nan: expected a number of seconds from 1 to 600"),
+    ("--seconds", "1e9", r"--seconds 1000000000.0: expected a number of seconds from 1 to 600"),
+    ("--min-watch", "-1", r"--min-watch -1.0: expected a number of seconds from 0 to 20"),
+    ("--min-watch", "25", r"--min-watch 25.0: expected a number of seconds from 0 to 20"),
+    ("--songs", "0", r"--songs 0: expected a positive number of songs"),
+])
+def test_create_refuses_absurd_options_in_one_line(study, tmp_path, capsys, option, value, message):
+    rc = main(["study", "create", str(tmp_path / "T"), "--method", f"A={study.parent / 'ours'}", "--music",
+               str(study.parent / "music"), option, value])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and re.search(message, err[0]), err
+    assert not (tmp_path / "T").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--port", "70000"], "--port 70000: expected a port from 1 to 65535"),
+    (["--port", "0"], "--port 0: expected a port from 1 to 65535"),
+    (["--token", "a"], "--token: 1 characters; a token guards the answers, give at least 16 "
+                       "(or none: a random one is made)"),
+])
+def test_serve_refuses_a_bad_port_or_a_weak_token_in_one_line(study, capsys, args, message):
+    assert main(["study", "serve", str(study), *args]) == 1
+    assert capsys.readouterr().err.strip() == f"danceanyway study: error: {message}"
+
+
+def test_serve_refuses_a_port_in_use_in_one_line(study, capsys):
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = taken.getsockname()[1]
+        assert main(["study", "serve", str(study), "--port", str(port)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"danceanyway study: error: --port {port}: cannot listen on 127.0.0.1:{port}")
 
 
 # ----------------------------------------------------------------------------- a live server
@@ -262,6 +300,16 @@ def test_the_admin_page_escapes_the_study_path(study, tmp_path, name):
     shutil.copytree(study, folder)
     status, page = _asgi_get(build_app(folder, token=TOKEN), "/admin", f"token={TOKEN}")
     assert status == 200 and name not in page.decode() and html.escape(str(folder)) in page.decode()
+
+
+@pytest.mark.parametrize("signum, code, line", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
+def test_a_signal_stops_the_server_with_its_status_and_one_line(server, signum, code, line):
+    """uvicorn shuts down gracefully on a signal and returns; the command still ends as every
+    other does: 143 / 130 and one line (issue 20)."""
+    assert server.call("/api/join", {"consent": True})[0] == 200
+    server.proc.send_signal(signum)
+    assert server.proc.wait(timeout=30) == code
+    assert server.proc.stderr.read().decode().strip().splitlines()[-1] == f"danceanyway study: {line}"
 
 
 def test_twenty_participants_at_once_store_every_answer_once(server):

@@ -11,12 +11,19 @@ from __future__ import annotations
 
 import argparse
 import secrets
+import signal
+import socket
 import sys
 from pathlib import Path
+from typing import Any
 
 from ..errors import ConfigError
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+
+#: The shortest ``--token`` accepted (the random one has 24 characters).
+MIN_TOKEN = 16
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -73,6 +80,11 @@ def _serve(args: argparse.Namespace) -> int:
     except ModuleNotFoundError as exc:
         raise ConfigError(f"study serve needs the optional extra: pip install 'danceanyway[study]' ({exc.name} "
                           f"is missing)") from None
+    if not 1 <= args.port <= 65535:
+        raise ConfigError(f"--port {args.port}: expected a port from 1 to 65535")
+    if args.token is not None and len(args.token) < MIN_TOKEN:
+        raise ConfigError(f"--token: {len(args.token)} characters; a token guards the answers, give at least "
+                          f"{MIN_TOKEN} (or none: a random one is made)")
     token = args.token or secrets.token_urlsafe(18)
     app = build_app(args.study, token=token)
     if args.host not in LOCAL_HOSTS:
@@ -82,8 +94,50 @@ def _serve(args: argparse.Namespace) -> int:
     url = f"http://{f'[{host}]' if ':' in host else host}:{args.port}"
     print(f"study {Path(args.study)}: participants open {url}/\nresults: {url}/api/results?token={token}  "
           f"admin: {url}/admin?token={token}", flush=True)
-    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    _check_port_free(args.host, args.port)
+    server = _Server(uvicorn.Config(app, host=args.host, port=args.port, log_level="warning"))
+    server.run()
+    # uvicorn handles SIGINT/SIGTERM itself (a graceful shutdown) and returns: the command then
+    # ends as every other one does on a signal, with 130/143 and one line.
+    if server.signum == signal.SIGTERM:
+        from ..cli import Terminated
+
+        raise Terminated()
+    if server.signum is not None:
+        raise KeyboardInterrupt()
     return 0
+
+
+def _check_port_free(host: str, port: int) -> None:
+    """ConfigError, before serving, if another program listens on ``host:port``."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+            probe.listen(1)
+        except OSError as exc:
+            raise ConfigError(f"--port {port}: cannot listen on {host}:{port} ({exc.strerror or exc}); "
+                              f"is another server running there?") from None
+
+
+def _server_class() -> type:
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        """uvicorn's server, remembering the signal that stopped it."""
+
+        signum: int | None = None
+
+        def handle_exit(self, sig: int, frame: Any) -> None:
+            self.signum = sig
+            super().handle_exit(sig, frame)
+
+    return Server
+
+
+def _Server(config: Any) -> Any:
+    return _server_class()(config)
 
 
 def _results(args: argparse.Namespace) -> int:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import secrets
 from pathlib import Path
@@ -55,6 +56,11 @@ def create_study(study: str | os.PathLike, *, methods: dict[str, str | os.PathLi
         of ``seconds``); answers below it mark the participant as failed.
     """
     study = Path(study)
+    seconds = _in_range(seconds, name="--seconds", lo=1.0, hi=600.0)
+    if min_watch is not None:
+        min_watch = _in_range(min_watch, name="--min-watch", lo=0.0, hi=seconds)
+    if isinstance(songs, bool) or not isinstance(songs, int) or songs < 1:
+        raise ConfigError(f"--songs {songs!r}: expected a positive number of songs")
     if (study / MANIFEST).exists():
         raise ConfigError(f"{study}: already holds a study ({MANIFEST}); use another folder")
     folders = _check_folders(methods, gt=gt, music=music)
@@ -136,3 +142,11 @@ def _write_media(path: Path, source: Path, *, music: Path, seconds: float) -> fl
                                 beat_times=shown.beat_times[shown.beat_times < frames / motion.fps])
     write_page(path, [dance], title="Dance", music=music, music_start=shown.music_start)
     return len(dance.joints) / dance.fps
+
+
+def _in_range(value: Any, *, name: str, lo: float, hi: float) -> float:
+    """``value`` as a float in ``[lo, hi]``; ConfigError naming the option otherwise (NaN too)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or not lo <= value <= hi:
+        raise ConfigError(f"{name} {value!r}: expected a number of seconds from {lo:g} to {hi:g}")
+    return float(value)
