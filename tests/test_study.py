@@ -506,3 +506,19 @@ def test_answers_csv_cells_never_run_as_formulas(study, tmp_path):
     table = [line for line in (folder / "results" / "results.md").read_text().splitlines()
              if "SUM(A1)" in line and line.startswith("| ") and "±" in line]
     assert len(table) == len(renamed) and all(line.count("|") - line.count("\\|") == 7 for line in table)
+
+
+@pytest.mark.parametrize("where", ["under a file", "a folder in its place"])
+def test_an_answers_database_that_cannot_be_opened_is_one_line_naming_it(tmp_path, where):
+    """(A read-only folder, for a user who is not root; a path under a file or a folder in the
+    database's place fails the same way for everyone.)"""
+    from danceanyway.errors import DatasetError
+
+    if where == "under a file":
+        (tmp_path / "file").write_text("x")
+        path = tmp_path / "file" / DB_NAME
+    else:
+        path = tmp_path / DB_NAME
+        path.mkdir()
+    with pytest.raises(DatasetError, match=rf"{DB_NAME}: cannot open the study's answers database .*must be writable"):
+        Store(path)

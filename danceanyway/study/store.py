@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
+from ..errors import DatasetError
+
 DB_NAME = "answers.sqlite"
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS participants (
@@ -50,9 +52,13 @@ class Store:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._lock = threading.Lock()
-        with self._connect() as con:
-            con.execute("PRAGMA journal_mode=WAL")
-            con.executescript(_SCHEMA)
+        try:
+            with self._connect() as con:
+                con.execute("PRAGMA journal_mode=WAL")
+                con.executescript(_SCHEMA)
+        except sqlite3.OperationalError as exc:  # a read-only folder or file, a full disk
+            raise DatasetError(f"{self.path}: cannot open the study's answers database ({exc}); the study "
+                               f"folder must be writable") from None
 
     def _connect(self) -> sqlite3.Connection:
         con = sqlite3.connect(self.path, timeout=30, isolation_level=None)
