@@ -141,3 +141,41 @@ def test_keyboard_and_speed(browser, dances):
     body.send_keys(" ")  # space: pause
     assert not browser.execute_script("return window.danceViewer.playing()")
     assert browser.execute_script("return window.danceViewer.time()") > 0.9  # twice as fast as the clock
+
+
+def test_the_song_a_dance_names_is_embedded_visibly_or_not_at_all(dances, tmp_path, capsys):
+    """A page is meant to be mailed: the song named by a dance's metadata is embedded with a line
+    saying which file it is, or not at all (--no-music); --music is taken as given."""
+    page = tmp_path / "p.html"
+    assert main(["view", str(dances["a"]), "-o", str(page), "--quiet"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"danceanyway view: warning: {page} embeds {dances['song'].resolve()}, the song {dances['a']} "
+                   f"names (--music SONG for another, --no-music for none)"]
+    assert 'src="data:audio/' in page.read_text()
+    assert main(["view", str(dances["a"]), "-o", str(page), "--no-music", "--overwrite", "--quiet"]) == 0
+    assert capsys.readouterr().err == "" and 'src="data:audio/' not in page.read_text()
+    assert main(["view", str(dances["a"]), "-o", str(page), "--music", str(dances["song"]), "--overwrite",
+                 "--quiet"]) == 0
+    assert capsys.readouterr().err == "" and 'src="data:audio/' in page.read_text()
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("music", 5, "metadata 'music' is a int, expected a file path"),
+    ("music", ["a.wav"], "metadata 'music' is a list, expected a file path"),
+    ("start", "ten", "metadata 'start' 'ten', expected seconds >= 0"),
+    ("start", [1], "metadata 'start' \\[1\\], expected seconds >= 0"),
+    ("start", 1e308, "metadata 'start' 1e\\+308, expected seconds >= 0"),
+    ("start", -3, "metadata 'start' -3, expected seconds >= 0"),
+])
+def test_bad_metadata_song_is_one_line(dances, tmp_path, capsys, field, value, message):
+    with np.load(dances["a"]) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    meta = json.loads(str(arrays["metadata"]))
+    meta[field] = value
+    arrays["metadata"] = np.array(json.dumps(meta))
+    crafted = tmp_path / "crafted.npz"
+    np.savez(crafted, **arrays)
+    assert main(["view", str(crafted), "-o", str(tmp_path / "x.html")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(message, err[0]) and str(crafted) in err[0], err
+    assert not (tmp_path / "x.html").exists()

@@ -9,6 +9,8 @@ BVH, a Dance-with-Melody folder.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import sys
 from pathlib import Path
 
 from ..motion import describe_sources, read_motion
@@ -19,6 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dances", nargs="+", metavar="DANCE", help=f"motions to show: {describe_sources()}")
     parser.add_argument("--music", default=None, metavar="SONG",
                         help="the music to play (default: the first dance's song, from its start)")
+    parser.add_argument("--no-music", action="store_true",
+                        help="embed no music (a page to mail may otherwise carry the song a dance names)")
     parser.add_argument("--start", type=float, default=None, metavar="SEC",
                         help="with --music: the song time of the dances' first frame (default 0)")
     parser.add_argument("-o", "--out", default=None, metavar="PAGE",
@@ -32,9 +36,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     shown = [dance_for_viewer(read_motion(p, fps=args.fps)) for p in args.dances]
+    if args.no_music:
+        shown = [dataclasses.replace(d, music=None) for d in shown]
     out = Path(args.out) if args.out else Path(f"{shown[0].label}.html")
-    write_page(out, shown, title=args.title, music=args.music,
+    write_page(out, shown, title=args.title, music=None if args.no_music else args.music,
                music_start=args.start if args.music is not None else None, overwrite=args.overwrite)
+    if args.music is None and shown[0].music is not None:
+        # The page is meant to be mailed: say which file of this machine went into it.
+        print(f"danceanyway view: warning: {out} embeds {shown[0].music}, the song {args.dances[0]} names "
+              f"(--music SONG for another, --no-music for none)", file=sys.stderr)
     if not args.quiet:
         print(f"{out} ({len(shown)} dance{'s' if len(shown) > 1 else ''}; open it in a browser)")
     return 0

@@ -17,6 +17,7 @@ import base64
 import html
 import io
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,11 +75,23 @@ def dance_for_viewer(item: Any, *, label: str | None = None) -> ViewerDance:
         beats = getattr(item, "beat_times", np.zeros(0))
     music, start = getattr(item, "music", None), float(getattr(item, "music_start", 0.0) or 0.0)
     if metadata is not None and metadata.get("music"):
-        music, start = Path(metadata["music"]), float(metadata.get("start") or 0.0)
+        music, start = _metadata_song(metadata, where=getattr(item, "path", None) or label or "dance")
     name = label or getattr(item, "name", None) or (Path(music).stem if music else "dance")
     return ViewerDance(label=str(name), joints=np.asarray(item.joints, dtype=np.float32),
                        fps=float(item.fps), beat_times=np.asarray(beats, dtype=np.float64),
                        music=None if music is None else Path(music), music_start=start)
+
+
+def _metadata_song(metadata: dict[str, Any], *, where: Any) -> tuple[Path, float]:
+    """The song and start a dance's metadata names, checked: a path string and a finite start
+    >= 0 (a crafted file's ``5``, ``"ten"``, ``[1]`` or 1e308 is one line naming it)."""
+    music, start = metadata["music"], metadata.get("start") or 0.0
+    if not isinstance(music, str):
+        raise MotionFormatError(f"{where}: metadata 'music' is a {type(music).__name__}, expected a file path")
+    if isinstance(start, bool) or not isinstance(start, (int, float)) or not math.isfinite(start) \
+            or not 0 <= start < 1e6:
+        raise MotionFormatError(f"{where}: metadata 'start' {start!r:.40}, expected seconds >= 0")
+    return Path(music), float(start)
 
 
 def build_page(dances: Sequence[ViewerDance], *, title: str, music: str | os.PathLike | None = None,
