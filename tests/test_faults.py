@@ -301,7 +301,7 @@ def test_a_full_disk_fails_each_song_in_one_line(corpus, tmp_path, capsys, monke
                                    "-o", out, "--format", "npz", "--quiet"])
     assert rc == 1 and len(calls) == 2  # the second song was still tried
     assert len(lines) == 3 and all("No space left on device" in line for line in lines), lines
-    assert lines[2].startswith("0 of 2 songs danced; failed: song.wav (")
+    assert lines[2].startswith(f"0 of 2 songs danced; failed: {corpus['song']} (")
     assert list(out.iterdir()) == []
 
 

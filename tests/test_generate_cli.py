@@ -102,7 +102,7 @@ def test_several_songs_one_bad(env, tmp_path, capsys):
     assert rc == 1
     lines = error_lines(err)
     assert len(lines) == 2 and "c.wav" in lines[0]
-    assert lines[1].startswith("2 of 3 songs danced; failed: c.wav (")
+    assert lines[1].startswith(f"2 of 3 songs danced; failed: {bad} (")
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["a.npz", "b.npz"]
 
 
@@ -210,3 +210,23 @@ def test_device_accepts_cuda_n(env, tmp_path, capsys):
     rc, _, err = run_cli(capsys, "generate", env["a"], "-o", tmp_path, "--device", "tpu")
     assert rc == 1 and error_lines(err) == [
         "danceanyway generate: error: device='tpu': expected auto, cpu, cuda or cuda:N"]
+
+
+@pytest.mark.parametrize("count", [4, 40])
+def test_a_batch_where_every_song_fails_ends_with_a_short_summary(env, tmp_path, capsys, count):
+    """Each failure is its own line; the summary names the inputs as given (two share a name
+    here) and spells out three reasons, however many failed (issue 20)."""
+    songs = []
+    for k in range(count):
+        folder = tmp_path / f"d{k % 2}"
+        folder.mkdir(exist_ok=True)
+        song = folder / f"s{k // 2}.wav"
+        song.write_text("not audio " * 200)
+        songs.append(song)
+    rc, _, err = run_cli(capsys, "generate", *songs, "-o", tmp_path / "o", "--checkpoint", env["model"],
+                         "--format", "npz", "--quiet")
+    lines = error_lines(err)
+    assert rc == 1 and len(lines) == count + 1
+    summary = lines[-1]
+    assert summary.startswith(f"0 of {count} songs danced; failed: {songs[0]} (") and f"{songs[1]} (" in summary
+    assert summary.endswith(f"; and {count - 3} more (each on its line above)") and len(summary) < 1000

@@ -150,11 +150,24 @@ def report(result: BatchResult, *, inputs: Sequence[Any], noun: str, verb: str, 
     if len(inputs) > 1 and (result.failed or not quiet):
         summary = f"{len(inputs) - len(result.failed)} of {len(inputs)} {noun} {verb}"
         if result.failed:
-            reasons = "; ".join(f"{Path(name).name} ({_strip_path(reason, name)})"
-                                for name, reason in result.failed)
-            summary += f"; failed: {reasons}"
+            # Each failure had its own line above; the summary names the inputs as given (two
+            # inputs may share a file name) and stays short however many failed.
+            shown = result.failed[:SUMMARY_REASONS]
+            reasons = "; ".join(f"{name} ({_short(_strip_path(reason, name))})" for name, reason in shown)
+            more = len(result.failed) - len(shown)
+            summary += f"; failed: {reasons}" + (f"; and {more} more (each on its line above)" if more else "")
         print(summary, file=sys.stderr if result.failed else sys.stdout)
     return 1 if result.failed else 0
+
+
+#: How many failures the summary line of a batch spells out (each has its own line above).
+SUMMARY_REASONS = 3
+#: The longest reason the summary repeats.
+SUMMARY_REASON_CHARS = 160
+
+
+def _short(reason: str) -> str:
+    return reason if len(reason) <= SUMMARY_REASON_CHARS else reason[:SUMMARY_REASON_CHARS - 1] + "…"
 
 
 def _strip_path(reason: str, name: str) -> str:
