@@ -198,6 +198,8 @@ def _read_soundfile_or_ffmpeg(path: Path, *, sample_rate: int) -> tuple[np.ndarr
             raise AudioError(f"{path}: not a file, expected an audio file") from None
         # soundfile prefixes "Error opening '<path>': "; the path already leads our message.
         soundfile_reason = _one_line(str(exc)).split("': ", 1)[-1]
+        if soundfile_reason.startswith("File does not exist"):  # libsndfile's words for "not a format I read"
+            soundfile_reason = "not a format it reads"
     data = _decode_with_ffmpeg(path, sample_rate=sample_rate, soundfile_reason=soundfile_reason)
     return data, sample_rate
 

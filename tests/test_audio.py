@@ -349,3 +349,16 @@ def test_song_span_allows_half_a_sample_past_the_end():
     assert song_span(100, 10, start=2.0, end=10.04, path="s.wav") == (20, 100)
     with pytest.raises(AudioError, match=r"s\.wav: start=0 s, end=10\.06 s do not select"):
         song_span(100, 10, start=0.0, end=10.06, path="s.wav")
+
+
+@pytest.mark.parametrize("name", ["text.mp3", "text.wav", "text.flac"])
+def test_a_file_that_is_not_audio_is_not_called_missing(tmp_path, name):
+    """libsndfile says "File does not exist" of a file it cannot parse: the line must not."""
+    from danceanyway.audio import load_audio
+
+    path = tmp_path / name
+    path.write_text("hello, not audio")
+    with pytest.raises(AudioError, match=rf"{name}: not a readable audio file \(soundfile: "
+                                         r"(not a format it reads|Format not recognised)") as err:
+        load_audio(path, sample_rate=SR)
+    assert "does not exist" not in str(err.value)

@@ -32,3 +32,27 @@ def test_npz_layout_round_trip_and_errors(tmp_path):
     np.savez(tmp_path / "other.npz", x=np.zeros(3))
     with pytest.raises(MotionFormatError, match="other.npz: not a danceanyway dance"):
         read_npz(tmp_path / "other.npz")
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"hello", "not a zip of .npy arrays"),
+    (b"\x80\x04K\x01.", "not a zip of .npy arrays"),  # a real pickle, named .npz
+    ("objects", "it holds arrays of Python objects"),
+])
+def test_an_npz_that_would_need_unpickling_says_so_without_numpys_advice(tmp_path, content, message):
+    """numpy's message advises loading such a file with allow_pickle; ours says why we do not."""
+    import zipfile
+
+    from danceanyway.errors import MotionFormatError
+    from danceanyway.motion import read_motion
+
+    path = tmp_path / "x.npz"
+    if content == "objects":
+        np.save(tmp_path / "joints.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
+        with zipfile.ZipFile(path, "w") as z:
+            z.write(tmp_path / "joints.npy", "joints.npy")
+    else:
+        path.write_bytes(content)
+    with pytest.raises(MotionFormatError, match=rf"x.npz: cannot read npz: {message}") as err:
+        read_motion(path, fps=30)
+    assert "allow_pickle" not in str(err.value) and "pickle.load" not in str(err.value)

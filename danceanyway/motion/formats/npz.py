@@ -168,6 +168,13 @@ def _load(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
     except FileNotFoundError:
         raise MotionFormatError(f"{path}: no such npz file") from None
     except Exception as exc:  # zipfile / numpy raise many types for foreign files
+        # numpy's own advice here is to load the file unsafely (allow_pickle): never.
+        if "contains pickled" in str(exc):
+            raise MotionFormatError(f"{path}: cannot read npz: not a zip of .npy arrays (numpy would unpickle "
+                                    f"it, which this package never does: a pickle can run code)") from None
+        if "allow_pickle" in str(exc):
+            raise MotionFormatError(f"{path}: cannot read npz: it holds arrays of Python objects, which this "
+                                    f"package never unpickles (a pickle can run code)") from None
         raise MotionFormatError(f"{path}: cannot read npz ({type(exc).__name__}: {exc})") from None
 
 
