@@ -42,6 +42,18 @@ except ImportError:  # Windows: no flock; stale temporary files are then left fo
     fcntl = None  # type: ignore[assignment]
 
 
+def parse_json(text: str, *, where: str, error: type[Exception] = DatasetError) -> Any:
+    """JSON from a file a user gave (``where`` names it): ``error`` for bad syntax, for a number
+    of thousands of digits (Python refuses to parse it) and for nesting thousands deep (the
+    parser's recursion), instead of an internal ValueError or RecursionError."""
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise error(f"{where} is not valid JSON (nested too deeply)") from None
+    except ValueError as exc:  # JSONDecodeError, and the int digit limit
+        raise error(f"{where} is not valid JSON ({' '.join(str(exc).split())[:200]})") from None
+
+
 def read_json(path: str | os.PathLike, *, what: str, missing: str) -> Any:
     """The JSON in ``path``; :class:`DatasetError` naming the file if it is absent (``missing`` says
     what to do) or not readable JSON (``what`` names the kind of file)."""
@@ -49,9 +61,10 @@ def read_json(path: str | os.PathLike, *, what: str, missing: str) -> Any:
     if not path.is_file():
         raise DatasetError(f"{path}: {missing}")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
         raise DatasetError(f"{path}: not a readable {what} ({exc})") from None
+    return parse_json(text, where=f"{path}: {what}")
 
 
 def check_writable(path: str | os.PathLike, *, overwrite: bool) -> Path:

@@ -11,7 +11,7 @@ import pytest
 
 from fixtures.aist import SPLITS, write_tiny_aist
 from fixtures.cli import run_cli
-from fixtures.dwm import START, joints_to_markers, procedural_joints, write_dataset
+from fixtures.dwm import START, joints_to_markers, procedural_joints, write_dataset, write_sequence
 from fixtures.models import make_model_file
 
 
@@ -225,3 +225,18 @@ def test_prepare_takes_aist_and_dwm_into_one_cache(dataset, tmp_path):
     # Without any dataset, one line says what to pass.
     none = run_cli("prepare", "--out", str(tmp_path / "none"))
     assert none.returncode == 1 and "no dataset given" in none.stderr
+
+
+@pytest.mark.parametrize("config", ['{"start_position": 1' + "0" * 400 + ', "end_position": 99}',
+                                    '{"start_position": ' + "9" * 5000 + ', "end_position": 99}',
+                                    '{"start_position": ' + "[" * 100_000 + "]" * 100_000 + "}",
+                                    '{"start_position": NaN, "end_position": 99}'])
+def test_a_hostile_config_json_is_one_line(tmp_path, config):
+    from danceanyway.errors import DatasetError
+    from danceanyway.motion.formats.dwm import read_sequence
+
+    folder = tmp_path / "DANCE_C_1"
+    write_sequence(folder, seconds=2.0)
+    (folder / "config.json").write_text(config)
+    with pytest.raises(DatasetError, match="DANCE_C_1: config.json (is not valid JSON|needs an integer)"):
+        read_sequence(folder)

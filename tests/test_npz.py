@@ -56,3 +56,16 @@ def test_an_npz_that_would_need_unpickling_says_so_without_numpys_advice(tmp_pat
     with pytest.raises(MotionFormatError, match=rf"x.npz: cannot read npz: {message}") as err:
         read_motion(path, fps=30)
     assert "allow_pickle" not in str(err.value) and "pickle.load" not in str(err.value)
+
+
+@pytest.mark.parametrize("metadata", ['{"fps": ' + "9" * 5000 + "}", "[" * 100_000 + "]" * 100_000,
+                                      '{"fps": 1e400}', "{not json"])
+def test_hostile_metadata_json_is_one_line(tmp_path, metadata):
+    """A 5000-digit number, JSON nested 100k deep, an overflowing float: the package's error
+    naming the file, not an internal ValueError, RecursionError or OverflowError."""
+    from danceanyway.motion import read_motion
+
+    path = tmp_path / "m.npz"
+    np.savez(path, joints=np.zeros((3, 24, 3)), metadata=np.array(metadata))
+    with pytest.raises(MotionFormatError, match="m.npz: "):
+        read_motion(path)

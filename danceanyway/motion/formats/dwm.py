@@ -19,7 +19,6 @@ the result is made rigid with SMPL's rest bone lengths by keeping only the bone 
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
@@ -31,6 +30,7 @@ import numpy as np
 from scipy.ndimage import percentile_filter, uniform_filter1d
 
 from ...errors import DatasetError, MotionFormatError
+from ...io import parse_json
 from ...skeleton import JOINT_INDEX, REST_OFFSETS, bones_to_joints, joints_to_bones
 from ...upsample import resample_motion
 from ..core import Motion
@@ -107,15 +107,16 @@ def _read_json(path: Path, seq: str) -> Any:
     if not path.is_file():
         raise DatasetError(f"{seq}: {path.name} not found ({path})")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
         raise DatasetError(f"{seq}: {path.name} is not valid JSON ({exc})") from None
+    return parse_json(text, where=f"{seq}: {path.name}")
 
 
 def _int_field(data: Any, key: str, path: Path, seq: str) -> int:
     value = data.get(key) if isinstance(data, dict) else None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or int(value) != value:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not abs(value) < 2**53 \
+            or int(value) != value:  # NaN fails the bound too; 10**400 is not compared as a float
         raise DatasetError(f"{seq}: {path.name} needs an integer {key!r}, got {value!r}")
     return int(value)
 

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import MotionFormatError
-from ...io import atomic_path, check_writable
+from ...io import atomic_path, check_writable, parse_json
 from ..core import Exportable, Motion, check_fps, check_regular_file
 from . import MotionFormat
 
@@ -87,10 +87,7 @@ def _dance(contents: dict[str, np.ndarray], path: Path) -> dict[str, Any]:
     missing = [k for k in ("joints", "bones", "root", "beat_times", "metadata") if k not in contents]
     if missing:
         raise MotionFormatError(f"{path}: not a danceanyway dance (missing keys {missing})")
-    try:
-        metadata = json.loads(str(contents["metadata"]))
-    except json.JSONDecodeError:
-        raise MotionFormatError(f"{path}: metadata is not valid JSON") from None
+    metadata = parse_json(str(contents["metadata"]), where=f"{path}: metadata", error=MotionFormatError)
     if not isinstance(metadata, dict):
         raise MotionFormatError(f"{path}: metadata must be a JSON object")
     arrays = {k: contents[k] for k in ("joints", "bones", "root", "beat_times")}
@@ -185,10 +182,7 @@ def _scalar_fps(value: np.ndarray, path: Path) -> float:
 
 
 def _metadata(value: np.ndarray, path: Path) -> dict:
-    try:
-        meta = json.loads(str(value.reshape(()).item()))
-    except (ValueError, TypeError):
-        raise MotionFormatError(f"{path}: 'metadata' entry is not a JSON object") from None
+    meta = parse_json(str(value.reshape(()).item()), where=f"{path}: 'metadata' entry", error=MotionFormatError)
     if not isinstance(meta, dict):
         raise MotionFormatError(f"{path}: 'metadata' entry is not a JSON object")
     return meta
