@@ -522,3 +522,51 @@ def test_an_answers_database_that_cannot_be_opened_is_one_line_naming_it(tmp_pat
         path.mkdir()
     with pytest.raises(DatasetError, match=rf"{DB_NAME}: cannot open the study's answers database .*must be writable"):
         Store(path)
+
+
+def test_answers_only_in_order_and_never_after_finishing(server):
+    status, state = server.call("/api/join", {"consent": True})
+    pid, items = state["participant"], _items(state)
+    answer = {"participant": pid, "quality": 3, "sync": 3, "watched": 1.0}
+    assert server.call("/api/answer", {**answer, "item": items[1]})[0] == 409  # the second before the first
+    assert server.call("/api/answer", {**answer, "item": items[0]})[0] == 200
+    assert server.call("/api/answer", {**answer, "item": items[1]})[0] == 200
+    assert server.call("/api/finish", {"participant": pid})[0] == 200
+    status, body = server.call("/api/answer", {**answer, "item": items[2]})
+    assert status == 409 and "finished" in body["error"]
+    assert len([a for a in Store(server.folder / DB_NAME).answers() if a[0] == pid]) == 2
+
+
+def test_two_servers_on_one_folder_store_each_answer_once(study, tmp_path):
+    """The check and the write are one statement: two stores (two servers) racing for the same
+    participant's attention answer and demographics store exactly one of each."""
+    import shutil
+    from concurrent.futures import ThreadPoolExecutor
+
+    from danceanyway.study.app import GENDERS
+    from danceanyway.study.store import Duplicate
+
+    folder = tmp_path / "S2"
+    shutil.copytree(study, folder)
+    stores = [Store(folder / DB_NAME), Store(folder / DB_NAME)]
+    plan = [{"items": [it["id"] for it in s["items"]]} for s in load_manifest(folder)["songs"]]
+    for k in range(10):
+        pid = f"race-{k:02d}-xxxxxxxxxxxxxxx"
+        stores[0].add_participant(pid, plan=plan, attention_page=0, attention_answer=3)
+
+        def attempt(i: int) -> tuple[int, int]:
+            won = []
+            for write in (lambda: stores[i % 2].set_attention(pid, 1 + i % 5),
+                          lambda: stores[i % 2].set_demographics(pid, gender=GENDERS[i % 2], age=None)):
+                try:
+                    write()
+                    won.append(1)
+                except Duplicate:
+                    won.append(0)
+            return won[0], won[1]
+
+        with ThreadPoolExecutor(4) as pool:
+            results = list(pool.map(attempt, range(4)))
+        assert sum(r[0] for r in results) == 1 and sum(r[1] for r in results) == 1, results
+        record = stores[1].participant(pid)
+        assert record["attention_given"] is not None and record["gender"] in GENDERS

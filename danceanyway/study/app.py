@@ -36,7 +36,7 @@ from starlette.routing import Route
 
 from .manifest import MEDIA, item_index, load_manifest
 from .results import summarize
-from .store import DB_NAME, Duplicate, Store
+from .store import DB_NAME, Duplicate, Finished, Store
 
 STATIC = Path(__file__).resolve().parent / "static"
 GENDERS = ("female", "male", "non-binary", "prefer not to say")
@@ -190,7 +190,10 @@ class _Study:
             raise _Refused(422, "give a gender or an age band (or skip the question)")
         if gender is not None and gender not in GENDERS or age is not None and age not in AGES:
             raise _Refused(422, f"gender must be one of {list(GENDERS)}, age one of {list(AGES)} (or empty)")
-        self.store.set_demographics(record["id"], gender=gender, age=age)
+        try:
+            self.store.set_demographics(record["id"], gender=gender, age=age)
+        except Duplicate:  # a second server's request won the race
+            raise _Refused(409, "already answered") from None
         return JSONResponse({"ok": True})
 
     async def answer(self, request: Request) -> Response:
@@ -201,11 +204,18 @@ class _Study:
             raise _Refused(404, "unknown item")
         if isinstance(watched, bool) or not isinstance(watched, (int, float)) or not 0 <= watched < 1e6:
             raise _Refused(422, "watched must be a number of seconds")
+        if item in record["answered"]:
+            raise _Refused(409, "this dance was already rated")
+        following = next((it for page in record["plan"] for it in page["items"] if it not in record["answered"]), None)
+        if item != following:
+            raise _Refused(409, "items must be answered in the participant's own order")
         try:
             self.store.add_answer(record["id"], item, quality=_likert(data["quality"], "quality"),
                                   sync=_likert(data["sync"], "sync"), watched=float(watched))
         except Duplicate:
             raise _Refused(409, "this dance was already rated") from None
+        except Finished:
+            raise _Refused(409, "this participant has finished the study") from None
         return JSONResponse({"ok": True})
 
     async def attention(self, request: Request) -> Response:
@@ -213,7 +223,10 @@ class _Study:
         record = self.known(data["participant"])
         if record["attention_given"] is not None:
             raise _Refused(409, "already answered")
-        self.store.set_attention(record["id"], _likert(data["value"], "value"))
+        try:
+            self.store.set_attention(record["id"], _likert(data["value"], "value"))
+        except Duplicate:  # a second server's request won the race
+            raise _Refused(409, "already answered") from None
         return JSONResponse({"ok": True})
 
     async def finish(self, request: Request) -> Response:

@@ -43,7 +43,11 @@ CREATE TABLE IF NOT EXISTS answers (
 
 
 class Duplicate(Exception):
-    """The participant already answered this item (a replay)."""
+    """The participant already answered this (a replay, or a second server's copy)."""
+
+
+class Finished(Exception):
+    """The participant has finished the study: nothing more is stored for them."""
 
 
 class Store:
@@ -80,6 +84,23 @@ class Store:
             finally:
                 con.close()
 
+    def _changed(self, sql: str, args: tuple = ()) -> int:
+        """Run one write in its own transaction; the number of rows it changed. A condition in
+        the statement is then checked and written in one step, even with two servers on the
+        folder."""
+        with self._lock:
+            con = self._connect()
+            try:
+                con.execute("BEGIN IMMEDIATE")
+                count = con.execute(sql, args).rowcount
+                con.execute("COMMIT")
+                return count
+            except BaseException:
+                con.execute("ROLLBACK")
+                raise
+            finally:
+                con.close()
+
     def add_participant(self, pid: str, *, plan: list, attention_page: int, attention_answer: int) -> None:
         self._run("INSERT INTO participants (id, created, plan, attention_page, attention_answer) "
                   "VALUES (?, ?, ?, ?, ?)", (pid, time.time(), json.dumps(plan), attention_page, attention_answer))
@@ -96,23 +117,34 @@ class Store:
         return record
 
     def set_demographics(self, pid: str, *, gender: str | None, age: str | None) -> None:
-        self._run("UPDATE participants SET gender = ?, age = ? WHERE id = ?", (gender, age, pid))
+        """Store them once; :class:`Duplicate` if they were given before."""
+        if not self._changed("UPDATE participants SET gender = ?, age = ? WHERE id = ? AND gender IS NULL "
+                             "AND age IS NULL", (gender, age, pid)):
+            raise Duplicate("demographics")
 
     def set_attention(self, pid: str, value: int) -> None:
-        self._run("UPDATE participants SET attention_given = ? WHERE id = ?", (value, pid))
+        """Store the attention answer once; :class:`Duplicate` if it was given before."""
+        if not self._changed("UPDATE participants SET attention_given = ? WHERE id = ? AND attention_given IS NULL",
+                             (value, pid)):
+            raise Duplicate("attention")
 
     def finish(self, pid: str) -> None:
         self._run("UPDATE participants SET finished = COALESCE(finished, ?) WHERE id = ?", (time.time(), pid))
 
     def add_answer(self, pid: str, item: str, *, quality: int, sync: int, watched: float) -> None:
-        """Store one answer; :class:`Duplicate` if the participant answered the item before."""
+        """Store one answer; :class:`Duplicate` if the participant answered the item before,
+        :class:`Finished` if they have finished (checked in the same step as the write)."""
         try:
-            self._run("INSERT INTO answers (participant, item, quality, sync, watched, created) "
-                      "VALUES (?, ?, ?, ?, ?, ?)", (pid, item, quality, sync, watched, time.time()))
+            stored = self._changed("INSERT INTO answers (participant, item, quality, sync, watched, created) "
+                                   "SELECT ?, ?, ?, ?, ?, ? WHERE EXISTS (SELECT 1 FROM participants "
+                                   "WHERE id = ? AND finished IS NULL)",
+                                   (pid, item, quality, sync, watched, time.time(), pid))
         except sqlite3.IntegrityError as exc:
             if "UNIQUE" in str(exc):
                 raise Duplicate(item) from None
             raise
+        if not stored:
+            raise Finished(pid)
 
     def participants(self) -> Iterator[dict[str, Any]]:
         keys = ("id", "attention_answer", "attention_given", "gender", "age", "finished")
