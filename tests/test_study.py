@@ -570,3 +570,22 @@ def test_two_servers_on_one_folder_store_each_answer_once(study, tmp_path):
         assert sum(r[0] for r in results) == 1 and sum(r[1] for r in results) == 1, results
         record = stores[1].participant(pid)
         assert record["attention_given"] is not None and record["gender"] in GENDERS
+
+
+def test_results_for_answers_the_manifest_no_longer_lists_are_one_line(study, tmp_path, capsys):
+    import shutil
+
+    folder = tmp_path / "M"
+    shutil.copytree(study, folder)
+    manifest = load_manifest(folder)
+    store = Store(folder / DB_NAME)
+    plan = [{"items": [it["id"] for it in s["items"]]} for s in manifest["songs"]]
+    store.add_participant("someone-xxxxxxxxxxxxxxxx", plan=plan, attention_page=0, attention_answer=3)
+    store.add_answer("someone-xxxxxxxxxxxxxxxx", plan[0]["items"][0], quality=3, sync=3, watched=2.0)
+    edited = json.loads((folder / "manifest.json").read_text())
+    edited["songs"] = edited["songs"][1:]  # the answered song left the manifest
+    (folder / "manifest.json").write_text(json.dumps(edited))
+    assert main(["study", "results", str(folder)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == (f"danceanyway study: error: {folder / DB_NAME}: 1 rated item(s) are not in the study's manifest "
+                   f"(first: {plan[0]['items'][0]}); restore the manifest the answers were given for")

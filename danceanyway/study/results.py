@@ -24,6 +24,7 @@ import numpy as np
 from scipy.stats import wilcoxon
 
 from ..io import atomic_path, atomic_write_text
+from ..errors import DatasetError
 from .manifest import item_index, load_manifest
 from .store import DB_NAME, Store
 
@@ -34,6 +35,7 @@ def summarize(manifest: dict[str, Any], store: Store) -> dict[str, Any]:
     """Every number of the results (module docstring) as a JSON-able dict."""
     items = item_index(manifest)
     answers = store.answers()
+    _check_answers_match(answers, items, store)
     people = {p["id"]: p for p in store.participants()}
     excluded = _exclusions(manifest, people, answers)
     kept = [a for a in answers if a[0] not in excluded]
@@ -45,6 +47,15 @@ def summarize(manifest: dict[str, Any], store: Store) -> dict[str, Any]:
         "table": table, "tests": {aspect: _paired_tests(kept, items, methods, aspect) for aspect, _ in ASPECTS},
         "demographics": _demographics([people[p] for p in people if p not in excluded]),
     }
+
+
+def _check_answers_match(answers: list[tuple], items: dict[str, Any], store: Store) -> None:
+    """DatasetError, naming the files, if answers rate items the manifest no longer lists (it
+    was edited, or another study's database was copied in)."""
+    unknown = sorted({a[1] for a in answers} - set(items))
+    if unknown:
+        raise DatasetError(f"{store.path}: {len(unknown)} rated item(s) are not in the study's manifest "
+                           f"(first: {unknown[0]}); restore the manifest the answers were given for")
 
 
 def holm(pvalues: list[float]) -> list[float]:
