@@ -589,3 +589,20 @@ def test_results_for_answers_the_manifest_no_longer_lists_are_one_line(study, tm
     err = capsys.readouterr().err.strip()
     assert err == (f"danceanyway study: error: {folder / DB_NAME}: 1 rated item(s) are not in the study's manifest "
                    f"(first: {plan[0]['items'][0]}); restore the manifest the answers were given for")
+
+
+def test_a_failed_create_leaves_no_media_and_a_rerun_starts_clean(study, tmp_path, capsys):
+    import shutil
+
+    broken = tmp_path / "broken_method"
+    shutil.copytree(study.parent / "other", broken)
+    (broken / "song1.npz").write_bytes(b"not an npz")
+    args = ["study", "create", str(tmp_path / "T"), "--method", f"A={study.parent / 'ours'}", "--method",
+            f"B={broken}", "--music", str(study.parent / "music"), "--songs", "3", "--seconds", "2"]
+    assert main(args) == 1
+    assert "song1.npz" in capsys.readouterr().err
+    media = tmp_path / "T" / "media"
+    assert not media.exists() or list(media.iterdir()) == []
+    shutil.copy(study.parent / "other" / "song1.npz", broken / "song1.npz")
+    assert main(args) == 0
+    assert len(list(media.iterdir())) == 3 * 2  # 3 songs x 2 methods, nothing left from the failed run

@@ -69,23 +69,40 @@ def create_study(study: str | os.PathLike, *, methods: dict[str, str | os.PathLi
         "version": MANIFEST_VERSION, "seed": int(seed), "seconds": float(seconds),
         "methods": [*methods, *([GROUND_TRUTH] if gt is not None else [])], "songs": [],
     }
-    rng = np.random.default_rng(seed)
-    shortest = float(seconds)
-    for song in chosen:
-        items = []
-        # in a random order: a page's file time must not tell which method comes last
-        for method in rng.permutation(list(folders)).tolist():
-            item = secrets.token_hex(8)
-            length = _write_media(study / MEDIA / f"{item}.html", folders[method][song],
-                                  music=find_music(song, music), seconds=seconds)
-            shortest = min(shortest, length)
-            items.append({"id": item, "method": method})
-        manifest["songs"].append({"song": song, "items": sorted(items, key=lambda it: it["id"])})
+    manifest["songs"], shortest = _write_songs(study, chosen, folders, music=music, seconds=float(seconds),
+                                               rng=np.random.default_rng(seed))
     # a short dance (a ground truth of 8 s in a 20 s study) can only be watched for its length
     wanted = seconds / 2 if min_watch is None else float(min_watch)
     manifest["min_watch"] = float(min(wanted, 0.9 * shortest))
     atomic_write_text(study / MANIFEST, json.dumps(manifest, indent=1) + "\n")  # last: the study is whole
     return manifest
+
+
+def _write_songs(study: Path, chosen: list[str], folders: dict[str, Any], *, music: Any, seconds: float,
+                 rng: np.random.Generator) -> tuple[list[dict[str, Any]], float]:
+    """Every song's blinded viewer pages; the songs' items and the shortest dance's seconds.
+
+    All or none: if one dance fails, the pages this call wrote are removed again, so a failed
+    ``create`` leaves no orphan media and a rerun starts clean.
+    """
+    songs, shortest, written = [], seconds, []
+    try:
+        for song in chosen:
+            items = []
+            # in a random order: a page's file time must not tell which method comes last
+            for method in rng.permutation(list(folders)).tolist():
+                item = secrets.token_hex(8)
+                page = study / MEDIA / f"{item}.html"
+                length = _write_media(page, folders[method][song], music=find_music(song, music), seconds=seconds)
+                written.append(page)
+                shortest = min(shortest, length)
+                items.append({"id": item, "method": method})
+            songs.append({"song": song, "items": sorted(items, key=lambda it: it["id"])})
+    except BaseException:
+        for page in written:
+            page.unlink(missing_ok=True)
+        raise
+    return songs, shortest
 
 
 def load_manifest(study: str | os.PathLike) -> dict[str, Any]:
