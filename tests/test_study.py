@@ -440,6 +440,32 @@ def test_a_participant_completes_the_study_in_a_real_browser(server):
     assert summary["demographics"]["gender"] == {"female": 1}
 
 
+def test_watch_time_is_wall_time_at_any_playback_speed(server):
+    """At 2x a dance of 2 s plays in about 1 s: that is 1 s watched, not 2 (issue 20)."""
+    driver = headless_chromium()
+    try:
+        driver.get(server.url + "/")
+        wait = lambda js, t=30: _until(driver, js, t)  # noqa: E731
+        wait("return !!document.getElementById('consent')")
+        driver.find_element("id", "consent").click()
+        driver.find_element("id", "start").click()
+        wait("return !!document.getElementById('gender')")
+        driver.find_element("id", "go").click()  # demographics skipped
+        wait("return document.querySelector('table.guide') !== null")
+        driver.find_element("id", "go").click()
+        wait("const f = document.getElementById('viewer'); return !!(f && f.contentWindow.danceViewer)")
+        viewer = "document.getElementById('viewer').contentWindow.danceViewer"
+        driver.execute_script(f"{viewer}.setRate(2); {viewer}.play()")
+        wait(f"return {viewer}.time() > 0.2", 20)
+        wait(f"return !{viewer}.playing()", 20)  # the dance has ended
+        time.sleep(0.5)
+        watched = float(driver.execute_script("return document.getElementById('watched').textContent"))
+        duration = float(driver.execute_script(f"return {viewer}.duration"))
+    finally:
+        driver.quit()
+    assert 0.2 * duration < watched < 0.75 * duration, (watched, duration)
+
+
 def _until(driver, js: str, seconds: float) -> None:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:

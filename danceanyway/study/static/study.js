@@ -83,14 +83,17 @@ function dance(step) {
   <fieldset><legend>Synchronization with the music (1 poor – 5 excellent)</legend>${likert("sync", SYNC)}</fieldset>
   ${attention ? `<fieldset id="attention"><legend>Attention check: please select ${state.attention.answer} here</legend>${likert("attention", QUALITY)}</fieldset>` : ""}
   <p><button id="go" disabled>Next</button> <span id="error" class="error"></span></p>`;
-  let watched = 0, last = null;
+  // Watched = wall-clock seconds while the dance plays forward (at 2x speed a second of
+  // watching is still one second, not two of the dance).
+  let watched = 0, last = null, lastWall = null;
   const frame = document.getElementById("viewer");
   const timer = setInterval(() => {
     const v = frame.contentWindow && frame.contentWindow.danceViewer;
     if (!v) return;
-    const t = v.time();
-    if (v.playing() && last !== null && t > last) watched += Math.min(t - last, 1);
+    const t = v.time(), wall = performance.now() / 1000;
+    if (v.playing() && last !== null && t > last) watched += Math.min(wall - lastWall, 1);
     last = t;
+    lastWall = wall;
     document.getElementById("watched").textContent = watched.toFixed(1);
   }, 200);
   const chosen = (name) => { const el = main.querySelector(`input[name=${name}]:checked`); return el ? Number(el.value) : null; };
