@@ -632,3 +632,19 @@ def test_a_failed_create_leaves_no_media_and_a_rerun_starts_clean(study, tmp_pat
     shutil.copy(study.parent / "other" / "song1.npz", broken / "song1.npz")
     assert main(args) == 0
     assert len(list(media.iterdir())) == 3 * 2  # 3 songs x 2 methods, nothing left from the failed run
+
+
+def test_a_missing_media_file_is_a_json_answer_not_a_plain_500(study, tmp_path, capsys):
+    """The page reads every answer as JSON: a file gone from the study (or a full disk) is a
+    503 with a JSON error and one line in the server's log, not a plain-text 500 (issue 20)."""
+    import shutil
+
+    from danceanyway.study.app import build_app
+
+    folder = tmp_path / "G"
+    shutil.copytree(study, folder)
+    item = load_manifest(folder)["songs"][0]["items"][0]["id"]
+    (folder / "media" / f"{item}.html").unlink()
+    status, body = _asgi_get(build_app(folder, token=TOKEN), f"/media/{item}.html")
+    assert status == 503 and "error" in json.loads(body)
+    assert capsys.readouterr().err.strip().startswith(f"danceanyway study serve: error: /media/{item}.html: ")

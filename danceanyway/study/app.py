@@ -25,6 +25,8 @@ import html
 import json
 import re
 import secrets
+import sqlite3
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -88,6 +90,11 @@ def _guarded(handler: Any) -> Any:
             response = await handler(request)
         except _Refused as exc:
             response = JSONResponse({"error": str(exc)}, status_code=exc.status)
+        except (OSError, sqlite3.Error) as exc:  # a missing media file, a full disk: the page reads JSON
+            print(f"danceanyway study serve: error: {request.url.path}: {' '.join(str(exc).split())}",
+                  file=sys.stderr, flush=True)
+            response = JSONResponse({"error": "the server could not do this (its log says why); try again later"},
+                                    status_code=503)
         response.headers.update(SECURITY_HEADERS)
         return response
     return run
