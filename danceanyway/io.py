@@ -75,6 +75,34 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool) -> Path:
     return path
 
 
+@contextlib.contextmanager
+def signals_held() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM for the block, and deliver them when it ends.
+
+    For C code that calls back into Python and swallows what the callback raises: libsndfile
+    writing mp3 into a file object prints a Ctrl-C's traceback from its write callback and goes
+    on, so the command would finish and exit 0. During the block a signal is only noted; after
+    it the previous handlers are back and the noted signal is raised again, where it stops the
+    command as anywhere else. Only around short work (encoding seconds of audio).
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    noted: list[int] = []
+    names = (signal.SIGINT, signal.SIGTERM)
+    previous = {s: signal.signal(s, lambda signum, frame: noted.append(signum)) for s in names}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+        if noted:
+            signal.raise_signal(noted[0])
+
+
 def as_path(value: Any, *, what: str) -> Path:
     """``value`` as a Path; :class:`ConfigError` naming ``what`` (e.g. "a motion file") unless it
     is a ``str`` or ``os.PathLike`` (a number or an array passed by mistake is one clear line)."""

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import base64
 import json
+import os
 import re
+import signal
 import time
 from pathlib import Path
 
@@ -179,3 +181,28 @@ def test_bad_metadata_song_is_one_line(dances, tmp_path, capsys, field, value, m
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and re.search(message, err[0]) and str(crafted) in err[0], err
     assert not (tmp_path / "x.html").exists()
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_while_the_music_is_encoded_stops_the_command(dances, tmp_path, capsys, monkeypatch,
+                                                               signum, code):
+    """libsndfile's write callback swallows a Ctrl-C: the signal is held while the music is
+    encoded and stops the command right after (issue 20: it used to exit 0 with a corrupt mp3)."""
+    import soundfile
+
+    real = soundfile.write
+
+    def swallowing(*args, **kwargs):
+        try:
+            os.kill(os.getpid(), signum)  # arrives mid-encode, as a user's Ctrl-C would
+            time.sleep(0.05)
+        except BaseException:  # what the C callback does with it
+            pass
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(soundfile, "write", swallowing)
+    page = tmp_path / "p.html"
+    assert main(["view", str(dances["a"]), "-o", str(page), "--quiet"]) == code
+    assert not page.exists() and list(tmp_path.iterdir()) == []
+    assert capsys.readouterr().err.strip().splitlines()[-1] in ("danceanyway view: interrupted",
+                                                                "danceanyway view: terminated")

@@ -29,7 +29,7 @@ import soundfile as sf
 from ..audio import load_audio, load_features
 from ..config import AudioConfig
 from ..errors import AudioError, MotionFormatError
-from ..io import atomic_path, check_writable
+from ..io import atomic_path, check_writable, signals_held
 from ..skeleton import JOINT_NAMES, PARENTS
 
 HERE = Path(__file__).resolve().parent
@@ -163,13 +163,14 @@ def _music(song: Path, *, start: float, duration: float, beats: np.ndarray) -> t
     if clip.size == 0:
         raise AudioError(f"{song}: no audio from {start:.2f} s (the song lasts {y.size / MUSIC_RATE:.2f} s)")
     buf = io.BytesIO()
-    try:
-        sf.write(buf, clip, MUSIC_RATE, format="MP3")
-        mime = "audio/mpeg"
-    except (sf.LibsndfileError, TypeError, ValueError):  # a libsndfile without mp3 encoding
-        buf = io.BytesIO()
-        sf.write(buf, clip, MUSIC_RATE, format="WAV", subtype="PCM_16")
-        mime = "audio/wav"
+    with signals_held():  # libsndfile's write callback would swallow a Ctrl-C (io.signals_held)
+        try:
+            sf.write(buf, clip, MUSIC_RATE, format="MP3")
+            mime = "audio/mpeg"
+        except (sf.LibsndfileError, TypeError, ValueError):  # a libsndfile without mp3 encoding
+            buf = io.BytesIO()
+            sf.write(buf, clip, MUSIC_RATE, format="WAV", subtype="PCM_16")
+            mime = "audio/wav"
     if not len(beats):
         beats = _song_beats(song, start=start, duration=duration)
     return f"data:{mime};base64," + base64.b64encode(buf.getvalue()).decode(), beats
