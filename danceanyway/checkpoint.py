@@ -22,6 +22,15 @@ from .io import atomic_write_bytes
 
 FORMAT = "danceanyway"
 FORMAT_VERSION = 1
+_COMMON = {"kind", "format", "format_version", "package_version", "model_config", "audio_config", "clip_config"}
+#: Every entry a file of each kind may hold (model files: ``DanceAnyWayModel.model_payload`` and
+#: the trainer; training checkpoints: ``training.state.save_train_state``). Anything else is
+#: refused before it is used: a crafted file cannot smuggle in an unknown (large) tensor.
+KNOWN_KEYS = {
+    "model": _COMMON | {"state_dict", "stages", "seed_bank", "ablation"},
+    "train": _COMMON | {"stage", "train_config", "nets", "optimizers", "epoch", "step", "best_val",
+                        "best_epoch", "finished", "rng"},
+}
 
 
 def save_checkpoint(path: str | os.PathLike, payload: dict[str, Any]) -> Path:
@@ -51,7 +60,8 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: Any = "cpu",
     try:
         with warnings.catch_warnings():  # torch's notes on foreign pickles: the error below says it
             warnings.simplefilter("ignore")
-            payload = torch.load(path, map_location=map_location, weights_only=True)
+            # mmap: a tensor's bytes are read when used, so an entry refused below costs nothing
+            payload = torch.load(path, map_location=map_location, weights_only=True, mmap=True)
     except Exception as exc:  # torch raises many types for corrupt files
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise CheckpointError(
@@ -68,6 +78,10 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: Any = "cpu",
             f"{path}: checkpoint format version {version!r} is newer than this package supports "
             f"({FORMAT_VERSION}); upgrade danceanyway"
         )
+    unknown = sorted(set(payload) - KNOWN_KEYS.get(payload.get("kind"), set(payload)))
+    if unknown:
+        raise CheckpointError(f"{path}: unknown entries {unknown[:5]} in a {payload.get('kind')} file; the file "
+                              f"was not written by danceanyway or was altered")
     missing = [key for key in require if key not in payload]
     if missing:
         raise CheckpointError(f"{path}: checkpoint lacks {missing}")
