@@ -43,6 +43,9 @@ __all__ = [
     "grid_beats",
 ]
 
+# Peak amplitude above which a file is refused: float files may exceed full scale (1.0) a little
+# (intersample overs, unnormalised mixes), never by a factor of 1000 (+60 dB).
+MAX_PEAK = 1e3
 # Peak amplitude (full scale = 1.0) below which a signal counts as silence: -80 dBFS, the floor of
 # 16-bit dither. Beat tracking on such a signal only finds noise, so it reports no beats.
 SILENCE_PEAK = 1e-4
@@ -148,6 +151,10 @@ def load_audio(path: str | os.PathLike, *, sample_rate: int) -> np.ndarray:
         bad = int(np.count_nonzero(~np.isfinite(data)))
         raise AudioError(f"{path}: audio contains {bad} non-finite (NaN/inf) samples")
 
+    peak = float(np.abs(data).max())
+    if peak > MAX_PEAK:
+        raise AudioError(f"{path}: samples reach {peak:.3g}, far beyond full scale (1.0): not audio a player "
+                         f"would play (a float file written without scaling?)")
     y = data.mean(axis=1, dtype=np.float64).astype(np.float32)
     if file_rate != sample_rate:
         import librosa  # heavy (numba); only where audio is analysed

@@ -362,3 +362,21 @@ def test_a_file_that_is_not_audio_is_not_called_missing(tmp_path, name):
                                          r"(not a format it reads|Format not recognised)") as err:
         load_audio(path, sample_rate=SR)
     assert "does not exist" not in str(err.value)
+
+
+@pytest.mark.parametrize("peak", [1e4, 1e30, 3e38])
+def test_float_samples_far_beyond_full_scale_are_one_line(tmp_path, peak):
+    from danceanyway.audio import load_audio
+
+    y = np.sin(np.linspace(0, 200, SR)).astype(np.float32) * np.float32(peak)
+    sf.write(tmp_path / "loud.wav", y, SR, subtype="FLOAT")
+    with pytest.raises(AudioError, match=r"loud.wav: samples reach .*far beyond full scale"):
+        load_audio(tmp_path / "loud.wav", sample_rate=SR)
+
+
+def test_float_samples_a_little_over_full_scale_are_read(tmp_path):
+    from danceanyway.audio import load_audio
+
+    y = np.sin(np.linspace(0, 200, SR)).astype(np.float32) * 1.5
+    sf.write(tmp_path / "hot.wav", y, SR, subtype="FLOAT")
+    assert np.abs(load_audio(tmp_path / "hot.wav", sample_rate=SR)).max() == pytest.approx(1.5, rel=1e-3)

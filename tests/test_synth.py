@@ -225,6 +225,9 @@ def test_destination_rules(tmp_path):
 @pytest.mark.parametrize("kwargs, match", [
     ({"sequences": 2}, "sequences must be"),
     ({"seconds": 1.0}, "seconds must be"),
+    ({"seconds": 1e7}, "seconds must be from 2 to 3600"),  # 3.21 TiB asked for, before (issue 20)
+    ({"seconds": 3601}, "seconds must be from 2 to 3600"),
+    ({"sequences": 10**6}, "sequences must be at most 10000"),
     ({"seed": -1}, "seed must be"),
 ])
 def test_writer_argument_errors(tmp_path, kwargs, match):

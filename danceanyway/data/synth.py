@@ -213,11 +213,17 @@ def write_synthetic_dataset(out: str | os.PathLike, *, sequences: int = 20, seco
                         seconds=float(seconds))
 
 
+#: The largest procedural dataset: 10 000 sequences of at most an hour (1e7 s would ask for TiB).
+MAX_SEQUENCES, MAX_SECONDS = 10_000, 3600.0
+
+
 def _check_arguments(*, sequences: Any, seconds: Any, seed: Any) -> None:
     if not isinstance(sequences, (int, np.integer)) or isinstance(sequences, bool) or sequences < 3:
         raise ConfigError(f"sequences must be an int >= 3 (one each for train, val and test), got {sequences!r}")
-    if not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and seconds >= 2.0):
-        raise ConfigError(f"seconds must be >= 2, got {seconds!r}")
+    if sequences > MAX_SEQUENCES:
+        raise ConfigError(f"sequences must be at most {MAX_SEQUENCES}, got {sequences!r}")
+    if not (isinstance(seconds, (int, float)) and np.isfinite(seconds) and 2.0 <= seconds <= MAX_SECONDS):
+        raise ConfigError(f"seconds must be from 2 to {MAX_SECONDS:g} (an hour), got {seconds!r}")
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise ConfigError(f"seed must be a non-negative int, got {seed!r}")
 
