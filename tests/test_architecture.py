@@ -51,7 +51,7 @@ def test_one_motion_type_and_one_pickle_reader():
     for path, tree in _modules():
         for node in ast.walk(tree):
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "pickle" \
-                    and node.attr in ("load", "loads", "Unpickler"):
+                    and node.attr in ("load", "loads", "Unpickler", "_Unpickler"):
                 readers.add(str(path.relative_to(PACKAGE)))
     assert readers == {"motion/safe_pickle.py"}
 

@@ -307,3 +307,33 @@ def test_api_misuse_is_one_clear_error_not_a_type_error(tmp_path, value):
         read_motion(value)
     with pytest.raises(ConfigError, match="expected a path to an output file, got"):
         write_motion(value, object())
+
+
+@pytest.mark.parametrize("build, shape", [("ndarray", (2_000_000, 72)), ("ndarray", (10**12,)),
+                                          ("_reconstruct", (2_000_000, 72))])
+def test_a_pickle_that_declares_a_huge_array_is_refused_before_allocating(tmp_path, build, shape):
+    """A few hundred bytes that declare gigabytes (issue 20: a 107-byte AIST++ pickle cost
+    6.2 GB): every array must fit in what the file could hold."""
+    import tracemalloc
+
+    if build == "ndarray":
+        class Huge:
+            def __reduce__(self):
+                return (np.ndarray, (shape, np.dtype("float64")))
+    else:
+        from numpy._core.multiarray import _reconstruct
+
+        class Huge:
+            def __reduce__(self):
+                return (_reconstruct, (np.ndarray, shape, b"b"))
+    path = tmp_path / "huge.pkl"
+    path.write_bytes(pickle.dumps({"smpl_poses": Huge(), "smpl_trans": np.zeros((3, 3))}, protocol=2))
+    assert path.stat().st_size < 1000
+    tracemalloc.start()
+    try:
+        with pytest.raises(MotionFormatError, match=r"huge.pkl: .*cannot come from a file of \d+ bytes"):
+            read_motion(path, fps=60)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 50 << 20
