@@ -337,3 +337,17 @@ def test_a_pickle_that_declares_a_huge_array_is_refused_before_allocating(tmp_pa
     finally:
         tracemalloc.stop()
     assert peak < 50 << 20
+
+
+@pytest.mark.parametrize("kind", ["npz", "check"])
+def test_complex_joints_are_one_line_without_numpy_noise(tmp_path, kind, recwarn):
+    joints = still(4).astype(np.complex128) + 1j
+    if kind == "check":
+        with pytest.raises(MotionFormatError, match="joints: joint positions are complex numbers"):
+            check_joints(joints)
+    else:
+        path = tmp_path / "c.npz"
+        np.savez(path, joints=joints, fps=np.float64(30))
+        with pytest.raises(MotionFormatError, match="c.npz.*complex numbers"):
+            read_motion(path)
+    assert not [w for w in recwarn if "Complex" in type(w.message).__name__]

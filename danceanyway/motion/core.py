@@ -225,6 +225,9 @@ def as_finite(value: Any, *, name: str, what: str) -> np.ndarray:
 
 
 def _numeric(value: Any, *, name: str, what: str) -> np.ndarray:
+    if np.iscomplexobj(value):  # numpy would drop the imaginary part with a ComplexWarning
+        raise MotionFormatError(f"{name}: {what} {'are' if what.endswith('s') else 'is'} complex numbers, "
+                                f"expected real ones")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
