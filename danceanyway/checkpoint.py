@@ -24,8 +24,8 @@ FORMAT = "danceanyway"
 FORMAT_VERSION = 1
 _COMMON = {"kind", "format", "format_version", "package_version", "model_config", "audio_config", "clip_config"}
 #: Every entry a file of each kind may hold (model files: ``DanceAnyWayModel.model_payload`` and
-#: the trainer; training checkpoints: ``training.state.save_train_state``). Anything else is
-#: refused before it is used: a crafted file cannot smuggle in an unknown (large) tensor.
+#: the trainer; training checkpoints: ``training.state.save_train_state``). An entry no kind has
+#: is refused before it is used: a crafted file cannot smuggle in an unknown (large) tensor.
 KNOWN_KEYS = {
     "model": _COMMON | {"state_dict", "stages", "seed_bank", "ablation"},
     "train": _COMMON | {"stage", "train_config", "nets", "optimizers", "epoch", "step", "best_val",
@@ -78,10 +78,10 @@ def load_checkpoint(path: str | os.PathLike, *, map_location: Any = "cpu",
             f"{path}: checkpoint format version {version!r} is newer than this package supports "
             f"({FORMAT_VERSION}); upgrade danceanyway"
         )
-    unknown = sorted(set(payload) - KNOWN_KEYS.get(payload.get("kind"), set(payload)))
-    if unknown:
-        raise CheckpointError(f"{path}: unknown entries {unknown[:5]} in a {payload.get('kind')} file; the file "
-                              f"was not written by danceanyway or was altered")
+    unknown = sorted(set(payload) - set().union(*KNOWN_KEYS.values()))
+    if unknown:  # (an entry of another kind is the kind check's business: "expected a model file")
+        raise CheckpointError(f"{path}: unknown entries {unknown[:5]}; the file was not written by "
+                              f"danceanyway or was altered")
     missing = [key for key in require if key not in payload]
     if missing:
         raise CheckpointError(f"{path}: checkpoint lacks {missing}")

@@ -58,14 +58,14 @@ def test_a_pickled_object_is_never_run(tmp_path, capsys):
     assert "code ran" not in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("kind, extra", [("model", "junk"), ("model", "optimizers"), ("train", "state_dict"),
+@pytest.mark.parametrize("kind, extra", [("model", "junk"), ("model", "weights"), ("train", "extra_tensor"),
                                          ("train", "payload")])
 def test_an_unknown_entry_is_refused_by_name(tmp_path, kind, extra):
     """A crafted file cannot bring an entry its kind does not have (issue 20: an unknown 3 GB
     tensor was accepted); the file is memory-mapped, so the refused entry is never read."""
     big = torch.zeros(4 << 20, dtype=torch.uint8)  # 4 MiB: stands in for gigabytes
     path = save_checkpoint(tmp_path / "c.pt", {"kind": kind, "model_config": {}, extra: big})
-    with pytest.raises(CheckpointError, match=rf"c.pt: unknown entries \['{extra}'\] in a {kind} file"):
+    with pytest.raises(CheckpointError, match=rf"c.pt: unknown entries \['{extra}'\]; the file was not written"):
         load_checkpoint(path)
 
 

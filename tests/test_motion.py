@@ -110,7 +110,7 @@ def test_motion_file_errors(tmp_path):
     with pytest.raises(MotionFormatError, match="badmeta.npz: 'metadata' entry is not a JSON object"):
         read_motion(tmp_path / "badmeta.npz", fps=60)
     np.savez(tmp_path / "notjson.npz", joints=still(5), metadata=np.array("{oops"))
-    with pytest.raises(MotionFormatError, match="notjson.npz: 'metadata' entry is not a JSON object"):
+    with pytest.raises(MotionFormatError, match="notjson.npz: 'metadata' entry is not valid JSON"):
         read_motion(tmp_path / "notjson.npz", fps=60)
     np.savez(tmp_path / "shape.npz", joints=np.zeros((5, 17, 3)))
     with pytest.raises(MotionFormatError, match=r"shape.npz: joint positions have shape \(5, 17, 3\)"):

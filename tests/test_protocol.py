@@ -48,7 +48,7 @@ def test_read_report_errors(tmp_path):
     with pytest.raises(DatasetError, match="report not found"):
         read_report(tmp_path)
     (tmp_path / "report.json").write_text("{not json")
-    with pytest.raises(DatasetError, match="not a readable report.json"):
+    with pytest.raises(DatasetError, match="report.json is not valid JSON"):
         read_report(tmp_path)
     (tmp_path / "report.json").write_text('{"pred": {}}')
     with pytest.raises(DatasetError, match="keys pred, gt and protocol"):

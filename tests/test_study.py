@@ -403,19 +403,25 @@ def test_holm_by_hand():
 
 # ----------------------------------------------------------------------------- a participant
 
+def _to_the_first_dance(driver, url: str, *, gender: str | None) -> None:
+    """Consent, the demographics (``gender``, or skipped), the guidelines: the first dance."""
+    driver.get(url + "/")
+    _until(driver, "return !!document.getElementById('consent')", 30)
+    driver.find_element("id", "consent").click()
+    driver.find_element("id", "start").click()
+    _until(driver, "return !!document.getElementById('gender')", 30)
+    if gender is not None:
+        driver.execute_script(f"document.getElementById('gender').value = '{gender}'")
+    driver.find_element("id", "go").click()
+    _until(driver, "return document.querySelector('table.guide') !== null", 30)
+    driver.find_element("id", "go").click()
+
+
 def test_a_participant_completes_the_study_in_a_real_browser(server):
     driver = headless_chromium()
     try:
-        driver.get(server.url + "/")
         wait = lambda js, t=30: _until(driver, js, t)  # noqa: E731
-        wait("return !!document.getElementById('consent')")
-        driver.find_element("id", "consent").click()
-        driver.find_element("id", "start").click()
-        wait("return !!document.getElementById('gender')")
-        driver.execute_script("document.getElementById('gender').value = 'female'")
-        driver.find_element("id", "go").click()
-        wait("return document.querySelector('table.guide') !== null")
-        driver.find_element("id", "go").click()
+        _to_the_first_dance(driver, server.url, gender="female")
         for n in range(6):
             wait("const f = document.getElementById('viewer'); return !!(f && f.contentWindow.danceViewer)")
             if n == 2:  # a reload in the middle: the page resumes where it was
@@ -444,15 +450,8 @@ def test_watch_time_is_wall_time_at_any_playback_speed(server):
     """At 2x a dance of 2 s plays in about 1 s: that is 1 s watched, not 2 (issue 20)."""
     driver = headless_chromium()
     try:
-        driver.get(server.url + "/")
         wait = lambda js, t=30: _until(driver, js, t)  # noqa: E731
-        wait("return !!document.getElementById('consent')")
-        driver.find_element("id", "consent").click()
-        driver.find_element("id", "start").click()
-        wait("return !!document.getElementById('gender')")
-        driver.find_element("id", "go").click()  # demographics skipped
-        wait("return document.querySelector('table.guide') !== null")
-        driver.find_element("id", "go").click()
+        _to_the_first_dance(driver, server.url, gender=None)
         wait("const f = document.getElementById('viewer'); return !!(f && f.contentWindow.danceViewer)")
         viewer = "document.getElementById('viewer').contentWindow.danceViewer"
         driver.execute_script(f"{viewer}.setRate(2); {viewer}.play()")

@@ -202,7 +202,12 @@ def test_a_signal_while_the_music_is_encoded_stops_the_command(dances, tmp_path,
 
     monkeypatch.setattr(soundfile, "write", swallowing)
     page = tmp_path / "p.html"
-    assert main(["view", str(dances["a"]), "-o", str(page), "--quiet"]) == code
+    # As in a command's own process: Ctrl-C raises KeyboardInterrupt (a test run may have changed it).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        assert main(["view", str(dances["a"]), "-o", str(page), "--quiet"]) == code
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert not page.exists() and list(tmp_path.iterdir()) == []
     assert capsys.readouterr().err.strip().splitlines()[-1] in ("danceanyway view: interrupted",
                                                                 "danceanyway view: terminated")
