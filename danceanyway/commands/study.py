@@ -121,23 +121,18 @@ def _check_port_free(host: str, port: int) -> None:
                               f"is another server running there?") from None
 
 
-def _server_class() -> type:
+def _Server(config: Any) -> Any:
+    """uvicorn's server (an optional extra, imported here), remembering the signal that stopped it."""
     import uvicorn
 
     class Server(uvicorn.Server):
-        """uvicorn's server, remembering the signal that stopped it."""
-
         signum: int | None = None
 
         def handle_exit(self, sig: int, frame: Any) -> None:
             self.signum = sig
             super().handle_exit(sig, frame)
 
-    return Server
-
-
-def _Server(config: Any) -> Any:
-    return _server_class()(config)
+    return Server(config)
 
 
 def _results(args: argparse.Namespace) -> int:

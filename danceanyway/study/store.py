@@ -71,30 +71,23 @@ class Store:
         return con
 
     def _run(self, sql: str, args: tuple = ()) -> list[tuple]:
-        with self._lock:
-            con = self._connect()
-            try:
-                con.execute("BEGIN IMMEDIATE")
-                rows = con.execute(sql, args).fetchall()
-                con.execute("COMMIT")
-                return rows
-            except BaseException:
-                con.execute("ROLLBACK")
-                raise
-            finally:
-                con.close()
+        """One statement in its own transaction; its rows."""
+        return self._transaction(sql, args, lambda cursor: cursor.fetchall())
 
     def _changed(self, sql: str, args: tuple = ()) -> int:
-        """Run one write in its own transaction; the number of rows it changed. A condition in
+        """One write in its own transaction; the number of rows it changed. A condition in
         the statement is then checked and written in one step, even with two servers on the
         folder."""
+        return self._transaction(sql, args, lambda cursor: cursor.rowcount)
+
+    def _transaction(self, sql: str, args: tuple, result: Any) -> Any:
         with self._lock:
             con = self._connect()
             try:
                 con.execute("BEGIN IMMEDIATE")
-                count = con.execute(sql, args).rowcount
+                out = result(con.execute(sql, args))
                 con.execute("COMMIT")
-                return count
+                return out
             except BaseException:
                 con.execute("ROLLBACK")
                 raise
