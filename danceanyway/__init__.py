@@ -6,7 +6,7 @@ load torch lazily.
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "generate", "Dance"]
+__all__ = ["__version__", "generate", "Dance", "retarget"]
 
 
 def __getattr__(name):  # lazy: keep `import danceanyway` light
@@ -18,4 +18,8 @@ def __getattr__(name):  # lazy: keep `import danceanyway` light
         from .dance import Dance
 
         return Dance
+    if name == "retarget":
+        from .dance import retarget
+
+        return retarget
     raise AttributeError(f"module 'danceanyway' has no attribute {name!r}")

@@ -49,7 +49,8 @@ def run_batch(inputs: Sequence[str | os.PathLike], *, out_dir: Path, formats: Se
               overwrite: bool, name_of: Callable[[Path], str], check: Callable[[Path], None],
               make: Callable[[Path], Any],
               on_error: Callable[[str, str], None] | None = None,
-              on_done: Callable[[str, list[Path], Any, float], None] | None = None) -> BatchResult:
+              on_done: Callable[[str, list[Path], Any, float], None] | None = None,
+              write_options: dict[str, Any] | None = None) -> BatchResult:
     """Plan, make and write every input (module docstring).
 
     Parameters
@@ -67,6 +68,8 @@ def run_batch(inputs: Sequence[str | os.PathLike], *, out_dir: Path, formats: Se
         The input's dance (an :class:`~danceanyway.motion.Exportable`).
     on_error, on_done : callable, optional
         Called as each input fails or is written (for messages while the batch runs).
+    write_options : dict, optional
+        Writer options for :func:`~danceanyway.motion.write_motions` (``figure``).
     """
     result = BatchResult()
     plans = _plan(inputs, out_dir=out_dir, formats=formats, overwrite=overwrite, name_of=name_of,
@@ -76,7 +79,7 @@ def run_batch(inputs: Sequence[str | os.PathLike], *, out_dir: Path, formats: Se
         try:
             dance = make(item)
             out_dir.mkdir(parents=True, exist_ok=True)
-            write_motions(dance, outputs, overwrite=overwrite)
+            write_motions(dance, outputs, overwrite=overwrite, **(write_options or {}))
         except (DanceAnyWayError, OSError) as exc:
             _fail(result, str(item), describe_error(exc), on_error)
             continue

@@ -33,10 +33,11 @@ def _terminate(signum: int, frame: Any) -> None:
 # name -> (module, one-line help). Order is the order shown in --help.
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "dance to the bundled example song with the bundled model"),
-    "generate": ("generate", "music file(s) -> dance (npz, bvh, pkl, mp4, html)"),
+    "generate": ("generate", "music file(s) -> dance (npz, bvh, pkl, glb, vrma, mp4, html)"),
     "synth-data": ("synth_data", "write a procedural music+dance dataset in the AIST++ layout"),
     "prepare": ("prepare", "preprocess AIST++ and/or Dance-with-Melody into a training cache"),
-    "convert": ("convert", "any motion (DWM folder, AIST++ pkl, npz, bvh) -> npz, bvh, pkl, mp4, html"),
+    "convert": ("convert", "any motion (DWM folder, AIST++ pkl, npz, bvh, glb) -> npz, bvh, pkl, glb, vrma, mp4, html"),
+    "retarget": ("retarget", "put a dance on your own rigged character (.glb / .vrm): it dances"),
     "view": ("view", "dances side by side in the browser: one self-contained HTML page"),
     "train": ("train", "train BPS, RPS and the trajectory predictor"),
     "summary": ("summary", "parameter counts of every network for a preset"),

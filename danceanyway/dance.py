@@ -12,6 +12,7 @@ import numpy as np
 
 from . import __version__
 from .errors import ConfigError
+from .io import as_path
 from .motion import motion_bones, read_motion, write_motion
 from .skeleton import bones_to_joints, bones_to_rotations, rigidify
 from .upsample import OUTPUT_FPS
@@ -54,13 +55,14 @@ class Dance:
         """Seconds of dance."""
         return self.bones.shape[0] / self.model_fps
 
-    def save(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
-        """Write the dance; the format follows the suffix (.npz, .bvh, .pkl, .mp4).
+    def save(self, path: str | os.PathLike, *, overwrite: bool = False, figure: str = "sticks") -> Path:
+        """Write the dance; the format follows the suffix (.npz, .bvh, .pkl, .glb, .vrma, .mp4, .html).
 
         Every writer goes through a temporary file and a rename, so ``path`` is never left
         half-written. Raises :class:`OutputExistsError` if it exists and ``overwrite`` is false.
+        ``figure`` is what an ``.html`` page draws first: ``"sticks"`` or ``"mannequin"``.
         """
-        return write_motion(path, self, overwrite=overwrite)
+        return write_motion(path, self, overwrite=overwrite, figure=figure)
 
 
 def dance_from_source(source: str | os.PathLike, *, fps: int = 30) -> Dance:
@@ -87,3 +89,42 @@ def dance_from_source(source: str | os.PathLike, *, fps: int = 30) -> Dance:
     }
     return Dance(joints=joints, fps=fps, bones=bones, root=root, model_fps=fps,
                  beat_times=np.zeros(0), rotations=bones_to_rotations(bones), metadata=metadata)
+
+
+def retarget(dance: Dance | str | os.PathLike, *, onto: str | os.PathLike, out: str | os.PathLike,
+             bone_map: str | os.PathLike | None = None, fps: int = 30, overwrite: bool = False) -> Path:
+    """Put a dance on a user's rigged character: ``out`` is the character, dancing.
+
+    Parameters
+    ----------
+    dance : Dance or path
+        A generated dance, or any motion source (:func:`dance_from_source` at ``fps``).
+    onto : path
+        The character: a ``.glb`` or ``.vrm`` with a skinned mesh. Its bones are found by their
+        names (Mixamo, VRM, SMPL, Rigify ``.L``/``.R``) or by ``bone_map``.
+    out : path
+        ``.glb`` (or ``.vrm``): the character's meshes, materials and skins, its earlier
+        animations, and the dance as the animation ``danceanyway``, written atomically.
+    bone_map : path, optional
+        JSON object {SMPL joint or VRM bone: the character's node name}.
+
+    Raises
+    ------
+    MotionFormatError
+        One line naming the file, before anything is written: an unreadable character, no
+        skin, missing bones, a bone map naming bones the file lacks, more than one root.
+    """
+    from .io import atomic_path, check_writable
+    from .motion.character import CHARACTER_SUFFIXES, dance_onto, read_character
+
+    out = as_path(out, what="an output file")
+    if out.suffix.lower() not in CHARACTER_SUFFIXES:
+        raise ConfigError(f"{out}: the retargeted character is written as .glb or .vrm, not {out.suffix!r}")
+    check_writable(out, overwrite=overwrite)
+    character = read_character(onto, bone_map=bone_map)
+    if not isinstance(dance, Dance):
+        dance = dance_from_source(dance, fps=fps)
+    data = dance_onto(character, dance)
+    with atomic_path(out, overwrite=overwrite) as tmp:
+        tmp.write_bytes(data)
+    return out

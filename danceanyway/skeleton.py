@@ -320,7 +320,7 @@ def slerp_directions(a: np.ndarray, b: np.ndarray, w: np.ndarray | float) -> np.
     return _normalize(np.einsum("...ij,...j->...i", R, _normalize(a)))
 
 
-def _kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+def kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     """Proper rotation R minimising sum_c |R src_c - dst_c|^2 (batched SVD).
 
     ``src``, ``dst`` [shape=(..., m, 3)] -> ``R`` [shape=(..., 3, 3)].
@@ -342,6 +342,14 @@ def _kabsch(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # Kinematics
 # --------------------------------------------------------------------------------------------
+
+def rest_positions(offsets: np.ndarray = REST_OFFSETS) -> np.ndarray:
+    """World positions (24, 3) of the joints at rest (zero rotations, pelvis at the origin)."""
+    pos = np.zeros((NUM_JOINTS, 3))
+    for j in range(1, NUM_JOINTS):
+        pos[j] = pos[PARENTS[j]] + offsets[j]
+    return pos
+
 
 def _global_rotations(poses: np.ndarray) -> np.ndarray:
     """Global rotation matrices (..., 24, 3, 3) from local axis-angle poses (..., 24, 3)."""
@@ -487,7 +495,7 @@ def bones_to_rotations(bones: np.ndarray) -> np.ndarray:
             idx = [c - 1 for c in children]
             src = np.broadcast_to(REST_OFFSETS[list(children)], lead + (len(children), 3))
             dst = target[..., idx, :] * REST_BONE_LENGTHS[idx][:, None]
-            g = _kabsch(src, dst)
+            g = kabsch(src, dst)
         glob[..., j, :, :] = g
         local[..., j, :, :] = np.swapaxes(parent_glob, -1, -2) @ g
     return matrix_to_axis_angle(local)

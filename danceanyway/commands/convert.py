@@ -17,6 +17,7 @@ from ..batch import run_batch
 from ..io import check_out_folder
 from ..errors import MotionFormatError
 from ..motion import describe_sources, writable_formats
+from ..viewer import FIGURES
 from ..upsample import OUTPUT_FPS
 from .generate import parse_formats, report
 
@@ -31,12 +32,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"{DEFAULT_FORMATS}); mp4 plays the song of a Dance-with-Melody folder")
     parser.add_argument("--fps", type=int, choices=OUTPUT_FPS, default=30,
                         help="output frame rate (default: 30); .pkl is always 60 fps")
+    parser.add_argument("--figure", choices=FIGURES, default="sticks",
+                        help="what an html page draws: joints and bones (sticks, the default) or the "
+                             "skinned mannequin of the glb export")
     parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
     parser.add_argument("--quiet", action="store_true", help="print only errors")
 
 
 def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: int,
-                  overwrite: bool, quiet: bool, prog: str = "danceanyway convert") -> int:
+                  overwrite: bool, quiet: bool, figure: str = "sticks", prog: str = "danceanyway convert") -> int:
     """Convert every motion; returns the exit status (1 if any failed)."""
     from ..dance import dance_from_source
 
@@ -49,7 +53,7 @@ def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: 
     result = run_batch(motions, out_dir=check_out_folder(out_dir, flag="-o"), formats=formats, overwrite=overwrite,
                        name_of=lambda p: p.name if p.is_dir() else p.stem, check=_check_source,
                        make=lambda p: dance_from_source(p, fps=fps), on_error=show_error,
-                       on_done=None if quiet else show_done)
+                       on_done=None if quiet else show_done, write_options={"figure": figure})
     return report(result, inputs=motions, noun="motions", verb="converted", quiet=True)
 
 
@@ -60,4 +64,4 @@ def _check_source(path: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     return convert_files(args.motions, out_dir=args.out_dir, formats=parse_formats(args.format),
-                         fps=args.fps, overwrite=args.overwrite, quiet=args.quiet)
+                         fps=args.fps, overwrite=args.overwrite, quiet=args.quiet, figure=args.figure)

@@ -22,6 +22,7 @@ from ..floor import TRAVEL_SOURCES
 from ..upsample import OUTPUT_FPS
 from ..errors import AudioError, ConfigError, DanceAnyWayError
 from ..motion import writable_formats
+from ..viewer import FIGURES
 
 DEFAULT_FORMATS = "npz,bvh,mp4"
 
@@ -35,6 +36,9 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default: {DEFAULT_FORMATS})")
     parser.add_argument("--fps", type=int, choices=OUTPUT_FPS, default=30,
                         help="output frame rate (default: 30)")
+    parser.add_argument("--figure", choices=FIGURES, default="sticks",
+                        help="what an html page draws: joints and bones (sticks, the default) or the "
+                             "skinned mannequin of the glb export")
     parser.add_argument("--seed", type=int, default=0, metavar="K",
                         help="random seed; the same seed gives the same dance (default: 0)")
     add_device_argument(parser, help="where the networks run")
@@ -83,7 +87,7 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
                 formats: Sequence[str], checkpoint: str | os.PathLike | None,
                 seed_motion: str | os.PathLike | None, start: float | None, end: float | None,
                 fps: int, seed: int, device: str, overwrite: bool, quiet: bool,
-                travel: str = "feet", prog: str = "danceanyway generate") -> int:
+                travel: str = "feet", figure: str = "sticks", prog: str = "danceanyway generate") -> int:
     """Dance to every file in ``music``; returns the exit status (1 if any song failed).
 
     Errors that concern every song (checkpoint, seed motion, options) raise; errors of one
@@ -107,7 +111,7 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
 
     result = run_batch(music, out_dir=out, formats=formats, overwrite=overwrite, name_of=lambda p: p.stem,
                        check=_check_song, make=make, on_error=_print_error(prog, len(music)),
-                       on_done=None if quiet else _print_done)
+                       on_done=None if quiet else _print_done, write_options={"figure": figure})
     return report(result, inputs=music, noun="songs", verb="danced", quiet=quiet)
 
 
@@ -182,4 +186,4 @@ def run(args: argparse.Namespace) -> int:
     return dance_files(args.music, out_dir=args.out_dir, formats=formats,
                        checkpoint=args.checkpoint, seed_motion=seed_motion, start=args.start,
                        end=args.end, fps=args.fps, seed=args.seed, device=args.device,
-                       overwrite=args.overwrite, quiet=args.quiet, travel=args.travel)
+                       overwrite=args.overwrite, quiet=args.quiet, travel=args.travel, figure=args.figure)

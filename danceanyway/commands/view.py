@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from ..motion import describe_sources, read_motion
-from ..viewer import dance_for_viewer, write_page
+from ..viewer import FIGURES, dance_for_viewer, write_page
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--out", default=None, metavar="PAGE",
                         help="the page to write (default: <first dance>.html in the current folder)")
     parser.add_argument("--title", default=None, help="page title (default: the page's name)")
+    parser.add_argument("--figure", choices=FIGURES, default="sticks",
+                        help="draw joints and bones (sticks), or the package's skinned mannequin as the .glb "
+                             "export plays it (a .glb dance is shown as it is)")
     parser.add_argument("--fps", type=float, default=None,
                         help="frame rate of files that do not state their own (EDGE, Bailando pkl)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing page")
@@ -35,12 +38,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    shown = [dance_for_viewer(read_motion(p, fps=args.fps)) for p in args.dances]
+    motions = [read_motion(p, fps=args.fps) for p in args.dances]
+    shown = [dance_for_viewer(m) for m in motions]
+    if args.figure == "mannequin":
+        from ..motion.formats.glb import figure_glb
+        shown = [dataclasses.replace(d, figure=figure_glb(m)) for d, m in zip(shown, motions)]
     if args.no_music:
         shown = [dataclasses.replace(d, music=None) for d in shown]
     out = Path(args.out) if args.out else Path(f"{shown[0].label}.html")
     write_page(out, shown, title=args.title, music=None if args.no_music else args.music,
-               music_start=args.start if args.music is not None else None, overwrite=args.overwrite)
+               music_start=args.start if args.music is not None else None, figure=args.figure,
+               overwrite=args.overwrite)
     if args.music is None and shown[0].music is not None:
         # The page is meant to be mailed: say which file of this machine went into it.
         print(f"danceanyway view: warning: {out} embeds {shown[0].music}, the song {args.dances[0]} names "

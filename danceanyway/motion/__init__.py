@@ -16,7 +16,7 @@ import dataclasses
 import math
 import os
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -104,14 +104,17 @@ def read_motion(path: str | os.PathLike, *, fps: float | None = None, min_frames
     return motion
 
 
-def write_motion(path: str | os.PathLike, dance: Exportable, *, overwrite: bool = False) -> Path:
+def write_motion(path: str | os.PathLike, dance: Exportable, *, overwrite: bool = False, **options: Any) -> Path:
     """Write ``dance`` in the format of ``path``'s suffix, atomically (:func:`write_motions`)."""
-    return write_motions(dance, [path], overwrite=overwrite)[0]
+    return write_motions(dance, [path], overwrite=overwrite, **options)[0]
 
 
 def write_motions(dance: Exportable, paths: Sequence[str | os.PathLike], *,
-                  overwrite: bool = False) -> list[Path]:
+                  overwrite: bool = False, **options: Any) -> list[Path]:
     """Write ``dance`` once per path, each in the format of its suffix: all files or none.
+
+    ``options`` are writer options (``figure="mannequin"`` for ``.html``); each format is given
+    the ones it declares (``MotionFormat.options``), and an option no format knows is refused.
 
     Every file is written to a temporary name beside it and the names are put in place at the
     end (``io.atomic_files``); if any format fails, nothing of this call is left.
@@ -125,11 +128,15 @@ def write_motions(dance: Exportable, paths: Sequence[str | os.PathLike], *,
     """
     finals = [as_path(p, what="an output file") for p in paths]
     formats = [format_for(p, reading=False) for p in finals]
+    known = {name for fmt in registry().values() for name in fmt.options}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise ConfigError(f"write_motions: unknown writer option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
     for final in finals:
         check_writable(final, overwrite=overwrite)
     with atomic_files(finals, overwrite=overwrite) as temps:
         for fmt, tmp in zip(formats, temps):
-            fmt.write(tmp, dance)
+            fmt.write(tmp, dance, **{k: v for k, v in options.items() if k in fmt.options})
     return finals
 
 

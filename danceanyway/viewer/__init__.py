@@ -4,6 +4,6 @@
 The renderer is three.js, vendored in ``vendor/three`` with its licence.
 """
 
-from .page import ViewerDance, build_page, dance_for_viewer, write_page
+from .page import FIGURES, ViewerDance, build_page, dance_for_viewer, write_page
 
-__all__ = ["ViewerDance", "build_page", "dance_for_viewer", "write_page"]
+__all__ = ["FIGURES", "ViewerDance", "build_page", "dance_for_viewer", "write_page"]

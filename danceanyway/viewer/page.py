@@ -28,13 +28,15 @@ import soundfile as sf
 
 from ..audio import load_audio, load_features
 from ..config import AudioConfig
-from ..errors import AudioError, MotionFormatError
+from ..errors import AudioError, ConfigError, MotionFormatError
 from ..io import atomic_path, check_writable, signals_held
 from ..skeleton import JOINT_NAMES, PARENTS
 
 HERE = Path(__file__).resolve().parent
 VENDOR = HERE / "vendor" / "three"
 THREE_VERSION = "0.182.0"
+#: What the viewer draws: joints and bones, or the package's skinned mannequin (a .glb per dance).
+FIGURES = ("sticks", "mannequin")
 MUSIC_RATE = 22050  # mono mp3 at 22.05 kHz: ~0.5 MB a minute, plenty for watching
 
 
@@ -51,6 +53,9 @@ class ViewerDance:
     beat_times : np.ndarray [shape=(nb,)] seconds from the dance's first frame (may be empty)
     music : Path or None
         The song it was danced to, and ``music_start`` the song time of frame 0.
+    figure : bytes or None
+        The dance as a ``.glb`` (a skinned character and its animation), shown by the
+        mannequin figure; the motion layer makes it (``motion.formats.glb``).
     """
 
     label: str
@@ -59,6 +64,7 @@ class ViewerDance:
     beat_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     music: Path | None = None
     music_start: float = 0.0
+    figure: bytes | None = field(default=None, repr=False)
 
 
 def dance_for_viewer(item: Any, *, label: str | None = None) -> ViewerDance:
@@ -95,14 +101,19 @@ def _metadata_song(metadata: dict[str, Any], *, where: Any) -> tuple[Path, float
 
 
 def build_page(dances: Sequence[ViewerDance], *, title: str, music: str | os.PathLike | None = None,
-               music_start: float | None = None) -> str:
+               music_start: float | None = None, figure: str = "sticks") -> str:
     """The page (module docstring) for ``dances``, side by side and in lock step.
 
     ``music`` (default: the first dance's song) plays from ``music_start`` (default: that
-    dance's start in its song, else 0). A dance without beats takes the music's.
+    dance's start in its song, else 0). A dance without beats takes the music's. ``figure``
+    is ``"sticks"`` (joints and bones) or ``"mannequin"`` (each dance's ``figure`` .glb).
     """
     if not dances:
         raise MotionFormatError("viewer: no dance to show")
+    if figure not in FIGURES:
+        raise ConfigError(f"figure={figure!r}: expected one of {', '.join(FIGURES)}")
+    if figure == "mannequin" and any(d.figure is None for d in dances):
+        raise ConfigError("viewer: the mannequin needs every dance's .glb (ViewerDance.figure)")
     for d in dances:
         if d.joints.ndim != 3 or d.joints.shape[1:] != (24, 3) or len(d.joints) == 0 \
                 or not np.isfinite(d.joints).all():
@@ -117,14 +128,15 @@ def build_page(dances: Sequence[ViewerDance], *, title: str, music: str | os.Pat
         audio_uri, beats = _music(song, start=start, duration=duration, beats=beats)
     data = {
         "joint_names": list(JOINT_NAMES), "parents": list(PARENTS),
-        "beats": [round(float(b), 4) for b in beats],
+        "beats": [round(float(b), 4) for b in beats], "figure": figure,
         "dances": [{"label": d.label, "fps": d.fps, "frames": int(len(d.joints)),
-                    "joints": base64.b64encode(np.ascontiguousarray(d.joints, dtype="<f4").tobytes()).decode()}
+                    "joints": base64.b64encode(np.ascontiguousarray(d.joints, dtype="<f4").tobytes()).decode(),
+                    **({"glb": base64.b64encode(d.figure).decode()} if figure == "mannequin" else {})}
                    for d in dances],
     }
     return _TEMPLATE.format(
         title=html.escape(title), css=(HERE / "viewer.css").read_text(encoding="utf-8"),
-        importmap=json.dumps({"imports": _three_modules()}),
+        importmap=json.dumps({"imports": _three_modules(loader=figure == "mannequin")}),
         audio=f'<audio id="music" preload="auto" src="{audio_uri}"></audio>' if audio_uri else '<audio id="music"></audio>',
         data=json.dumps(data).replace("<", "\\u003c"),  # no "</script>" or "<!--" in the JSON
         script=(HERE / "viewer.js").read_text(encoding="utf-8").replace("</", "<\\/"),
@@ -134,16 +146,17 @@ def build_page(dances: Sequence[ViewerDance], *, title: str, music: str | os.Pat
 
 def write_page(path: str | os.PathLike, dances: Sequence[ViewerDance], *, title: str | None = None,
                music: str | os.PathLike | None = None, music_start: float | None = None,
-               overwrite: bool = False) -> Path:
+               figure: str = "sticks", overwrite: bool = False) -> Path:
     """Write :func:`build_page` to ``path`` atomically (refusing an existing file unless ``overwrite``)."""
     path = check_writable(path, overwrite=overwrite)
-    page = build_page(dances, title=title or path.stem, music=music, music_start=music_start)
+    page = build_page(dances, title=title or path.stem, music=music, music_start=music_start, figure=figure)
     with atomic_path(path, overwrite=overwrite) as tmp:
         tmp.write_text(page, encoding="utf-8")
     return path
 
 
-def _three_modules() -> dict[str, str]:
+def _three_modules(*, loader: bool = False) -> dict[str, str]:
+    """three.js, OrbitControls and, with ``loader``, the GLTFLoader (and its one helper module)."""
     def uri(text: str) -> str:
         return "data:text/javascript;base64," + base64.b64encode(text.encode("utf-8")).decode()
 
@@ -151,7 +164,14 @@ def _three_modules() -> dict[str, str]:
     module = (VENDOR / "three.module.min.js").read_text(encoding="utf-8")
     module = module.replace('"./three.core.min.js"', '"three/core"')  # data: modules have no folder
     orbit = (VENDOR / "OrbitControls.js").read_text(encoding="utf-8")
-    return {"three": uri(module), "three/core": uri(core), "three/addons/OrbitControls.js": uri(orbit)}
+    modules = {"three": uri(module), "three/core": uri(core), "three/addons/OrbitControls.js": uri(orbit)}
+    if loader:
+        gltf = (VENDOR / "GLTFLoader.js").read_text(encoding="utf-8").replace(
+            "'../utils/BufferGeometryUtils.js'", "'three/addons/utils/BufferGeometryUtils.js'")
+        modules["three/addons/loaders/GLTFLoader.js"] = uri(gltf)
+        modules["three/addons/utils/BufferGeometryUtils.js"] = uri(
+            (VENDOR / "BufferGeometryUtils.js").read_text(encoding="utf-8"))
+    return modules
 
 
 def _music(song: Path, *, start: float, duration: float, beats: np.ndarray) -> tuple[str, np.ndarray]:

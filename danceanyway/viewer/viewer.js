@@ -4,6 +4,8 @@
 // <script id="dance-data">) and the music (<audio id="music">). The audio clock drives the
 // motion: the frame shown is floor(audio.currentTime * fps), so motion and music cannot drift.
 // Without music a wall clock stands in. window.danceViewer is the page's API (tests use it).
+// With the mannequin (DATA.figure), each dance brings its .glb (the package's glb export, or the
+// file itself), which three.js's GLTFLoader plays: the figure shown is the character a user gets.
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/OrbitControls.js";
 
@@ -19,6 +21,14 @@ function decode(b64, n) {
 }
 
 const dances = DATA.dances.map((d) => ({ ...d, joints: decode(d.joints, d.frames * 24 * 3) }));
+const figures = DATA.figure === "mannequin" ? await Promise.all(dances.map(loadFigure)) : dances.map(() => null);
+
+async function loadFigure(dance) {
+  const { GLTFLoader } = await import("three/addons/loaders/GLTFLoader.js");
+  const bytes = Uint8Array.from(atob(dance.glb), (c) => c.charCodeAt(0));
+  const gltf = await new GLTFLoader().parseAsync(bytes.buffer, "");
+  return gltf;
+}
 const duration = Math.max(...dances.map((d) => d.frames / d.fps));
 
 // ---------------------------------------------------------------------------------- scene
@@ -56,12 +66,14 @@ function side(name) {
 }
 
 class Dancer {
-  constructor(dance, index) {
+  constructor(dance, index, figure) {
     this.dance = dance;
     this.group = new THREE.Group();
     // side by side: each dancer's first pelvis position on its own spot of the line x = ..., z = 0
     this.group.position.set((index - (dances.length - 1) / 2) * SPACING - dance.joints[0], 0, -dance.joints[2]);
     scene.add(this.group);
+    this.frame = -1;
+    if (figure) { this.wear(figure); return; }
     const materials = Object.fromEntries(Object.entries(COLOURS).map(([k, c]) => [k, new THREE.MeshStandardMaterial({ color: c })]));
     const ball = new THREE.SphereGeometry(1, 12, 8);
     this.joints = DATA.joint_names.map((name) => {
@@ -80,12 +92,36 @@ class Dancer {
       this.group.add(m);
       return m;
     });
-    this.frame = -1;
+  }
+
+  // The mannequin: the .glb's scene, its skinned mesh's bones (SMPL order) and its animation.
+  wear(gltf) {
+    this.figure = gltf.scene;
+    this.group.add(this.figure);
+    let skinned = null;
+    this.figure.traverse((o) => {
+      if (o.isMesh) o.castShadow = true;
+      if (o.isSkinnedMesh && !skinned) skinned = o;
+    });
+    this.figureBones = skinned.skeleton.bones;
+    this.mixer = new THREE.AnimationMixer(this.figure);
+    const action = this.mixer.clipAction(gltf.animations[0]);
+    action.setLoop(THREE.LoopOnce, 1);
+    action.clampWhenFinished = true;
+    action.play();
+    this.joints = this.figureBones.map(() => ({ position: new THREE.Vector3() }));
   }
 
   show(t) {
     const d = this.dance;
     const frame = Math.max(0, Math.min(d.frames - 1, Math.floor(t * d.fps + 1e-6)));
+    if (this.mixer) {
+      this.frame = frame;
+      this.mixer.setTime(Math.min(t, d.frames / d.fps));
+      this.group.updateMatrixWorld(true);
+      this.figureBones.forEach((b, j) => this.group.worldToLocal(b.getWorldPosition(this.joints[j].position)));
+      return;
+    }
     if (frame === this.frame) return;
     this.frame = frame;
     const p = d.joints, base = frame * 72;
@@ -107,7 +143,7 @@ class Dancer {
   }
 }
 
-const dancers = dances.map((d, i) => new Dancer(d, i));
+const dancers = dances.map((d, i) => new Dancer(d, i, figures[i]));
 
 // ---------------------------------------------------------------------------------- clock
 const audio = document.getElementById("music");
@@ -220,6 +256,7 @@ window.danceViewer = {
   setRate,
   // the pose shown now: 24 joint positions of dancer i, as the page drew them (metres, y up)
   pose: (i = 0) => dancers[i].joints.map((m) => [m.position.x, m.position.y, m.position.z]),
+  figure: DATA.figure,
   frame: (i = 0) => dancers[i].frame,
 };
 draw(0);

@@ -42,6 +42,9 @@ class MotionFormat:
     bones : callable or None
         ``bones(motion, fps=, floor=) -> (bones, root)`` when the format has its own skeleton
         rules (Dance with Melody); others are resampled from their joints.
+    options : tuple of str
+        Writer options it takes as keywords (``"figure"`` for the viewer page); a writer is
+        given only its own, so one ``write_motions`` call serves every format.
     """
 
     name: str
@@ -51,6 +54,7 @@ class MotionFormat:
     describe: str
     folder: Callable[[Path], bool] | None = None
     bones: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
+    options: tuple[str, ...] = ()
 
 
 @lru_cache(maxsize=1)

@@ -1,0 +1,237 @@
+"""A user's rigged character (.glb or .vrm): read once, its bones found, and the dance put on it.
+
+:func:`read_character` is the door: every check of a character happens there, each failure is
+one line naming the file, and nothing is written before it passes. It finds the bones by the
+common naming schemes (:data:`SCHEMES`: a VRM's own humanoid map, Mixamo, SMPL, Rigify-style
+``.L``/``.R``), or by a user's bone map (JSON, SMPL joint or VRM bone -> node name).
+:func:`dance_onto` returns the character's file with the dance added as one more animation;
+its meshes, materials, skins, extensions and earlier animations are kept as they were.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..errors import MotionFormatError
+from ..io import as_path, read_json
+from ..skeleton import JOINT_INDEX, JOINT_NAMES
+from .core import Exportable
+from .gltf import BufferBuilder, add_animation, gltf_quaternions, node_parents, node_world_matrices, pack_glb, read_glb
+from .retarget import REQUIRED_JOINTS, VRM_BONES, Rig, retarget
+
+#: The largest character read (VRM avatars are 5-60 MB; a 200 MB file is refused).
+MAX_CHARACTER_BYTES = 128 << 20
+CHARACTER_SUFFIXES = (".glb", ".vrm")
+ANIMATION_NAME = "danceanyway"
+
+_SIDES = {"left": "left", "right": "right"}
+# Mixamo's names (after its "mixamorig:" prefix) for the SMPL joints; "Left" / "Right" variants.
+_MIXAMO = {"pelvis": "Hips", "spine1": "Spine", "spine2": "Spine1", "spine3": "Spine2", "neck": "Neck",
+           "head": "Head", "collar": "Shoulder", "shoulder": "Arm", "elbow": "ForeArm", "wrist": "Hand",
+           "hip": "UpLeg", "knee": "Leg", "ankle": "Foot", "foot": "ToeBase"}
+# The SMPL FBX names (Meshcapade / SMPL-X add-ons: "Pelvis", "L_Hip", with "m_avg_" or "f_avg_").
+_SMPL_FBX = {"pelvis": "Pelvis", "spine1": "Spine1", "spine2": "Spine2", "spine3": "Spine3", "neck": "Neck",
+             "head": "Head", "collar": "Collar", "shoulder": "Shoulder", "elbow": "Elbow", "wrist": "Wrist",
+             "hand": "Hand", "hip": "Hip", "knee": "Knee", "ankle": "Ankle", "foot": "Foot"}
+# Rigify's deform bones (and its metarig's names, without "DEF-").
+_RIGIFY = {"pelvis": "spine", "spine1": "spine.001", "spine2": "spine.002", "spine3": "spine.003",
+           "neck": "spine.004", "head": "spine.006", "collar": "shoulder", "shoulder": "upper_arm",
+           "elbow": "forearm", "wrist": "hand", "hip": "thigh", "knee": "shin", "ankle": "foot", "foot": "toe"}
+
+
+def _split(joint: str) -> tuple[str | None, str]:
+    side, _, base = joint.partition("_")
+    return (side, base) if side in _SIDES else (None, joint)
+
+
+def _scheme(name_of: Callable[[str | None, str], str | None]) -> dict[str, str]:
+    """SMPL joint -> the scheme's bone name, from a rule for (side, base)."""
+    out = {}
+    for joint in JOINT_NAMES:
+        side, base = _split(joint)
+        name = name_of(side, base)
+        if name is not None:
+            out[joint] = name
+    return out
+
+
+#: The naming schemes tried, by name: SMPL joint -> node name (compared case-insensitively,
+#: after the scheme's own prefixes are taken off).
+SCHEMES: dict[str, dict[str, str]] = {
+    "mixamo": _scheme(lambda side, base: None if base not in _MIXAMO else
+                      (side.capitalize() if side else "") + _MIXAMO[base]),
+    "vrm": {joint: bone for joint, bone in VRM_BONES.items()},
+    "smpl": {**{j: j for j in JOINT_NAMES}},
+    "smpl-fbx": _scheme(lambda side, base: None if base not in _SMPL_FBX else
+                        (f"{side[0].upper()}_" if side else "") + _SMPL_FBX[base]),
+    "rigify": _scheme(lambda side, base: None if base not in _RIGIFY else
+                      _RIGIFY[base] + (f".{side[0].upper()}" if side else "")),
+}
+_PREFIXES = re.compile(r"^(mixamorig\d*[:_]|def[-_]|org[-_]|[mf]_avg_)", re.IGNORECASE)
+
+
+def _normal(name: str) -> str:
+    """A node name as schemes compare it: lower case, prefixes off, ``_L``/``-L`` as ``.l``."""
+    name = _PREFIXES.sub("", name.strip())
+    name = re.sub(r"[_\-. ]([lr])$", r".\1", name, flags=re.IGNORECASE)
+    return name.lower()
+
+
+@dataclass(frozen=True)
+class Character:
+    """A character ready to dance: its file's document and binary chunk, and its rig."""
+
+    path: Path
+    document: dict[str, Any]
+    binary: bytes
+    rig: Rig
+    scheme: str  # how its bones were found: a SCHEMES name, "vrm-extension" or "bone map"
+    names: dict[int, str]  # SMPL joint -> node name
+
+    def describe(self) -> str:
+        return f"{self.path.name}: {len(self.names)} bones by {self.scheme}"
+
+
+def read_character(path: str | Path, *, bone_map: str | Path | None = None) -> Character:
+    """A user's character, checked (module docstring); :class:`MotionFormatError` in one line.
+
+    Refused: not a .glb/.vrm, over :data:`MAX_CHARACTER_BYTES`, no skin, no humanoid bones
+    (or a required one missing: :data:`~danceanyway.motion.retarget.REQUIRED_JOINTS`), a bone
+    map naming a node the file lacks, and bones under more than one root.
+    """
+    path = as_path(path, what="a character file")
+    if path.suffix.lower() not in CHARACTER_SUFFIXES:
+        raise MotionFormatError(f"{path}: a character must be a .glb or .vrm file (glTF binary), not {path.suffix!r}")
+    if not path.exists():
+        raise MotionFormatError(f"{path}: character not found")
+    document, binary = read_glb(path, max_bytes=MAX_CHARACTER_BYTES)
+    nodes = document.get("nodes")
+    if not isinstance(nodes, list) or not nodes or not all(isinstance(n, dict) for n in nodes):
+        raise MotionFormatError(f"{path}: the glTF has no nodes, so no skeleton to dance")
+    if not document.get("skins"):
+        raise MotionFormatError(f"{path}: the character has no skin (no skinned mesh bound to a skeleton); "
+                                f"export it with its armature and skinning")
+    _check_hierarchy(document, path)
+    joints, scheme = (_from_bone_map(document, Path(bone_map), path) if bone_map is not None
+                      else _find_bones(document, path))
+    missing = [j for j in REQUIRED_JOINTS if JOINT_INDEX[j] not in joints]
+    if missing:
+        raise MotionFormatError(f"{path}: no bone for {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''} "
+                                f"(bones found by {scheme}); name them in a --bone-map JSON file")
+    parents = tuple(node_parents(document))
+    _check_one_root(joints, parents, path, nodes)
+    rig = Rig(parents=parents, rest_world=node_world_matrices(document), joints=joints)
+    return Character(path=path, document=document, binary=binary, rig=rig, scheme=scheme,
+                     names={j: str(nodes[k].get("name", k)) for j, k in joints.items()})
+
+
+def _check_hierarchy(document: dict[str, Any], path: Path) -> None:
+    """Children indices in range, no node with two parents, no cycle."""
+    nodes = document["nodes"]
+    seen: set[int] = set()
+    for node in nodes:
+        for child in node.get("children", []):
+            if not isinstance(child, int) or not 0 <= child < len(nodes) or child in seen:
+                raise MotionFormatError(f"{path}: the node hierarchy is malformed (child {child!r})")
+            seen.add(child)
+    parents = node_parents(document)
+    for start in range(len(nodes)):
+        k, steps = start, 0
+        while k >= 0:
+            k, steps = parents[k], steps + 1
+            if steps > len(nodes):
+                raise MotionFormatError(f"{path}: the node hierarchy has a cycle")
+
+
+def _find_bones(document: dict[str, Any], path: Path) -> tuple[dict[int, int], str]:
+    """The VRM extension's humanoid map if there is one, else the scheme that finds the most bones."""
+    vrm = _vrm_extension_bones(document)
+    if vrm:
+        return vrm, "vrm-extension"
+    by_name: dict[str, int] = {}
+    for k, node in enumerate(document["nodes"]):
+        by_name.setdefault(_normal(str(node.get("name", ""))), k)
+    best: tuple[dict[int, int], str] = ({}, "")
+    for scheme, names in SCHEMES.items():
+        found = {JOINT_INDEX[j]: by_name[_normal(n)] for j, n in names.items() if _normal(n) in by_name}
+        if len(found) > len(best[0]):
+            best = (found, scheme)
+    if len(best[0]) < 2:
+        raise MotionFormatError(
+            f"{path}: no humanoid bones found (looked for VRM, Mixamo, SMPL and Rigify names, e.g. "
+            f"'mixamorig:Hips', 'hips', 'pelvis', 'thigh.L'); give a --bone-map JSON file")
+    return best
+
+
+def _vrm_extension_bones(document: dict[str, Any]) -> dict[int, int]:
+    """SMPL joint -> node from a VRM 1.0 (``VRMC_vrm``) or 0.x (``VRM``) humanoid."""
+    extensions = document.get("extensions") or {}
+    bones: dict[str, int] = {}
+    vrm1 = (extensions.get("VRMC_vrm") or {}).get("humanoid", {}).get("humanBones")
+    if isinstance(vrm1, dict):
+        bones = {b: v.get("node") for b, v in vrm1.items() if isinstance(v, dict)}
+    vrm0 = (extensions.get("VRM") or {}).get("humanoid", {}).get("humanBones")
+    if not bones and isinstance(vrm0, list):
+        bones = {v.get("bone"): v.get("node") for v in vrm0 if isinstance(v, dict)}
+    count = len(document["nodes"])
+    return {JOINT_INDEX[j]: bones[b] for j, b in VRM_BONES.items()
+            if isinstance(bones.get(b), int) and 0 <= bones[b] < count}
+
+
+def _from_bone_map(document: dict[str, Any], bone_map: Path, path: Path) -> tuple[dict[int, int], str]:
+    """A user's map: {SMPL joint or VRM bone: node name}; every name must exist in the file."""
+    mapping = read_json(bone_map, what="bone map", missing="bone map not found")
+    if not isinstance(mapping, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in mapping.items()):
+        raise MotionFormatError(f"{bone_map}: a bone map must be a JSON object of names, "
+                                f'e.g. {{"pelvis": "Hips", "left_knee": "Knee_L"}}')
+    vrm_to_joint = {b: j for j, b in VRM_BONES.items()}
+    by_name = {str(n.get("name")): k for k, n in enumerate(document["nodes"]) if "name" in n}
+    joints: dict[int, int] = {}
+    for key, node_name in mapping.items():
+        joint = key if key in JOINT_INDEX else vrm_to_joint.get(key)
+        if joint is None:
+            raise MotionFormatError(f"{bone_map}: {key!r} is neither an SMPL joint ({JOINT_NAMES[0]}, ...) "
+                                    f"nor a VRM humanoid bone (hips, ...)")
+        if node_name not in by_name:
+            raise MotionFormatError(f"{bone_map}: {key!r} names bone {node_name!r}, which {path.name} does not have")
+        joints[JOINT_INDEX[joint]] = by_name[node_name]
+    return joints, "bone map"
+
+
+def _check_one_root(joints: dict[int, int], parents: tuple[int, ...], path: Path, nodes: list[dict]) -> None:
+    """Every mapped bone below the hips, in one hierarchy."""
+    hips = joints[JOINT_INDEX["pelvis"]]
+    for j, k in joints.items():
+        node = k
+        while node >= 0 and node != hips:
+            node = parents[node]
+        if node != hips:
+            raise MotionFormatError(f"{path}: bone {nodes[k].get('name', k)!r} ({JOINT_NAMES[j]}) is not under the hips "
+                                    f"{nodes[hips].get('name', hips)!r}: the skeleton has more than one root")
+
+
+def dance_onto(character: Character, dance: Exportable) -> bytes:
+    """The character's file with the dance added as the animation ``danceanyway`` (module docstring)."""
+    document = dict(character.document)
+    document["nodes"] = [dict(n) for n in document["nodes"]]
+    document["animations"] = list(document.get("animations") or [])
+    document["accessors"] = list(document.get("accessors") or [])
+    document["bufferViews"] = list(document.get("bufferViews") or [])
+    buffers = [dict(b) for b in (document.get("buffers") or [{"byteLength": 0}])]
+    if "uri" in buffers[0]:
+        raise MotionFormatError(f"{character.path}: its first buffer is an external file; "
+                                f"re-export the character as one self-contained .glb")
+    document["buffers"] = buffers
+    builder = BufferBuilder(document, binary=character.binary)
+    local, hips = retarget(character.rig, dance.rotations, dance.joints[:, 0])
+    nodes = sorted(local)
+    channels = [(character.rig.joints[0], "translation", hips)] + [
+        (k, "rotation", gltf_quaternions(local[k][:, None])[:, 0]) for k in nodes]
+    add_animation(document, builder, name=ANIMATION_NAME, times=np.arange(len(dance.joints)) / dance.fps,
+                  channels=channels)
+    return pack_glb(document, builder.binary())

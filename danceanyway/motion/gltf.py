@@ -1,0 +1,254 @@
+"""glTF 2.0 binary files (GLB): the container, a buffer builder, and a reader of characters.
+
+What this module holds, and why it is hand-written (docs/design/libraries.md):
+
+- :func:`pack_glb` / :func:`unpack_glb`: the GLB container is a 12-byte header and two chunks
+  (JSON, BIN), so it is a few lines here; a user's character is kept as its own JSON dict, which
+  keeps every extension and extra it has (VRM's included) exactly as they were, and appends to it.
+- :class:`BufferBuilder`: typed accessors appended to one binary buffer, with the ``min``/``max``
+  and alignment rules of the specification (§3.6.2), so every writer states them the same way.
+- :func:`node_matrices`: the rest transforms (local and world) of every node of a glTF.
+
+Layout conventions of every file this package writes: y up, metres, +z forward (glTF's own),
+quaternions ``(x, y, z, w)``, matrices column-major in the JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import MotionFormatError
+from ..io import parse_json
+from ..skeleton import quat_to_matrix
+from .core import check_regular_file
+
+GLB_MAGIC = 0x46546C67  # "glTF"
+CHUNK_JSON = 0x4E4F534A  # "JSON"
+CHUNK_BIN = 0x004E4942  # "BIN\0"
+# Component types (§3.6.2.2) and element sizes by type.
+FLOAT, UNSIGNED_BYTE, UNSIGNED_SHORT, UNSIGNED_INT = 5126, 5121, 5123, 5125
+_COMPONENT = {np.dtype(np.float32): FLOAT, np.dtype(np.uint8): UNSIGNED_BYTE,
+              np.dtype(np.uint16): UNSIGNED_SHORT, np.dtype(np.uint32): UNSIGNED_INT}
+_DTYPE = {v: k for k, v in _COMPONENT.items()}
+_TYPE_BY_WIDTH = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+def pack_glb(document: dict[str, Any], binary: bytes) -> bytes:
+    """One GLB file: the JSON chunk (space-padded) and the BIN chunk (zero-padded) of ``document``."""
+    text = json.dumps(document, separators=(",", ":"), ensure_ascii=False).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    binary = bytes(binary) + b"\0" * (-len(binary) % 4)
+    chunks = struct.pack("<II", len(text), CHUNK_JSON) + text
+    if binary:
+        chunks += struct.pack("<II", len(binary), CHUNK_BIN) + binary
+    return struct.pack("<III", GLB_MAGIC, 2, 12 + len(chunks)) + chunks
+
+
+def unpack_glb(data: bytes, *, name: str) -> tuple[dict[str, Any], bytes]:
+    """The JSON document and BIN chunk of a GLB; MotionFormatError naming ``name`` otherwise."""
+    def bad(problem: str) -> MotionFormatError:
+        return MotionFormatError(f"{name}: not a valid glTF binary (.glb): {problem}")
+
+    if len(data) < 20:
+        raise bad(f"{len(data)} bytes, shorter than a GLB header")
+    magic, version, length = struct.unpack_from("<III", data, 0)
+    if magic != GLB_MAGIC:
+        raise bad("it does not start with 'glTF'")
+    if version != 2:
+        raise bad(f"container version {version}, expected 2")
+    if length != len(data):
+        raise bad(f"the header says {length} bytes, the file has {len(data)}")
+    document: dict[str, Any] | None = None
+    binary = b""
+    at = 12
+    while at < length:
+        if at + 8 > length:
+            raise bad(f"a chunk header runs past the end at byte {at}")
+        size, kind = struct.unpack_from("<II", data, at)
+        if at + 8 + size > length:
+            raise bad(f"a chunk of {size} bytes runs past the end at byte {at}")
+        body = data[at + 8:at + 8 + size]
+        if kind == CHUNK_JSON and document is None:
+            try:
+                text = body.decode("utf-8")
+            except UnicodeDecodeError:
+                raise bad("its JSON chunk is not UTF-8") from None
+            document = parse_json(text, where=f"{name}: the JSON chunk", error=MotionFormatError)
+        elif kind == CHUNK_BIN and not binary:
+            binary = body
+        at += 8 + size
+    if not isinstance(document, dict):
+        raise bad("no JSON chunk with an object")
+    return document, binary
+
+
+class BufferBuilder:
+    """Accessors appended to one buffer (views 4-byte aligned), for one glTF document."""
+
+    def __init__(self, document: dict[str, Any], *, buffer: int = 0, binary: bytes = b"") -> None:
+        self.document = document
+        self.buffer = buffer
+        self.parts: list[bytes] = [binary] if binary else []
+        self.length = len(binary)
+        for key in ("accessors", "bufferViews"):
+            document.setdefault(key, [])
+
+    def add(self, array: np.ndarray, *, target: int | None = None, bounds: bool = False,
+            normalized: bool = False) -> int:
+        """Append ``array`` (rows x width) as one accessor; its index. ``bounds`` writes min/max."""
+        array = np.ascontiguousarray(array)
+        if array.dtype not in _COMPONENT:
+            raise TypeError(f"BufferBuilder.add: unsupported dtype {array.dtype}")
+        rows = array.shape[0]
+        width = int(np.prod(array.shape[1:])) if array.ndim > 1 else 1
+        pad = -self.length % 4
+        if pad:
+            self.parts.append(b"\0" * pad)
+            self.length += pad
+        raw = array.tobytes()
+        view: dict[str, Any] = {"buffer": self.buffer, "byteOffset": self.length, "byteLength": len(raw)}
+        if target is not None:
+            view["target"] = target
+        self.document["bufferViews"].append(view)
+        self.parts.append(raw)
+        self.length += len(raw)
+        accessor: dict[str, Any] = {"bufferView": len(self.document["bufferViews"]) - 1,
+                                    "componentType": _COMPONENT[array.dtype], "count": rows,
+                                    "type": _TYPE_BY_WIDTH[width]}
+        if normalized:
+            accessor["normalized"] = True
+        if bounds:
+            flat = array.reshape(rows, width)
+            cast = float if array.dtype == np.float32 else int
+            accessor["min"] = [cast(v) for v in flat.min(axis=0)]
+            accessor["max"] = [cast(v) for v in flat.max(axis=0)]
+        self.document["accessors"].append(accessor)
+        return len(self.document["accessors"]) - 1
+
+    def binary(self) -> bytes:
+        """The buffer's bytes so far; also sets the buffer's ``byteLength``."""
+        data = b"".join(self.parts)
+        buffers = self.document.setdefault("buffers", [])
+        while len(buffers) <= self.buffer:
+            buffers.append({"byteLength": 0})
+        buffers[self.buffer]["byteLength"] = len(data)
+        return data
+
+
+def read_accessor(document: dict[str, Any], binary: bytes, index: int, *, name: str) -> np.ndarray:
+    """Accessor ``index`` of a GLB (embedded buffer 0) as a (count, width) array (float64 if normalized)."""
+    try:
+        acc = document["accessors"][index]
+        view = document["bufferViews"][acc["bufferView"]]
+        dtype = _DTYPE[acc["componentType"]]
+        width = _WIDTH[acc["type"]]
+        count = int(acc["count"])
+        start = int(view.get("byteOffset", 0)) + int(acc.get("byteOffset", 0))
+        stride = int(view.get("byteStride", 0)) or dtype.itemsize * width
+    except (KeyError, IndexError, TypeError, ValueError) as err:
+        raise MotionFormatError(f"{name}: accessor {index} is malformed ({err!r})") from None
+    if view.get("buffer", 0) != 0 or count < 0 or start < 0 or (
+            count and start + stride * (count - 1) + dtype.itemsize * width > len(binary)):
+        raise MotionFormatError(f"{name}: accessor {index} lies outside the file's binary chunk")
+    rows = np.lib.stride_tricks.as_strided(
+        np.frombuffer(binary, dtype=np.uint8, count=len(binary) - start, offset=start).view(np.uint8),
+        shape=(count, dtype.itemsize * width), strides=(stride, 1)).copy()
+    out = rows.view(dtype).reshape(count, width)
+    if acc.get("normalized") and dtype != np.float32:
+        return out.astype(np.float64) / float(np.iinfo(dtype).max)
+    return out.astype(np.float64) if dtype == np.float32 else out
+
+
+def node_local_matrix(node: dict[str, Any]) -> np.ndarray:
+    """A node's local 4x4 transform (row-major numpy) from ``matrix`` or T * R * S."""
+    if "matrix" in node:
+        return np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T
+    x, y, z, w = node.get("rotation", (0.0, 0.0, 0.0, 1.0))
+    m = np.eye(4)
+    m[:3, :3] = quat_to_matrix(np.array([w, x, y, z], dtype=np.float64)) * np.asarray(
+        node.get("scale", (1.0, 1.0, 1.0)), dtype=np.float64)
+    m[:3, 3] = node.get("translation", (0.0, 0.0, 0.0))
+    return m
+
+
+def node_parents(document: dict[str, Any]) -> list[int]:
+    """The parent of every node (-1 for a root)."""
+    nodes = document.get("nodes", [])
+    parents = [-1] * len(nodes)
+    for i, node in enumerate(nodes):
+        for child in node.get("children", []):
+            parents[child] = i
+    return parents
+
+
+def node_world_matrices(document: dict[str, Any]) -> np.ndarray:
+    """World 4x4 transforms (row-major) of every node at rest, (N, 4, 4)."""
+    nodes = document.get("nodes", [])
+    parents = node_parents(document)
+    world = np.zeros((len(nodes), 4, 4))
+    done = [False] * len(nodes)
+
+    def resolve(i: int) -> np.ndarray:
+        chain = []
+        while i >= 0 and not done[i]:
+            chain.append(i)
+            i = parents[i]
+        for j in reversed(chain):
+            local = node_local_matrix(nodes[j])
+            world[j] = local if parents[j] < 0 else world[parents[j]] @ local
+            done[j] = True
+        return world
+
+    for i in range(len(nodes)):
+        resolve(i)
+    return world
+
+
+def matrix_columns(m: np.ndarray) -> list[float]:
+    """A row-major 4x4 numpy matrix as glTF's column-major list of 16 floats."""
+    return [float(v) for v in np.asarray(m, dtype=np.float64).T.reshape(16)]
+
+
+def read_glb(path: Path, *, max_bytes: int) -> tuple[dict[str, Any], bytes]:
+    """A GLB file's document and binary chunk, refused over ``max_bytes`` (one line naming it)."""
+    size = check_regular_file(path, limit=max_bytes, what="glTF binary (.glb)")
+    with open(path, "rb") as fh:
+        data = fh.read(size + 1)
+    return unpack_glb(data, name=str(path))
+
+
+def continuous_quaternions(q: np.ndarray) -> np.ndarray:
+    """Quaternions (T, ..., 4) with each frame's sign chosen nearest the frame before, so linear
+    interpolation between keys (glTF's LINEAR, a normalised lerp) never goes the long way round."""
+    q = np.array(q, dtype=np.float64)
+    for t in range(1, q.shape[0]):
+        flip = np.sum(q[t] * q[t - 1], axis=-1) < 0
+        q[t][flip] *= -1
+    return q
+
+
+def add_animation(document: dict[str, Any], builder: BufferBuilder, *, name: str, times: np.ndarray,
+                  channels: list[tuple[int, str, np.ndarray]]) -> int:
+    """One animation of LINEAR channels ``(node, "rotation"|"translation", (T, 4|3) values)``
+    keyed at ``times`` (seconds); rotations are ``(x, y, z, w)``. Its index."""
+    time_accessor = builder.add(np.asarray(times, dtype=np.float32), bounds=True)
+    samplers, targets = [], []
+    for node, path, values in channels:
+        samplers.append({"input": time_accessor, "interpolation": "LINEAR",
+                         "output": builder.add(np.asarray(values, dtype=np.float32))})
+        targets.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
+    document.setdefault("animations", []).append({"name": name, "samplers": samplers, "channels": targets})
+    return len(document["animations"]) - 1
+
+
+def gltf_quaternions(rotations_wxyz: np.ndarray) -> np.ndarray:
+    """(w, x, y, z) quaternions as glTF's (x, y, z, w), sign-continuous over the first axis."""
+    q = continuous_quaternions(rotations_wxyz)
+    return np.concatenate([q[..., 1:], q[..., :1]], axis=-1)

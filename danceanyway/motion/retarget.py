@@ -1,0 +1,213 @@
+"""Retargeting: a dance's SMPL-24 rotations onto any skeleton, with the skeleton's own rest pose.
+
+One rule serves the VRM Animation export (onto the package's T-pose rig) and ``retarget``
+(onto a user's character). For every SMPL joint ``j`` mapped to a node ``k`` of the target:
+
+- the rest correction ``C_j`` turns the target's rest bone directions (``k`` to the nodes of
+  ``j``'s mapped children, in world space) onto SMPL's rest directions (the minimal rotation
+  for one child, the best fit for several, the parent's correction for a leaf);
+- the node's animated world rotation is ``G_j(t) C_j R_k``, with ``G_j`` the dance's world
+  rotation and ``R_k`` the node's rest world rotation; so every mapped bone points where the
+  dance's bone points, whatever the rest pose (T-pose, A-pose) and the bone's own axes;
+- nodes that are not mapped (fingers, twist bones, an extra spine) keep their rest rotation
+  relative to their parent; the local rotation written is ``R_parent(t)^-1 R_k(t)``;
+- the hips follow the dance's pelvis path scaled by the ratio of the legs (the target's
+  hip-knee-ankle length over SMPL's), so the character's proportions set its height.
+
+Scales in the target's rest transforms are taken out of the rotations (a Mixamo armature at
+0.01 is common); a non-uniform scale above the skeleton is not supported (the bone directions
+would shear).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import MotionFormatError
+from ..skeleton import (
+    CHILDREN, JOINT_INDEX, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_matrix, kabsch, matrix_to_quat, rest_positions,
+    rotation_between,
+)
+
+#: SMPL joints a character must have to be danced (the rest are used when present).
+REQUIRED_JOINTS: tuple[str, ...] = (
+    "pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "head",
+    "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist",
+)
+_LEGS = (("left_hip", "left_knee"), ("left_knee", "left_ankle"), ("right_hip", "right_knee"),
+         ("right_knee", "right_ankle"))
+
+
+@dataclass(frozen=True)
+class Rig:
+    """A target skeleton at rest.
+
+    Attributes
+    ----------
+    parents : tuple of int
+        Parent node of every node (-1 for a root).
+    rest_world : np.ndarray [shape=(N, 4, 4)]
+        Every node's world transform at rest (row-major, column vectors).
+    joints : dict
+        SMPL joint index -> node index, for the mapped joints.
+    """
+
+    parents: tuple[int, ...]
+    rest_world: np.ndarray
+    joints: dict[int, int]
+
+
+def _orthonormal(m: np.ndarray) -> np.ndarray:
+    """The rotation part of 3x3 matrices with scale (polar decomposition by SVD)."""
+    u, _, vt = np.linalg.svd(m)
+    r = u @ vt
+    flip = np.linalg.det(r) < 0
+    if np.any(flip):
+        u = u.copy()
+        u[flip, :, -1] *= -1
+        r = u @ vt
+    return r
+
+
+def rest_corrections(rig: Rig) -> dict[int, np.ndarray]:
+    """``C_j`` for every mapped SMPL joint (module docstring)."""
+    node_pos = rig.rest_world[:, :3, 3]
+    corrections: dict[int, np.ndarray] = {}
+    for j in range(NUM_JOINTS):  # parents before children
+        if j not in rig.joints:
+            continue
+        k = rig.joints[j]
+        pairs = []
+        for c in _mapped_descendants(j, rig):
+            target = node_pos[rig.joints[c]] - node_pos[k]
+            source = rest_positions()[c] - rest_positions()[j]
+            if np.linalg.norm(target) > 1e-9 and np.linalg.norm(source) > 1e-9:
+                pairs.append((target / np.linalg.norm(target), source / np.linalg.norm(source)))
+        if not pairs:
+            ancestor = _mapped_ancestor(j, rig)
+            corrections[j] = corrections[ancestor] if ancestor is not None else np.eye(3)
+        elif len(pairs) == 1:
+            corrections[j] = rotation_between(pairs[0][0], pairs[0][1])
+        else:
+            corrections[j] = kabsch(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
+    return corrections
+
+
+def _mapped_descendants(j: int, rig: Rig) -> list[int]:
+    """The nearest mapped SMPL descendants of ``j`` (its children, or theirs when one is missing)."""
+    out = []
+    for c in CHILDREN[j]:
+        out.extend([c] if c in rig.joints else _mapped_descendants(c, rig))
+    return out
+
+
+def _mapped_ancestor(j: int, rig: Rig) -> int | None:
+    p = PARENTS[j]
+    while p >= 0 and p not in rig.joints:
+        p = PARENTS[p]
+    return p if p >= 0 else None
+
+
+def leg_scale(rig: Rig) -> float:
+    """The target's leg length (hip-knee-ankle, both legs) over SMPL's: how much bigger it is."""
+    pos = rig.rest_world[:, :3, 3]
+    target = sum(np.linalg.norm(pos[rig.joints[JOINT_INDEX[b]]] - pos[rig.joints[JOINT_INDEX[a]]]) for a, b in _LEGS)
+    smpl = rest_positions()
+    source = sum(np.linalg.norm(smpl[JOINT_INDEX[b]] - smpl[JOINT_INDEX[a]]) for a, b in _LEGS)
+    if not target > 1e-6:
+        raise MotionFormatError("retarget: the character's legs have no length (hips, knees and ankles coincide)")
+    return float(target / source)
+
+
+def retarget(rig: Rig, rotations: np.ndarray, root: np.ndarray) -> tuple[dict[int, np.ndarray], np.ndarray]:
+    """The target's animation for a dance.
+
+    Parameters
+    ----------
+    rig : Rig
+    rotations : np.ndarray [shape=(T, 24, 3)] the dance's local axis-angle rotations.
+    root : np.ndarray [shape=(T, 3)] the pelvis path, metres.
+
+    Returns
+    -------
+    local : dict
+        Node -> (T, 4) local rotations ``(w, x, y, z)``, for every node at or below the hips.
+    hips : np.ndarray [shape=(T, 3)]
+        The hips node's local translation.
+    """
+    t = rotations.shape[0]
+    local_smpl = axis_angle_to_matrix(rotations)
+    glob = np.empty_like(local_smpl)
+    glob[:, 0] = local_smpl[:, 0]
+    for j in range(1, NUM_JOINTS):
+        glob[:, j] = glob[:, PARENTS[j]] @ local_smpl[:, j]
+    corrections = rest_corrections(rig)
+    rest_rot = _orthonormal(rig.rest_world[:, :3, :3])
+    by_node = {k: j for j, k in rig.joints.items()}
+    hips = rig.joints[0]
+    animated = _below(hips, rig.parents)
+    world: dict[int, np.ndarray] = {}
+    local: dict[int, np.ndarray] = {}
+    for k in animated:  # parents before children
+        p = rig.parents[k]
+        parent_world = world.get(p, np.broadcast_to(rest_rot[p] if p >= 0 else np.eye(3), (t, 3, 3)))
+        if k in by_node:
+            j = by_node[k]
+            world[k] = glob[:, j] @ (corrections[j] @ rest_rot[k])
+        else:
+            rest_local = (rest_rot[p].T if p >= 0 else np.eye(3)) @ rest_rot[k]
+            world[k] = parent_world @ rest_local
+        local[k] = matrix_to_quat(np.swapaxes(parent_world, 1, 2) @ world[k])
+    scale = leg_scale(rig)
+    hips_world = np.asarray(root, dtype=np.float64) * scale
+    parent = rig.parents[hips]
+    to_parent = np.linalg.inv(rig.rest_world[parent]) if parent >= 0 else np.eye(4)
+    hips_local = hips_world @ to_parent[:3, :3].T + to_parent[:3, 3]
+    return local, hips_local
+
+
+def _below(node: int, parents: tuple[int, ...]) -> list[int]:
+    """``node`` and every node under it, parents before children."""
+    children: dict[int, list[int]] = {}
+    for i, p in enumerate(parents):
+        children.setdefault(p, []).append(i)
+    order, stack = [], [node]
+    while stack:
+        k = stack.pop()
+        order.append(k)
+        stack.extend(reversed(children.get(k, [])))
+    return order
+
+
+# ----------------------------------------------------------------------------- naming schemes
+
+#: SMPL joint -> VRM 1.0 humanoid bone (``left_hand``, the palm's end, has no humanoid bone).
+VRM_BONES: dict[str, str] = {
+    "pelvis": "hips", "spine1": "spine", "spine2": "chest", "spine3": "upperChest", "neck": "neck", "head": "head",
+    "left_collar": "leftShoulder", "left_shoulder": "leftUpperArm", "left_elbow": "leftLowerArm",
+    "left_wrist": "leftHand", "left_hip": "leftUpperLeg", "left_knee": "leftLowerLeg", "left_ankle": "leftFoot",
+    "left_foot": "leftToes",
+    "right_collar": "rightShoulder", "right_shoulder": "rightUpperArm", "right_elbow": "rightLowerArm",
+    "right_wrist": "rightHand", "right_hip": "rightUpperLeg", "right_knee": "rightLowerLeg",
+    "right_ankle": "rightFoot", "right_foot": "rightToes",
+}
+
+
+def tpose_offsets() -> np.ndarray:
+    """SMPL's rest offsets with the limbs and spine straightened into VRM's T-pose.
+
+    The spine, neck and head point up, the legs down, the arms (from the collar on) out along
+    +-x; every bone keeps its SMPL length, and the hips, collars and feet keep SMPL's direction.
+    """
+    offsets = np.array(REST_OFFSETS)
+    up, down, left = np.array([0.0, 1.0, 0.0]), np.array([0.0, -1.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    straight = {"spine1": up, "spine2": up, "spine3": up, "neck": up, "head": up,
+                "left_knee": down, "right_knee": down, "left_ankle": down, "right_ankle": down,
+                "left_shoulder": left, "left_elbow": left, "left_wrist": left, "left_hand": left,
+                "right_shoulder": -left, "right_elbow": -left, "right_wrist": -left, "right_hand": -left}
+    for name, direction in straight.items():
+        j = JOINT_INDEX[name]
+        offsets[j] = direction * np.linalg.norm(REST_OFFSETS[j])
+    return offsets
