@@ -199,7 +199,8 @@ def tpose_offsets() -> np.ndarray:
     """SMPL's rest offsets with the limbs and spine straightened into VRM's T-pose.
 
     The spine, neck and head point up, the legs down, the arms (from the collar on) out along
-    +-x; every bone keeps its SMPL length, and the hips, collars and feet keep SMPL's direction.
+    +-x, the feet forward (SMPL's turn-out taken off); every bone keeps its SMPL length, and the
+    hips and collars keep SMPL's direction.
     """
     offsets = np.array(REST_OFFSETS)
     up, down, left = np.array([0.0, 1.0, 0.0]), np.array([0.0, -1.0, 0.0]), np.array([1.0, 0.0, 0.0])
@@ -210,4 +211,8 @@ def tpose_offsets() -> np.ndarray:
     for name, direction in straight.items():
         j = JOINT_INDEX[name]
         offsets[j] = direction * np.linalg.norm(REST_OFFSETS[j])
+    for name in ("left_foot", "right_foot"):
+        j = JOINT_INDEX[name]
+        forward = np.array([0.0, REST_OFFSETS[j, 1], REST_OFFSETS[j, 2]])
+        offsets[j] = forward / np.linalg.norm(forward) * np.linalg.norm(REST_OFFSETS[j])
     return offsets

@@ -1,0 +1,376 @@
+"""The dance on a character: glb, vrma, retarget, and the viewer's mannequin, checked by clients
+nobody here wrote (the Khronos glTF-Validator, Blender's importer, three.js and three-vrm)."""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from danceanyway import retarget
+from danceanyway.cli import main
+from danceanyway.errors import ConfigError, MotionFormatError
+from danceanyway.motion import read_motion
+from danceanyway.skeleton import JOINT_NAMES, PARENTS
+from fixtures.browser import headless_chromium
+from fixtures.characters import (
+    MIXAMO, RIGIFY, SMPL, TPOSE_BODY, VRM, PARENT, make_character, moving_dance, play_nodes, read_glb, rest_world,
+)
+from fixtures.cli import REPO, run_cli
+
+NODE_MODULES = Path(os.environ.get("DANCEANYWAY_NODE_MODULES", REPO / ".ci" / "node" / "node_modules"))
+JS = REPO / "tests" / "js"
+# Bones whose parent joint branches (pelvis -> hips and spine, chest -> neck and collars): their
+# directions are the rigid part's shape, which differs from rig to rig (see test_retarget_*).
+BRANCH = {"left_hip", "right_hip", "spine1", "neck", "left_collar", "right_collar"}
+
+
+@pytest.fixture(scope="module")
+def dance():
+    return moving_dance(frames=90, fps=30)
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+
+
+# ---------------------------------------------------------------------------------------- glb
+
+def test_glb_holds_the_skeleton_mannequin_and_the_dance(tmp_path, dance):
+    path = dance.save(tmp_path / "d.glb")
+    document, _ = read_glb(path)
+    names = [n.get("name") for n in document["nodes"]]
+    assert names[:24] == list(JOINT_NAMES)
+    (skin,) = document["skins"]
+    assert skin["joints"] == list(range(24))
+    (mesh,) = document["meshes"]
+    vertices = document["accessors"][mesh["primitives"][0]["attributes"]["POSITION"]]["count"]
+    assert 300 <= vertices <= 5000
+    (animation,) = document["animations"]
+    assert document["accessors"][animation["samplers"][0]["input"]]["count"] == len(dance.joints)
+    assert document["asset"]["extras"]["danceanyway"]["seed"] == 0
+    for frame in (0, 45, 89):
+        played = play_nodes(path, frame)
+        got = np.array([played[n] for n in JOINT_NAMES])
+        assert np.abs(got - dance.joints[frame]).max() < 1e-4, frame
+
+
+def test_glb_reads_back_as_the_same_joints(tmp_path, dance):
+    motion = read_motion(dance.save(tmp_path / "d.glb"))
+    assert motion.fps == 30
+    assert np.abs(motion.joints - dance.joints).max() < 1e-4
+
+
+def test_mannequin_weights_bend_smoothly():
+    from danceanyway.motion.mannequin import mannequin
+
+    mesh = mannequin()
+    assert np.allclose(mesh.weights.sum(axis=1), 1, atol=1e-6)
+    blended = (mesh.weights > 0.01).sum(axis=1)
+    assert (blended >= 2).mean() > 0.2  # joints blend into their neighbours, not rigid pieces
+    assert set(np.unique(mesh.joints[mesh.weights > 0])) == set(range(24))  # every joint moves skin
+    assert np.allclose(np.linalg.norm(mesh.normals, axis=1), 1, atol=1e-5)
+
+
+def test_convert_writes_glb_and_vrma(tmp_path, dance):
+    source = dance.save(tmp_path / "d.npz")
+    assert main(["convert", str(source), "-o", str(tmp_path / "out"), "--format", "glb,vrma", "--quiet"]) == 0
+    assert {p.name for p in (tmp_path / "out").iterdir()} == {"d.glb", "d.vrma"}
+    document, _ = read_glb(tmp_path / "out" / "d.vrma")
+    bones = document["extensions"]["VRMC_vrm_animation"]["humanoid"]["humanBones"]
+    assert {"hips", "spine", "chest", "upperChest", "neck", "head", "leftUpperArm", "rightLowerLeg",
+            "leftToes"} <= set(bones)
+    assert "meshes" not in document
+
+
+def test_vrma_bones_point_where_the_dancers_bones_point(tmp_path, dance):
+    path = dance.save(tmp_path / "d.vrma")
+    document, _ = read_glb(path)
+    bones = document["extensions"]["VRMC_vrm_animation"]["humanoid"]["humanBones"]
+    node_name = {b: document["nodes"][v["node"]]["name"] for b, v in bones.items()}
+    rest = play_nodes(path, 0)
+    for frame in (0, 45, 89):
+        played = play_nodes(path, frame)
+        for j in range(1, 24):
+            if SMPL[j] in BRANCH or SMPL[j] == "left_hand" or SMPL[j] == "right_hand":
+                continue
+            a = played[JOINT_NAMES[j]] - played[JOINT_NAMES[PARENTS[j]]]
+            assert _angle(a, dance.joints[frame, j] - dance.joints[frame, PARENTS[j]]) < 0.5, (frame, SMPL[j])
+    assert set(node_name.values()) <= set(JOINT_NAMES) and rest
+
+
+# ---------------------------------------------------------------------------------------- retarget
+
+CHARACTERS = {
+    "mixamo-a-pose-cm": dict(names=MIXAMO, pose="A", prefix="mixamorig:", armature_scale=0.01),
+    "vrm": dict(names=VRM, vrm=True, bone_axes=False),
+    "rigify-a-pose": dict(names=RIGIFY, pose="A", prefix="DEF-"),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(CHARACTERS))
+def test_retargeted_bones_follow_the_dance(tmp_path, dance, kind):
+    spec = CHARACTERS[kind]
+    character = make_character(tmp_path / "c.glb", **spec)
+    out = retarget(dance, onto=character, out=tmp_path / "out.glb")
+    name = {j: spec.get("prefix", "") + spec["names"][j] for j in spec["names"]}
+    branch_error: dict[str, list[float]] = {}
+    for frame in (0, 45, 89):
+        played = play_nodes(out, frame, animation="danceanyway")
+        for j in range(1, 24):
+            child, parent = SMPL[j], SMPL[PARENT[j]]
+            if child not in name or parent not in name:
+                continue
+            error = _angle(played[name[child]] - played[name[parent]], dance.joints[frame, j] - dance.joints[frame, PARENT[j]])
+            if child in BRANCH:
+                branch_error.setdefault(child, []).append(error)
+            else:
+                assert error < 2.0, (kind, frame, child, error)
+    # A branch keeps the character's own shape: its error is the rest-shape difference, constant.
+    for child, errors in branch_error.items():
+        assert max(errors) - min(errors) < 1.0 and max(errors) < 25, (child, errors)
+    # The hips follow the pelvis path, scaled by the legs (the test body's are 1.095x SMPL's).
+    played = play_nodes(out, 89, animation="danceanyway")
+    scale = np.linalg.norm(played[name["pelvis"]]) / np.linalg.norm(dance.joints[89, 0])
+    assert abs(scale - 0.89 / 0.8134) < 0.01
+
+
+def test_retarget_keeps_the_character(tmp_path, dance):
+    character = make_character(tmp_path / "c.glb", **CHARACTERS["mixamo-a-pose-cm"])
+    before, before_bin = read_glb(character)
+    out = retarget(dance, onto=character, out=tmp_path / "out.glb")
+    after, after_bin = read_glb(out)
+    for key in ("meshes", "materials", "skins"):
+        assert after[key] == before[key]
+    assert [n["name"] for n in after["nodes"]] == [n["name"] for n in before["nodes"]]
+    assert after_bin[:len(before_bin)] == before_bin
+    assert [a["name"] for a in after["animations"]] == ["danceanyway"]
+
+
+def test_retarget_cli_and_bone_map(tmp_path, dance, capsys):
+    custom = {"pelvis": "Root_M", "left_hip": "Hip_L"}
+    names = {**MIXAMO, **custom}
+    character = make_character(tmp_path / "c.glb", names=names)
+    bone_map = tmp_path / "map.json"
+    bone_map.write_text(json.dumps({j: n for j, n in names.items()}))
+    source = dance.save(tmp_path / "d.npz")
+    args = ["retarget", str(source), "--onto", str(character), "-o", str(tmp_path / "out.glb"), "--bone-map", str(bone_map)]
+    assert main(args) == 0
+    assert "danceanyway" in [a["name"] for a in read_glb(tmp_path / "out.glb")[0]["animations"]]
+    capsys.readouterr()
+    assert main(args) == 1
+    assert "already exists" in capsys.readouterr().err
+
+
+def _bad(tmp_path: Path, case: str) -> tuple[Path, Path | None]:
+    if case == "no skin":
+        return make_character(tmp_path / "c.glb", names=MIXAMO, skin=False), None
+    if case == "no humanoid bones":
+        return make_character(tmp_path / "c.glb", names={j: f"bone{i}" for i, j in enumerate(SMPL)}), None
+    if case == "two roots":
+        return make_character(tmp_path / "c.glb", names=MIXAMO, second_root=True), None
+    if case == "bone map names missing bones":
+        bone_map = tmp_path / "map.json"
+        bone_map.write_text(json.dumps({"pelvis": "NoSuchBone"}))
+        return make_character(tmp_path / "c.glb", names=MIXAMO), bone_map
+    if case == "200 MB":
+        big = tmp_path / "c.glb"
+        with open(big, "wb") as fh:
+            fh.truncate(200 << 20)
+        return big, None
+    if case == "not glTF":
+        path = tmp_path / "c.glb"
+        path.write_bytes(b"not a glb at all, just text" * 10)
+        return path, None
+    raise AssertionError(case)
+
+
+@pytest.mark.parametrize("case", ["no skin", "no humanoid bones", "two roots", "bone map names missing bones",
+                                  "200 MB", "not glTF"])
+def test_bad_characters_get_one_line_and_nothing_is_written(tmp_path, dance, case):
+    character, bone_map = _bad(tmp_path, case)
+    out = tmp_path / "out.glb"
+    with pytest.raises(MotionFormatError) as err:
+        retarget(dance, onto=character, out=out, bone_map=bone_map)
+    message = str(err.value)
+    assert "\n" not in message and (character.name in message or "map.json" in message), message
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["c.glb"] + (["map.json"] if bone_map else []))
+
+
+def test_bad_character_on_the_command_line(tmp_path, dance):
+    character, _ = _bad(tmp_path, "no skin")
+    done = run_cli("retarget", str(dance.save(tmp_path / "d.npz")), "--onto", str(character), "-o",
+                   str(tmp_path / "out.glb"))
+    assert done.returncode != 0 and len(done.stderr.strip().splitlines()) == 1 and "no skin" in done.stderr
+    assert not (tmp_path / "out.glb").exists()
+
+
+def test_retarget_output_must_be_a_character_file(tmp_path, dance):
+    with pytest.raises(ConfigError, match=r"\.glb or \.vrm"):
+        retarget(dance, onto=make_character(tmp_path / "c.glb", names=MIXAMO), out=tmp_path / "out.bvh")
+
+
+# ---------------------------------------------------------------------------------------- validator
+
+def test_khronos_validator_reports_no_errors(tmp_path, dance):
+    if shutil.which("node") is None or not (NODE_MODULES / "gltf-validator").is_dir():
+        pytest.skip(f"needs node and npm gltf-validator in {NODE_MODULES} (.ci/run installs it: npm ci --prefix .ci/node)")
+    files = [dance.save(tmp_path / "d.glb"), dance.save(tmp_path / "d.vrma")]
+    for kind, spec in CHARACTERS.items():
+        files.append(retarget(dance, onto=make_character(tmp_path / f"{kind}.glb", **spec), out=tmp_path / f"{kind}-out.glb"))
+    done = subprocess.run(["node", str(JS / "validate_gltf.mjs"), *map(str, files)], capture_output=True, text=True,
+                          env={**os.environ, "NODE_PATH": str(NODE_MODULES)}, timeout=120)
+    assert done.returncode == 0, done.stderr
+    reports = [json.loads(line) for line in done.stdout.splitlines()]
+    assert len(reports) == len(files)
+    for report in reports:
+        assert report["errors"] == 0, report
+
+
+# ---------------------------------------------------------------------------------------- Blender
+
+def test_blender_imports_one_armature_with_a_skinned_mesh(tmp_path, dance):
+    blender = shutil.which("blender")
+    if blender is None:
+        pytest.skip("needs Debian's blender (apt install blender python3-numpy)")
+    path = dance.save(tmp_path / "d.glb")
+    out = tmp_path / "bones.json"
+    done = subprocess.run([blender, "-b", "--factory-startup", "--python", str(REPO / "tests" / "blender" / "glb_bones.py"),
+                           "--", str(path), "30", str(out), "0", "45", "89"], capture_output=True, text=True, timeout=300)
+    if not out.exists():
+        pytest.fail(f"Blender wrote nothing: {done.stdout[-2000:]} {done.stderr[-2000:]}")
+    result = json.loads(out.read_text())
+    assert result["armatures"] == 1 and result["skinned_meshes"] == 1
+    for frame in (0, 45, 89):
+        heads = result["frames"][str(frame)]
+        got = np.array([heads[name] for name in JOINT_NAMES])
+        assert np.abs(got - dance.joints[frame]).max() < 0.01, frame
+
+
+# ---------------------------------------------------------------------------------------- browsers
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    """A folder served over http with the harness and node_modules, and a headless Chromium."""
+    if not (NODE_MODULES / "three").is_dir() or not (NODE_MODULES / "@pixiv" / "three-vrm-animation").is_dir():
+        pytest.skip(f"needs npm three and @pixiv/three-vrm(-animation) in {NODE_MODULES} (npm ci --prefix .ci/node)")
+    driver = headless_chromium()
+    root = tmp_path_factory.mktemp("served")
+    for name in ("harness.html", "harness.mjs"):
+        shutil.copy(JS / name, root / name)
+    (root / "node_modules").symlink_to(NODE_MODULES)
+    handler = functools.partial(_QuietHandler, directory=str(root))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    url = f"http://127.0.0.1:{server.server_address[1]}"
+    driver.set_script_timeout(120)
+    driver.get(url + "/harness.html")
+    for _ in range(100):
+        if driver.execute_script("return document.body.dataset.ready") == "1":
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail(f"the harness did not load: {driver.get_log('browser')}")
+    yield root, driver
+    driver.quit()
+    server.shutdown()
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    extensions_map = {**http.server.SimpleHTTPRequestHandler.extensions_map, ".mjs": "text/javascript",
+                      ".js": "text/javascript", ".glb": "model/gltf-binary", ".vrm": "model/gltf-binary",
+                      ".vrma": "model/gltf-binary"}
+
+    def log_message(self, *args) -> None:
+        pass
+
+
+def _call(driver, function: str, *args):
+    result = driver.execute_async_script(
+        f"const done = arguments[arguments.length - 1];"
+        f"window.harness.{function}(...Array.from(arguments).slice(0, -1)).then(done, (e) => done({{error: String(e.stack || e)}}));",
+        *args)
+    assert "error" not in result, result["error"]
+    errors = [entry for entry in driver.get_log("browser") if entry["level"] == "SEVERE"]
+    assert not errors, errors
+    return result
+
+
+def test_threejs_plays_the_glb(served, dance):
+    root, driver = served
+    dance.save(root / "d.glb", overwrite=True)
+    times = [0, 45, 89]
+    result = _call(driver, "playGltf", "/d.glb", "dance", [f / 30 for f in times])
+    assert result["skinned"] == 1
+    for frame, pose in zip(times, result["frames"]):
+        got = np.array([pose[name] for name in JOINT_NAMES])
+        assert np.abs(got - dance.joints[frame]).max() < 1e-3, frame
+
+
+def test_threejs_plays_a_retargeted_mixamo_character(served, dance):
+    root, driver = served
+    spec = CHARACTERS["mixamo-a-pose-cm"]
+    out = retarget(dance, onto=make_character(root / "m.glb", **spec), out=root / "m-out.glb", overwrite=True)
+    result = _call(driver, "playGltf", "/" + out.name, "danceanyway", [45 / 30])
+    # three.js sanitises node names (":" is reserved in its track paths).
+    pose = {name.replace("mixamorig", "").lstrip(":_"): p for name, p in result["frames"][0].items()}
+    for j in range(1, 24):
+        child, parent = SMPL[j], SMPL[PARENT[j]]
+        if child in BRANCH or child not in MIXAMO or parent not in MIXAMO:
+            continue
+        a = np.array(pose[MIXAMO[child]]) - np.array(pose[MIXAMO[parent]])
+        assert _angle(a, dance.joints[45, j] - dance.joints[45, PARENT[j]]) < 2.0, child
+
+
+def test_a_vrm_avatar_dances_the_vrma(served, dance):
+    root, driver = served
+    # A VRM 1.0 avatar as the specification normalises it: a T-pose with no rest rotations.
+    make_character(root / "avatar.vrm", names=VRM, vrm=True, body=TPOSE_BODY, bone_axes=False)
+    dance.save(root / "d.vrma", overwrite=True)
+    times = [0, 45, 89]
+    result = _call(driver, "playVrm", "/avatar.vrm", "/d.vrma", [f / 30 for f in times])
+    assert "hips" in result["bones"] and "leftUpperArm" in result["bones"]
+    # The player scales the hips' path by the avatar's hips height over the file's.
+    avatar_hips = rest_world()[0, 1]
+    from danceanyway.motion.formats.glb import standing_height
+    scale = avatar_hips / standing_height()
+    joint_of = {bone: SMPL.index(joint) for joint, bone in VRM.items()}
+    for frame, pose in zip(times, result["frames"]):
+        hips = np.array(pose["hips"])
+        assert np.linalg.norm(hips - dance.joints[frame, 0] * scale) < 0.02, frame
+        for bone, j in joint_of.items():
+            if SMPL[j] in BRANCH or bone == "hips":
+                continue
+            parent = SMPL.index(SMPL[PARENT[j]])
+            parent_bone = VRM[SMPL[parent]]
+            a = np.array(pose[bone]) - np.array(pose[parent_bone])
+            b = dance.joints[frame, j] - dance.joints[frame, parent]
+            assert _angle(a, b) < 3.0, (frame, bone)
+
+
+def test_the_viewer_shows_the_mannequin(served, tmp_path, dance):
+    _, driver = served
+    page = tmp_path / "v.html"
+    assert main(["view", str(dance.save(tmp_path / "d.glb")), "--figure", "mannequin", "-o", str(page), "--quiet"]) == 0
+    driver.get(page.as_uri())
+    for _ in range(100):
+        if driver.execute_script("return document.body.dataset.ready") == "1":
+            break
+        time.sleep(0.1)
+    assert driver.execute_script("return window.danceViewer.figure") == "mannequin"
+    for frame in (0, 45, 89):
+        driver.execute_script(f"window.danceViewer.seek({frame / 30})")
+        pose = np.array(driver.execute_script("return window.danceViewer.pose(0)"))
+        assert np.abs(pose - dance.joints[frame]).max() < 1e-3, frame
+    assert not [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
