@@ -1,14 +1,16 @@
-"""docs/viewer.png: a real dancer and the bundled model side by side in the browser viewer.
+"""docs/viewer.png: a real dancer and the bundled model side by side in the browser viewer
+(``--figure mannequin``: on the glb export's mannequin, docs/viewer_mannequin.png).
 
 Needs Debian's chromium + chromium-driver and selenium. Usage::
 
     .venv/bin/python scripts/viewer_screenshot.py --dwm ../shared/datasets/dance-with-melody \\
-        [--sequence DANCE_C_7] [--at 8] [--out docs/viewer.png]
+        [--sequence DANCE_C_7] [--at 8] [--out docs/viewer.png] [--figure mannequin]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shutil
 import sys
 import tempfile
@@ -19,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from danceanyway import generate  # noqa: E402
 from danceanyway.motion import read_motion  # noqa: E402
+from danceanyway.motion.formats.glb import figure_glb, glb_bytes  # noqa: E402
 from danceanyway.viewer import dance_for_viewer, write_page  # noqa: E402
 
 
@@ -29,6 +32,7 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--at", type=float, default=8.0, help="time of the screenshot, seconds")
     parser.add_argument("--out", default="docs/viewer.png")
+    parser.add_argument("--figure", choices=("sticks", "mannequin"), default="sticks")
     args = parser.parse_args()
     folder = Path(args.dwm) / args.sequence
     real = read_motion(folder)
@@ -36,8 +40,13 @@ def main() -> int:
     real_view = dance_for_viewer(real, label=f"{args.sequence}: real dancer")
     real_view = real_view.__class__(**{**real_view.__dict__, "joints": real_view.joints[:n]})
     dance = generate(real.music, start=real.music_start, end=real.music_start + args.seconds, fps=30, seed=0)
+    shown = [real_view, dance_for_viewer(dance, label="bundled model")]
+    if args.figure == "mannequin":
+        real_cut = dataclasses.replace(real, positions=real.joints[:n])
+        shown = [dataclasses.replace(shown[0], figure=figure_glb(real_cut)),
+                 dataclasses.replace(shown[1], figure=glb_bytes(dance))]
     with tempfile.TemporaryDirectory() as tmp:
-        page = write_page(Path(tmp) / "viewer.html", [real_view, dance_for_viewer(dance, label="bundled model")],
+        page = write_page(Path(tmp) / "viewer.html", shown, figure=args.figure,
                           title=f"{args.sequence}: real dancer vs the bundled model")
         shot = _screenshot(page, at=args.at)
         shutil.copy(shot, args.out)

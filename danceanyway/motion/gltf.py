@@ -228,10 +228,12 @@ def continuous_quaternions(q: np.ndarray) -> np.ndarray:
     """Quaternions (T, ..., 4) with each frame's sign chosen nearest the frame before, so linear
     interpolation between keys (glTF's LINEAR, a normalised lerp) never goes the long way round."""
     q = np.array(q, dtype=np.float64)
-    for t in range(1, q.shape[0]):
-        flip = np.sum(q[t] * q[t - 1], axis=-1) < 0
-        q[t][flip] *= -1
-    return q
+    if q.shape[0] < 2:
+        return q
+    # Frame t flips if the product of the signs of every dot product up to t is negative.
+    signs = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0, -1.0, 1.0)
+    flips = np.concatenate([np.ones((1,) + signs.shape[1:]), np.cumprod(signs, axis=0)])
+    return q * flips[..., None]
 
 
 def add_animation(document: dict[str, Any], builder: BufferBuilder, *, name: str, times: np.ndarray,

@@ -54,7 +54,7 @@ _LIMBS: tuple[tuple[str, str, float, float, float], ...] = (
 )
 # Leaf parts: (joint, offset of the far end from the joint in metres, radius, section ratio).
 _ENDS: tuple[tuple[str, tuple[float, float, float], float, float], ...] = (
-    ("head", (0.0, 0.17, 0.015), 0.095, 1.0),
+    ("head", (0.0, 0.1, 0.015), 0.1, 0.85),
     ("left_hand", (0.08, -0.005, 0.0), 0.026, 1.6),
     ("right_hand", (-0.08, -0.005, 0.0), 0.026, 1.6),
     ("left_foot", (0.0, -0.01, 0.06), 0.035, 1.3),
@@ -157,7 +157,12 @@ def _part_weights(u: np.ndarray, joint: int, near: int | None, far: int | None) 
 @lru_cache(maxsize=1)
 def mannequin() -> Mesh:
     """The mannequin on the SMPL rest skeleton (cached; the arrays are read-only)."""
-    rest = rest_positions()
+    return figure_on(rest_positions())
+
+
+def figure_on(rest: np.ndarray) -> Mesh:
+    """The mannequin's parts between the given rest joint positions (24, 3): the same figure on
+    another skeleton (the README's retargeted character is one)."""
     parts = []
     for parent, child, ra, rb, ratio in _LIMBS:
         p, c = _J[parent], _J[child]
@@ -170,7 +175,11 @@ def mannequin() -> Mesh:
         parts.append((verts, faces, joints, weights))
     for name, reach, radius, ratio in _ENDS:
         j = _J[name]
-        verts, u, faces, _ = _capsule(rest[j], rest[j] + np.asarray(reach), radius, radius * 0.9, ratio)
+        reach = np.asarray(reach, dtype=np.float64)
+        if name.endswith("hand"):  # a hand goes on along its forearm, whatever the rest pose
+            along = rest[j] - rest[PARENTS[j]]
+            reach = along / np.linalg.norm(along) * np.linalg.norm(reach)
+        verts, u, faces, _ = _capsule(rest[j], rest[j] + reach, radius, radius * 0.9, ratio)
         joints, weights = _part_weights(u, j, PARENTS[j], None)
         parts.append((verts, faces, joints, weights))
     positions, faces, joints, weights, base = [], [], [], [], 0
