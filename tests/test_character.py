@@ -374,3 +374,25 @@ def test_the_viewer_shows_the_mannequin(served, tmp_path, dance):
         pose = np.array(driver.execute_script("return window.danceViewer.pose(0)"))
         assert np.abs(pose - dance.joints[frame]).max() < 1e-3, frame
     assert not [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+
+
+def test_quaternion_signs_are_continuous():
+    from danceanyway.motion.gltf import continuous_quaternions
+
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(200, 3, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    out = continuous_quaternions(q)
+    assert (np.sum(out[1:] * out[:-1], axis=-1) >= 0).all()
+    assert np.allclose(np.abs(np.sum(out * q, axis=-1)), 1)  # each frame is the same rotation
+
+
+def test_writer_options_are_checked(tmp_path, dance):
+    from danceanyway.motion import write_motion
+
+    with pytest.raises(ConfigError, match="unknown writer option"):
+        write_motion(tmp_path / "e.npz", dance, colour="red")
+    assert not (tmp_path / "e.npz").exists()
+    with pytest.raises(ConfigError, match="figure"):
+        dance.save(tmp_path / "d.html", figure="robot")
+    assert not (tmp_path / "d.html").exists()
