@@ -121,7 +121,7 @@ def load_seed(source: str | os.PathLike | None, *, seed_frames: int, model_fps: 
     path = Path(source)
     if not path.exists():
         raise MotionFormatError(f"{path}: seed motion file not found")
-    if path.is_file() and path.suffix.lower() not in readable_suffixes():
+    if path.is_file() and not any(path.name.lower().endswith(s) for s in readable_suffixes()):
         raise MotionFormatError(
             f"{path}: unknown seed motion format {path.suffix!r}; expected one of "
             f"{', '.join(readable_suffixes())}, a Dance-with-Melody folder, or 'idle'"

@@ -16,7 +16,7 @@ from typing import Any
 from ..batch import run_batch
 from ..io import check_out_folder
 from ..errors import MotionFormatError
-from ..motion import describe_sources, writable_formats
+from ..motion import describe_sources, motion_name, writable_formats
 from ..viewer import FIGURES
 from ..upsample import OUTPUT_FPS
 from .generate import parse_formats, report
@@ -51,7 +51,7 @@ def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: 
         print(f"{item} -> {', '.join(str(p) for p in outputs)} ({dance.joints.shape[0]} frames at {fps} fps)")
 
     result = run_batch(motions, out_dir=check_out_folder(out_dir, flag="-o"), formats=formats, overwrite=overwrite,
-                       name_of=lambda p: p.name if p.is_dir() else p.stem, check=_check_source,
+                       name_of=motion_name, check=_check_source,
                        make=lambda p: dance_from_source(p, fps=fps), on_error=show_error,
                        on_done=None if quiet else show_done, write_options={"figure": figure})
     return report(result, inputs=motions, noun="motions", verb="converted", quiet=True)

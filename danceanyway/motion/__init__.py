@@ -34,7 +34,7 @@ from .safe_pickle import read_pickle
 
 __all__ = [
     "SMPL_FPS", "Exportable", "Motion", "MotionFormat", "check_array", "check_fps", "check_joints", "check_positive",
-    "check_rotations", "describe_sources", "format_for", "motion_bones", "read_motion", "read_pickle",
+    "check_rotations", "describe_sources", "format_for", "motion_bones", "motion_name", "read_motion", "read_pickle",
     "readable_suffixes", "resample_joints", "up_axis", "writable_formats", "write_motion", "write_motions",
 ]
 
@@ -64,7 +64,7 @@ def format_for(path: str | os.PathLike, *, reading: bool) -> MotionFormat:
         if reading and path.is_dir():
             if fmt.folder is not None and fmt.folder(path):
                 return fmt
-        elif path.suffix.lower() in fmt.suffixes:
+        elif any(path.name.lower().endswith(suffix) for suffix in fmt.suffixes):
             return fmt
     if reading and path.is_dir():
         raise MotionFormatError(f"{path}: a folder, but not a motion source (expected {describe_sources()})")
@@ -72,6 +72,19 @@ def format_for(path: str | os.PathLike, *, reading: bool) -> MotionFormat:
         raise MotionFormatError(f"{path}: unknown motion format {path.suffix!r}; expected {describe_sources()}")
     raise ConfigError(f"{path}: unknown output format {path.suffix!r}; expected one of "
                       f"{', '.join('.' + n for n in writable_formats())}")
+
+
+def motion_name(path: str | os.PathLike) -> str:
+    """A source's name without its format's suffix (``clip`` for ``clip.t2.json``), a folder's own name."""
+    path = Path(path)
+    if path.is_dir():
+        return path.name
+    lower = path.name.lower()
+    for fmt in registry().values():
+        for suffix in fmt.suffixes:
+            if lower.endswith(suffix) and len(suffix) > len(path.suffix):
+                return path.name[: -len(suffix)]
+    return path.stem
 
 
 def read_motion(path: str | os.PathLike, *, fps: float | None = None, min_frames: int = 1) -> Motion:

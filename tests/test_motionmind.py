@@ -1,0 +1,100 @@
+"""The MotionMind reader (AIST++ street dance, ``.t2.json``): the bone map, the left/right
+convention, the rate, the floor, and bad files."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from danceanyway.cli import main
+from danceanyway.errors import MotionFormatError
+from danceanyway.motion import motion_name, read_motion
+from danceanyway.motion.formats.motionmind import hinge_check, toes_forward
+from danceanyway.skeleton import JOINT_INDEX as J
+from fixtures.motionmind import quat, write_clip
+
+
+def test_a_clip_reads_as_smpl_joints_facing_forward(tmp_path):
+    path = write_clip(tmp_path, sway=0.0)
+    motion = read_motion(path)
+    assert motion.name == "gLO_sBM_cAll_d13_mLO2_ch01" == motion_name(path)
+    assert motion.joints.shape == (120, 24, 3) and motion.fps == 60
+    rest = motion.joints[0]
+    assert rest[J["left_shoulder"], 0] > 0.1 > -0.1 > rest[J["right_shoulder"], 0]  # SMPL's left is +x
+    assert rest[J["left_foot"], 2] > rest[J["left_ankle"], 2]  # the toes point forward (+z)
+    assert rest[J["head"], 1] > rest[J["pelvis"], 1] > rest[J["left_knee"], 1]
+    assert abs(np.percentile(motion.joints[..., 1].min(axis=1), 5)) < 1e-9  # the feet on the floor
+    assert np.allclose(motion.joints[:, 0, [0, 2]], 0)  # the root does not travel in this data
+
+
+def test_left_and_right_hinge_the_human_way(tmp_path):
+    # In the file's frame the dancer faces -z with its left along -x: a knee that flexes sends
+    # the shin to +z (behind), an upper arm turned -90 degrees about z is raised.
+    poses = {"leftLowerLeg": quat([1, 0, 0], -0.8), "rightLowerLeg": quat([1, 0, 0], -0.8),
+             "leftUpperArm": quat([0, 0, 1], -np.pi / 2)}
+    joints = read_motion(write_clip(tmp_path, sway=0.0, poses=poses)).joints
+    frame = joints[10]
+    for side in ("left", "right"):
+        assert frame[J[f"{side}_ankle"], 2] < frame[J[f"{side}_knee"], 2] - 0.1  # the shin goes back
+    assert frame[J["left_elbow"], 1] > frame[J["left_shoulder"], 1] + 0.2  # the left arm is up
+    assert abs(frame[J["left_elbow"], 0] - frame[J["left_shoulder"], 0]) < 0.02
+    assert frame[J["right_elbow"], 0] < frame[J["right_shoulder"], 0] - 0.2  # the right one is out
+    assert hinge_check(joints) == {"left": 1.0, "right": 1.0}
+    assert toes_forward(joints) > 0.9
+
+
+def test_doubled_frames_read_at_30_fps(tmp_path):
+    path = write_clip(tmp_path, frames=121, doubled=True)
+    motion = read_motion(path)
+    assert motion.fps == 30 and len(motion.joints) == 61
+    assert not np.allclose(motion.joints[1], motion.joints[2])
+
+
+def test_convert_and_view_read_a_clip(tmp_path):
+    path = write_clip(tmp_path / "clips")
+    assert main(["convert", str(path), "-o", str(tmp_path / "out"), "--format", "npz,glb", "--quiet"]) == 0
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
+        "gLO_sBM_cAll_d13_mLO2_ch01.glb", "gLO_sBM_cAll_d13_mLO2_ch01.npz"]
+    assert main(["view", str(path), "-o", str(tmp_path / "v.html"), "--quiet"]) == 0
+
+
+def _corrupt(data: dict, case: str):
+    if case == "not JSON":
+        return "{not json"
+    if case == "missing bone":
+        del data["bones"]["leftFoot"]
+    elif case == "short bone":
+        data["bones"]["head"] = data["bones"]["head"][:-4]
+    elif case == "NaN":
+        data["hips"][3] = float("nan")
+    elif case == "text in numbers":
+        data["bones"]["spine"][0] = "x"
+    elif case == "bad n":
+        data["n"] = "ten"
+    elif case == "bad fps":
+        data["fps"] = 0
+    elif case == "zero quaternion":
+        data["bones"]["neck"][:4] = [0, 0, 0, 0]
+    elif case == "not an object":
+        return "[1, 2, 3]"
+    return json.dumps(data)
+
+
+@pytest.mark.parametrize("case", ["not JSON", "missing bone", "short bone", "NaN", "text in numbers", "bad n",
+                                  "bad fps", "zero quaternion", "not an object"])
+def test_bad_clips_are_one_line_naming_the_file(tmp_path, case):
+    path = write_clip(tmp_path, frames=10)
+    path.write_text(_corrupt(json.loads(path.read_text()), case))
+    with pytest.raises(MotionFormatError) as err:
+        read_motion(path)
+    assert str(path) in str(err.value) and "\n" not in str(err.value), str(err.value)
+
+
+def test_a_huge_clip_is_refused_before_it_is_read(tmp_path):
+    path = tmp_path / "gBR_sBM_cAll_d04_mBR1_ch02.t2.json"
+    with open(path, "wb") as fh:
+        fh.truncate(300 << 20)
+    with pytest.raises(MotionFormatError, match="MiB"):
+        read_motion(path)
