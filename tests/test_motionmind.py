@@ -98,3 +98,46 @@ def test_a_huge_clip_is_refused_before_it_is_read(tmp_path):
         fh.truncate(300 << 20)
     with pytest.raises(MotionFormatError, match="MiB"):
         read_motion(path)
+
+
+def test_beat_phase_finds_where_the_motion_stops(tmp_path):
+    from danceanyway.data.motionmind import beat_phase
+
+    fps, bpm, first = 60, 100.0, 0.21
+    period = 60 / bpm
+    t = np.arange(600) / fps
+    joints = np.zeros((600, 24, 3))
+    joints[..., 0] = -0.2 * np.cos(np.pi * (t - first) / period)[:, None]  # speed 0 at first + k * period
+    found, score = beat_phase(joints, bpm=bpm, fps=fps)
+    assert abs(found - first) <= period / 30 + 1e-9 and score > 0.9
+
+
+def test_prepare_caches_clips_with_their_own_music(tmp_path):
+    from danceanyway.data.cache import prepare_cache, read_cache_index
+    from danceanyway.data.motionmind import MotionMindDataset
+
+    names = [f"gLO_sBM_cAll_d13_mLO2_ch0{k}" for k in range(1, 4)] + [f"gHO_sBM_cAll_d19_mHO0_ch0{k}" for k in range(1, 4)]
+    for k, name in enumerate(names):
+        write_clip(tmp_path / "clips", name, frames=240, seed=k, doubled=True)
+    report = prepare_cache(None, None, tmp_path / "cache", motionmind_dir=tmp_path / "clips", progress=False)
+    index = read_cache_index(tmp_path / "cache")
+    assert sorted(report.written) == sorted(names)
+    for genre in ("gLO", "gHO"):  # stratified: one test clip per genre, the rest train
+        assert sum(n.startswith(genre) for n in index["splits"]["test"]) == 1
+        assert sum(n.startswith(genre) for n in index["splits"]["train"]) == 2
+    tracks = sorted(p.name for p in (tmp_path / "cache" / "motionmind_music").iterdir())
+    assert tracks == sorted(f"{n}.wav" for n in names)
+    dataset = MotionMindDataset(tmp_path / "clips", tmp_path / "cache" / "motionmind_music")
+    assert dataset.genre(names[0]) == "lock" and dataset.genre(names[-1]) == "house"
+    again = prepare_cache(None, None, tmp_path / "cache", motionmind_dir=tmp_path / "clips", progress=False)
+    assert sorted(again.skipped) == sorted(names) and not again.written
+
+
+def test_a_clip_with_a_foreign_name_is_refused(tmp_path):
+    from danceanyway.data.cache import prepare_cache
+    from danceanyway.errors import DatasetError
+
+    write_clip(tmp_path / "clips", "my_dance")
+    with pytest.raises(DatasetError, match="my_dance.t2.json: .*not an AIST\\+\\+ sequence name"):
+        prepare_cache(None, None, tmp_path / "cache", motionmind_dir=tmp_path / "clips", progress=False)
+    assert not (tmp_path / "cache").exists()

@@ -31,6 +31,10 @@ from ..errors import DatasetError
 from ..io import atomic_path, atomic_write_text, check_out_folder, remove_stale_temps
 from .aist import SPLITS, AistDataset
 from .dwm import DwmDataset
+from .motionmind import MotionMindDataset
+
+#: Where ``prepare --motionmind`` keeps the clips' synthesised tracks, inside the cache.
+MOTIONMIND_MUSIC = "motionmind_music"
 
 CACHE_FORMAT = "danceanyway-cache"
 CACHE_VERSION = 1
@@ -207,13 +211,14 @@ def build_entry(bones: np.ndarray, root: np.ndarray, motion_frames: int, feature
     }
 
 
-def _datasets(aist_dir: Any, music_dir: Any, dwm_dir: Any) -> list[Any]:
+def _datasets(aist_dir: Any, music_dir: Any, dwm_dir: Any, motionmind_dir: Any = None,
+              out_dir: Path | None = None) -> list[Any]:
     """The dataset readers asked for; each has ``sequences``, ``ignore_list``, ``music_id``,
     ``music_path``, ``music_start`` and ``motion``."""
 
-    if aist_dir is None and dwm_dir is None:
-        raise DatasetError("no dataset given: pass an AIST++ folder (--aist with --music) "
-                           "and/or a Dance-with-Melody folder (--dwm)")
+    if aist_dir is None and dwm_dir is None and motionmind_dir is None:
+        raise DatasetError("no dataset given: pass an AIST++ folder (--aist with --music), "
+                           "a Dance-with-Melody folder (--dwm) and/or a MotionMind folder (--motionmind)")
     datasets: list[Any] = []
     if aist_dir is not None:
         if music_dir is None:
@@ -221,6 +226,9 @@ def _datasets(aist_dir: Any, music_dir: Any, dwm_dir: Any) -> list[Any]:
         datasets.append(AistDataset(aist_dir, music_dir))
     if dwm_dir is not None:
         datasets.append(DwmDataset(dwm_dir))
+    if motionmind_dir is not None:
+        # The clips' synthesised tracks are part of the cache (made once, deterministic).
+        datasets.append(MotionMindDataset(motionmind_dir, Path(out_dir) / MOTIONMIND_MUSIC))
     return datasets
 
 
@@ -232,6 +240,7 @@ def _write_entry(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLike | None,
                   out_dir: str | os.PathLike, *, dwm_dir: str | os.PathLike | None = None,
+                  motionmind_dir: str | os.PathLike | None = None,
                   audio_config: AudioConfig = AudioConfig(), progress: bool = True) -> PrepareReport:
     """Preprocess every sequence of the given datasets' splits into one cache ``out_dir``.
 
@@ -251,6 +260,10 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
     dwm_dir : str or PathLike or None
         Dance-with-Melody folder (``DANCE_<G>_<N>/``); its split is stratified by genre
         (``data.dwm.split_for_genre``).
+    motionmind_dir : str or PathLike or None
+        Folder of AIST++ MotionMind clips (``<AIST++ name>.t2.json``), split stratified by genre;
+        their music is synthesised at each clip's tempo and beat phase into
+        ``out_dir/motionmind_music/`` (``data.motionmind``).
     out_dir : str or PathLike
         Cache folder, created if needed. Rerunning resumes: valid entries are kept.
     audio_config : AudioConfig
@@ -270,8 +283,8 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
     MotionFormatError, AudioError
         For an unreadable motion or music file (naming it).
     """
-    datasets = _datasets(aist_dir, music_dir, dwm_dir)
     out_dir = Path(out_dir)
+    datasets = _datasets(aist_dir, music_dir, dwm_dir, motionmind_dir, out_dir)
     splits, owner = _merged_splits(datasets)
     ordered = list(dict.fromkeys(seq for s in SPLITS for seq in splits[s]))
     _check_out_dir(out_dir, audio_config)

@@ -128,7 +128,7 @@ def _midi_hz(note: np.ndarray | float) -> np.ndarray:
 
 
 def synthesize_song(*, bpm: float, seconds: float, sample_rate: int = 22050,
-                    rng: np.random.Generator) -> Song:
+                    rng: np.random.Generator, first_beat: float | None = None) -> Song:
     """Synthesise a 4/4 song of ``seconds`` at ``bpm`` with known beat times.
 
     Parameters
@@ -141,6 +141,9 @@ def synthesize_song(*, bpm: float, seconds: float, sample_rate: int = 22050,
         22050 or 44100.
     rng : np.random.Generator
         Source of every random choice: the same generator state gives the same samples.
+    first_beat : float, optional
+        Seconds of the first kick, in [0, 60 / bpm) (a dance's beat phase); default: a random
+        0.05-0.35 s, like real recordings.
 
     Returns
     -------
@@ -152,6 +155,10 @@ def synthesize_song(*, bpm: float, seconds: float, sample_rate: int = 22050,
     n = int(round(seconds * sr))
     beat = 60.0 / bpm
     offset = rng.uniform(0.05, 0.35)  # first kick a little after the start, like real recordings
+    if first_beat is not None:
+        if not (isinstance(first_beat, (int, float)) and 0 <= first_beat < beat):
+            raise ConfigError(f"first_beat={first_beat!r}: expected seconds in [0, {beat:g})")
+        offset = float(first_beat)
     beat_times = offset + beat * np.arange(int(np.floor((seconds - offset) / beat)) + 1)
     beat_times = beat_times[beat_times < seconds]
     downbeats = (np.arange(len(beat_times)) % 4) == 0

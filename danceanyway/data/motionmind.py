@@ -1,0 +1,146 @@
+"""AIST++ street dance (the MotionMind export) as a dataset: the split, the beats, the music.
+
+Reading a clip (``.t2.json`` -> SMPL-24 joints) is the motion layer's:
+:mod:`danceanyway.motion.formats.motionmind`. This module decides which clips train, validate
+and test (stratified by genre, as Dance with Melody's: ``data.dwm.split_for_genre``) and gives
+``prepare_cache`` what it asks of a dataset.
+
+**No music comes with the clips** (the AIST music cannot be brought here). Each clip gets a
+track synthesised by the package's procedural music (``data.synth_music``) at the tempo of its
+AIST music piece (known from its name: pieces 0-5 at 80-130 BPM, house at 110-135) and at the
+beat phase its motion dances: :func:`beat_phase` places a beat grid of that tempo where the
+clip's kinematic beats (its joint-speed minima, as BAS counts them) fall closest. The model can
+therefore learn the clips' movement, genre and relation to the beat, not the timbre of
+street-dance music (docs/design/data.md, "AIST++ street dance (MotionMind)").
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+
+from ..errors import DatasetError, MotionFormatError
+from ..io import atomic_path
+from ..metrics.beat import beat_alignment_score
+from ..motion import motion_bones, read_motion
+from ..motion.formats.motionmind import AIST_GENRES, NAME_RE, SUFFIX, clip_name
+from ..skeleton import SMPL_FPS, bones_to_joints
+from .dwm import split_for_genre
+from .synth_music import aist_music_bpm, synthesize_song
+
+MUSIC_RATE = 22050
+#: Seconds of music past a clip's end (the features' last window).
+MUSIC_TAIL = 1.0
+#: Phase steps tried per beat (1/60 s at 120 BPM).
+PHASE_STEPS = 30
+
+
+def parse_clip_name(name: str) -> dict[str, str]:
+    """The parts of an AIST++ sequence name; DatasetError for another name."""
+    match = NAME_RE.match(name)
+    if match is None or match["genre"] not in AIST_GENRES or match["music"] != match["genre"]:
+        raise DatasetError(f"{name}: not an AIST++ sequence name (g<GENRE>_s<SITUATION>_c<CAMERA>_d<DANCER>_m<GENRE><0-5>"
+                           f"_ch<N>, genres {', '.join(AIST_GENRES)})")
+    return match.groupdict()
+
+
+def clip_bpm(name: str) -> float:
+    """The tempo of a clip's music piece (AIST Dance DB's table), from its name."""
+    parts = parse_clip_name(name)
+    return aist_music_bpm(f"m{parts['music']}{parts['piece']}")
+
+
+def beat_phase(joints: np.ndarray, *, bpm: float, fps: float = SMPL_FPS) -> tuple[float, float]:
+    """The first beat (seconds, in [0, 60/bpm)) whose grid a motion dances best, and that BAS.
+
+    Every phase of :data:`PHASE_STEPS` per beat is scored by the beat-alignment score of the
+    motion against the grid; the best is kept (ties: the earliest).
+    """
+    period = 60.0 / bpm
+    seconds = len(joints) / fps
+    best = (0.0, -1.0)
+    for k in range(PHASE_STEPS):
+        first = period * k / PHASE_STEPS
+        beats = np.round((first + period * np.arange(int(seconds / period) + 1)) * fps).astype(np.int64)
+        score = beat_alignment_score(joints, beats, fps=fps)
+        if score > best[1]:
+            best = (first, score)
+    return best
+
+
+class MotionMindDataset:
+    """A folder of ``<AIST++ name>.t2.json`` clips; their music is synthesised into ``music_dir``."""
+
+    ignore_list: list[str] = []
+
+    def __init__(self, root: str | os.PathLike, music_dir: str | os.PathLike) -> None:
+        self.root = Path(root)
+        self.music_dir = Path(music_dir)
+        if not self.root.is_dir():
+            raise DatasetError(f"{self.root}: MotionMind folder not found")
+        files = sorted(p for p in self.root.iterdir() if p.name.endswith(SUFFIX))
+        if not files:
+            raise DatasetError(f"{self.root}: no <AIST++ name>{SUFFIX} clips; is this the MotionMind folder?")
+        self.names = [clip_name(p) for p in files]
+        for name in self.names:
+            try:
+                parse_clip_name(name)
+            except DatasetError as exc:
+                raise DatasetError(f"{self.root / (name + SUFFIX)}: {exc}") from None
+        self._splits: dict[str, list[str]] = {"train": [], "val": [], "test": []}
+        for genre in AIST_GENRES:
+            part = split_for_genre([n for n in self.names if parse_clip_name(n)["genre"] == genre])
+            for split, names in part.items():
+                self._splits[split].extend(names)
+
+    def sequences(self, split: str, *, drop_ignored: bool | None = None) -> list[str]:
+        if split not in self._splits:
+            raise DatasetError(f"split {split!r}: expected one of {list(self._splits)}")
+        return list(self._splits[split])
+
+    def genre(self, seq: str) -> str:
+        return AIST_GENRES[parse_clip_name(seq)["genre"]]
+
+    def music_id(self, seq: str) -> str:
+        return seq  # each clip has its own phase, so its own track
+
+    def seed_source(self, seq: str) -> Path:
+        return self.root / f"{seq}{SUFFIX}"
+
+    def music_start(self, seq: str) -> float:
+        return 0.0
+
+    def joints(self, seq: str) -> np.ndarray:
+        """The clip's joints at 60 fps (the rate of the beat measures)."""
+        motion = read_motion(self.seed_source(seq))
+        bones, root = motion_bones(motion, fps=SMPL_FPS)
+        return bones_to_joints(bones, root)
+
+    def music_path(self, seq: str) -> Path:
+        """The clip's synthesised track (written once, atomically): its piece's tempo, its phase."""
+        path = self.music_dir / f"{seq}.wav"
+        if path.is_file():
+            return path
+        joints = self.joints(seq)
+        bpm = clip_bpm(seq)
+        first, _ = beat_phase(joints, bpm=bpm)
+        seed = int(hashlib.sha256(seq.encode()).hexdigest()[:8], 16)  # one track per clip, always the same
+        song = synthesize_song(bpm=bpm, seconds=len(joints) / SMPL_FPS + MUSIC_TAIL, sample_rate=MUSIC_RATE,
+                               rng=np.random.default_rng(seed), first_beat=first)
+        self.music_dir.mkdir(parents=True, exist_ok=True)
+        with atomic_path(path) as tmp:
+            sf.write(tmp, song.waveform, MUSIC_RATE, format="WAV", subtype="PCM_16")
+        return path
+
+    def motion(self, seq: str, *, fps: int) -> tuple[np.ndarray, np.ndarray, int]:
+        """``(bones, root, motion_frames)`` at ``fps``; a bad clip is one line naming its file."""
+        try:
+            motion = read_motion(self.seed_source(seq))
+        except MotionFormatError as exc:
+            raise DatasetError(str(exc)) from None
+        bones, root = motion_bones(motion, fps=fps)
+        return bones, root, int(bones.shape[0])
