@@ -297,6 +297,35 @@ def test_an_unused_array_in_an_npz_costs_no_memory(tmp_path, unused_mb):
     assert motion.joints.shape == (4, 24, 3) and peak < 10 << 20
 
 
+@pytest.mark.parametrize("extra, under", [(1000, "head"), (3000, "left_hand"), (3000, "pelvis")])
+def test_joints_nobody_reads_cost_no_memory(tmp_path, extra, under):
+    """A BVH with thousands of extra zero-channel joints (issue 20: 1.3 MB cost 2.5 GB) costs
+    what its SMPL-24 joints cost: forward kinematics runs only over the joints that are read."""
+    import tracemalloc
+
+    from danceanyway.motion.formats.bvh import bvh_text
+    from danceanyway.skeleton import forward_kinematics
+
+    rng = np.random.default_rng(0)
+    rotations, root = rng.normal(0, 0.2, (2000, 24, 3)), np.tile([0.0, 0.9, 0.0], (2000, 1))
+    text = bvh_text(rotations=rotations, root=root, fps=60)
+    head = f"JOINT {under}\n" if under != "pelvis" else "ROOT pelvis\n"
+    at = text.index("CHANNELS", text.index(head))
+    at = text.index("\n", at)  # after the joint's OFFSET and CHANNELS: where its children go
+    filler = "".join(f"\nJOINT extra{k}\n{{\nOFFSET 0 0 0\nCHANNELS 0\nEnd Site\n{{\nOFFSET 0 1 0\n}}\n}}"
+                     for k in range(extra))
+    path = tmp_path / "extra.bvh"
+    path.write_text(text[:at] + filler + text[at:])
+    tracemalloc.start()
+    try:
+        motion = read_motion(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert np.abs(motion.joints - forward_kinematics(rotations, root)).max() < 1e-4
+    assert peak < 200 << 20, peak  # the frames themselves are ~60 MB as text, ~1 MB as numbers
+
+
 @pytest.mark.parametrize("value", [5, 2.5, None, np.zeros(3), ["a.npz"], b"a.npz", True])
 def test_api_misuse_is_one_clear_error_not_a_type_error(tmp_path, value):
     """A number, an array or a list where a path belongs is the package's ConfigError, naming

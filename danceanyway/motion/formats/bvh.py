@@ -413,8 +413,8 @@ def _elementary(axis: str, angle_deg: np.ndarray) -> np.ndarray:
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
-def bvh_forward_kinematics(motion: BvhMotion) -> np.ndarray:
-    """World positions of every ROOT/JOINT of a parsed BVH, in the file's units.
+def bvh_forward_kinematics(motion: BvhMotion, joints: list[int] | None = None) -> np.ndarray:
+    """World positions of ROOT/JOINTs of a parsed BVH, in the file's units.
 
     Each joint's local transform translates by OFFSET plus its position channels and rotates by
     its rotation channels composed in listed order; children are placed in the parent's frame.
@@ -422,22 +422,29 @@ def bvh_forward_kinematics(motion: BvhMotion) -> np.ndarray:
     Parameters
     ----------
     motion : BvhMotion
+    joints : list of int, optional
+        The joints wanted (default: all). Only they and their ancestors are computed, so a file
+        with thousands of joints nobody reads costs what its wanted joints cost.
 
     Returns
     -------
-    joints : np.ndarray [shape=(n, J, 3)], in ``motion.names`` order.
+    positions : np.ndarray [shape=(n, len(joints), 3)], in ``joints`` order (``motion.names`` by default).
     """
     n = motion.frames.shape[0]
-    n_joints = len(motion.names)
-    positions = np.zeros((n, n_joints, 3))
-    rotations = np.zeros((n, n_joints, 3, 3))
-    col = 0
-    for j in range(n_joints):
+    wanted = list(range(len(motion.names))) if joints is None else list(joints)
+    needed: set[int] = set()
+    for j in wanted:
+        while j >= 0 and j not in needed:
+            needed.add(j)
+            j = motion.parents[j]
+    starts = np.cumsum([0] + [len(c) for c in motion.channels])
+    positions: dict[int, np.ndarray] = {}
+    rotations: dict[int, np.ndarray] = {}
+    for j in sorted(needed):  # parents come before their children in a BVH
         local_t = np.broadcast_to(motion.offsets[j], (n, 3)).copy()
         local_r = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-        for name in motion.channels[j]:
-            values = motion.frames[:, col]
-            col += 1
+        for k, name in enumerate(motion.channels[j]):
+            values = motion.frames[:, starts[j] + k]
             axis = name[0]
             if name.endswith("position"):
                 local_t[:, "XYZ".index(axis)] += values
@@ -445,12 +452,11 @@ def bvh_forward_kinematics(motion: BvhMotion) -> np.ndarray:
                 local_r = local_r @ _elementary(axis, values)
         p = motion.parents[j]
         if p < 0:
-            positions[:, j] = local_t
-            rotations[:, j] = local_r
+            positions[j], rotations[j] = local_t, local_r
         else:
-            positions[:, j] = positions[:, p] + np.einsum("nij,nj->ni", rotations[:, p], local_t)
-            rotations[:, j] = rotations[:, p] @ local_r
-    return positions
+            positions[j] = positions[p] + np.einsum("nij,nj->ni", rotations[p], local_t)
+            rotations[j] = rotations[p] @ local_r
+    return np.stack([positions[j] for j in wanted], axis=1) if wanted else np.zeros((n, 0, 3))
 
 
 def read(path: Path, fps: float | None) -> Motion:
@@ -472,7 +478,7 @@ def read(path: Path, fps: float | None) -> Motion:
     if not (np.isfinite(unit) and unit > 0) or bvh.frames.shape[0] == 0:
         raise MotionFormatError(f"{path}: BVH has no frames or zero-length OFFSETs")
     check_fps(1.0 / bvh.frame_time, name=f"{path}: BVH Frame Time {bvh.frame_time:g} s")
-    joints = bvh_forward_kinematics(bvh)[:, order] / unit
+    joints = bvh_forward_kinematics(bvh, order) / unit
     return Motion(name=path.stem, fps=1.0 / float(bvh.frame_time), positions=joints, path=path)
 
 
