@@ -69,3 +69,31 @@ def test_hostile_metadata_json_is_one_line(tmp_path, metadata):
     np.savez(path, joints=np.zeros((3, 24, 3)), metadata=np.array(metadata))
     with pytest.raises(MotionFormatError, match="m.npz: "):
         read_motion(path)
+
+
+@pytest.mark.parametrize("beats, frames", [(5_000_000, 900), (1000, 300), (200, 6)])
+def test_more_beats_than_any_music_has_is_refused(tmp_path, beats, frames):
+    """A dance npz declaring millions of beats (issue 20: 5M made the viewer page take 283 s to
+    open) is refused in one line: no music has more than 8 beats a second."""
+    from danceanyway.motion import read_motion
+    from danceanyway.motion.formats.npz import write_npz
+
+    meta = {"fps": 30, "model_fps": 30, "duration": frames / 30, "checkpoint_sha256": None, "seed": 0,
+            "package_version": "0.1.0", "music": None}
+    path = tmp_path / "d.npz"
+    np.savez(path, joints=np.zeros((frames, 24, 3)), bones=np.ones((frames, 23, 3)), root=np.zeros((frames, 3)),
+             beat_times=np.linspace(0, frames / 30, beats), metadata=np.array(json.dumps(meta)))
+    with pytest.raises(MotionFormatError, match=rf"d.npz: beat_times holds {beats} beats for .* s of dance"):
+        read_motion(path)
+    with pytest.raises(MotionFormatError, match="more than 8 a second"):
+        write_npz(tmp_path / "e.npz", joints=np.zeros((frames, 24, 3)), bones=np.ones((frames, 23, 3)),
+                  root=np.zeros((frames, 3)), beat_times=np.linspace(0, 1, beats), metadata=meta)
+
+
+def test_the_viewer_marks_only_the_beats_of_the_dance(tmp_path):
+    from danceanyway.viewer import ViewerDance, build_page
+
+    page = build_page([ViewerDance(label="d", joints=np.zeros((30, 24, 3)), fps=30.0,
+                                   beat_times=np.arange(-5.0, 100.0, 0.5))], title="t")
+    data = json.loads(page.split('<script id="dance-data" type="application/json">')[1].split("</script>")[0])
+    assert data["beats"] == [0.0, 0.5, 1.0]

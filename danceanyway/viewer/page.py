@@ -126,6 +126,7 @@ def build_page(dances: Sequence[ViewerDance], *, title: str, music: str | os.Pat
     audio_uri = ""
     if song is not None:
         audio_uri, beats = _music(song, start=start, duration=duration, beats=beats)
+    beats = beats[(beats >= 0) & (beats <= duration)]  # the timeline marks only the dances' span
     data = {
         "joint_names": list(JOINT_NAMES), "parents": list(PARENTS),
         "beats": [round(float(b), 4) for b in beats], "figure": figure,

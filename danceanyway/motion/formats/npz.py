@@ -95,6 +95,10 @@ def _dance(contents: dict[str, np.ndarray], path: Path) -> dict[str, Any]:
     return {**arrays, "metadata": metadata}
 
 
+#: More beats a second than any music has (480 BPM): a file declaring more is not a dance's.
+MAX_BEATS_PER_SECOND = 8
+
+
 def _validate(arrays: dict[str, np.ndarray], metadata: dict[str, Any], *, where: str) -> dict[str, np.ndarray]:
     missing = [k for k in REQUIRED_METADATA if k not in metadata]
     if missing:
@@ -113,8 +117,13 @@ def _validate(arrays: dict[str, np.ndarray], metadata: dict[str, Any], *, where:
             raise MotionFormatError(f"{where}: {key} holds {arr.dtype} values, expected numbers")
         if not np.isfinite(arr).all():
             raise MotionFormatError(f"{where}: {key} contain NaN or infinite values")
-    if arrays["beat_times"].ndim != 1:
-        raise MotionFormatError(f"{where}: beat_times has shape {arrays['beat_times'].shape}; expected (nb,)")
+    beats = arrays["beat_times"]
+    if beats.ndim != 1:
+        raise MotionFormatError(f"{where}: beat_times has shape {beats.shape}; expected (nb,)")
+    seconds = joints.shape[0] / float(metadata["fps"])
+    if beats.size > MAX_BEATS_PER_SECOND * (seconds + 1):
+        raise MotionFormatError(f"{where}: beat_times holds {beats.size} beats for {seconds:.1f} s of dance "
+                                f"(more than {MAX_BEATS_PER_SECOND} a second: no music beats that fast)")
     return arrays
 
 
