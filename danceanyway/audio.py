@@ -115,6 +115,11 @@ class AudioFeatures:
 # Loading
 
 
+#: The lowest sample rate read as music: below it no beat can be heard (issue 20: a 1 Hz wav of
+#: 12 samples was danced with 15 "beats").
+MIN_SAMPLE_RATE = 4000
+
+
 def load_audio(path: str | os.PathLike, *, sample_rate: int) -> np.ndarray:
     """Load an audio file as mono float32 at ``sample_rate``.
 
@@ -146,6 +151,9 @@ def load_audio(path: str | os.PathLike, *, sample_rate: int) -> np.ndarray:
     data, file_rate = _read_soundfile_or_ffmpeg(path, sample_rate=sample_rate)
     if data.shape[0] == 0:
         raise AudioError(f"{path}: audio file contains no samples")
+    if file_rate < MIN_SAMPLE_RATE:
+        raise AudioError(f"{path}: sampled at {file_rate} Hz; music needs at least {MIN_SAMPLE_RATE} Hz "
+                         f"(telephone audio is 8000 Hz), so there is no rhythm to dance to")
     # Check before resampling: the resampler would smear one NaN over its whole filter length.
     if not np.isfinite(data).all():
         bad = int(np.count_nonzero(~np.isfinite(data)))

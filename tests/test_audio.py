@@ -380,3 +380,20 @@ def test_float_samples_a_little_over_full_scale_are_read(tmp_path):
     y = np.sin(np.linspace(0, 200, SR)).astype(np.float32) * 1.5
     sf.write(tmp_path / "hot.wav", y, SR, subtype="FLOAT")
     assert np.abs(load_audio(tmp_path / "hot.wav", sample_rate=SR)).max() == pytest.approx(1.5, rel=1e-3)
+
+
+@pytest.mark.parametrize("rate, samples", [(1, 12), (100, 3000), (3999, 8000)])
+def test_audio_sampled_too_slowly_for_music_is_one_line(tmp_path, rate, samples):
+    """Issue 20: a 1 Hz wav of 12 samples was danced with 15 "beats" and no warning."""
+    from danceanyway.audio import load_audio
+
+    sf.write(tmp_path / "slow.wav", np.sin(np.arange(samples)).astype(np.float32) * 0.5, rate)
+    with pytest.raises(AudioError, match=rf"slow.wav: sampled at {rate} Hz; music needs at least 4000 Hz"):
+        load_audio(tmp_path / "slow.wav", sample_rate=SR)
+
+
+def test_telephone_audio_is_read(tmp_path):
+    from danceanyway.audio import load_audio
+
+    sf.write(tmp_path / "phone.wav", np.sin(np.arange(8000)).astype(np.float32) * 0.5, 8000)
+    assert len(load_audio(tmp_path / "phone.wav", sample_rate=SR)) == SR
