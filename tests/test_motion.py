@@ -380,3 +380,27 @@ def test_complex_joints_are_one_line_without_numpy_noise(tmp_path, kind, recwarn
         with pytest.raises(MotionFormatError, match="c.npz.*complex numbers"):
             read_motion(path)
     assert not [w for w in recwarn if "Complex" in type(w.message).__name__]
+
+
+@pytest.mark.parametrize("kind, value", [("pkl", 1e300), ("pkl", -1e5), ("pkl", 1e20), ("bvh", 1e308),
+                                         ("bvh", -1e9), ("bvh", 1e7)])
+def test_huge_angles_are_one_line_without_numpy_warnings(tmp_path, kind, value, recwarn):
+    """Issue 20: huge angles printed six RuntimeWarnings before the error, or passed silently."""
+    from danceanyway.motion.formats.bvh import bvh_text
+
+    rotations, root = np.zeros((5, 24, 3)), np.tile([0.0, 0.9, 0.0], (5, 1))
+    path = tmp_path / f"huge.{kind}"
+    if kind == "pkl":
+        poses = rotations.reshape(5, 72).copy()
+        poses[2, 7] = value
+        path.write_bytes(pickle.dumps({"smpl_poses": poses, "smpl_trans": root, "smpl_scaling": np.ones(1)}))
+    else:
+        lines = bvh_text(rotations=rotations, root=root, fps=30).splitlines()
+        row = lines.index("MOTION") + 4
+        cells = lines[row].split()
+        cells[9] = repr(value)
+        lines[row] = " ".join(cells)
+        path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(MotionFormatError, match=rf"huge.{kind}: .* reach .* (radians|degrees); no rotation is beyond"):
+        read_motion(path)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]

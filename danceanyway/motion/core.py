@@ -224,6 +224,23 @@ def as_finite(value: Any, *, name: str, what: str) -> np.ndarray:
     return arr
 
 
+#: The largest rotation angle read, in radians (a real one is at most pi, an unwrapped Euler
+#: channel a few turns): beyond it sines lose every digit and FK overflows into NaN warnings.
+MAX_ANGLE = 1e4
+
+
+def check_angles(angles: np.ndarray, *, name: str, what: str, degrees: bool = False) -> np.ndarray:
+    """``angles`` (finite floats) unless one exceeds :data:`MAX_ANGLE` (radians, or its degrees):
+    :class:`MotionFormatError` naming ``name``, before any trigonometry warns."""
+    limit = np.degrees(MAX_ANGLE) if degrees else MAX_ANGLE
+    worst = float(np.max(np.abs(angles))) if np.size(angles) else 0.0
+    if worst > limit:
+        unit = "degrees" if degrees else "radians"
+        raise MotionFormatError(f"{name}: {what} reach {worst:.3g} {unit}; no rotation is beyond {limit:.3g} "
+                                f"{unit} (not a motion file's angles)")
+    return angles
+
+
 def _numeric(value: Any, *, name: str, what: str) -> np.ndarray:
     if np.iscomplexobj(value):  # numpy would drop the imaginary part with a ComplexWarning
         raise MotionFormatError(f"{name}: {what} {'are' if what.endswith('s') else 'is'} complex numbers, "

@@ -31,7 +31,9 @@ import numpy as np
 from ...errors import ConfigError, MotionFormatError
 from ...io import atomic_path, check_writable
 from ...skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_matrix
-from ..core import Exportable, Motion, check_fps, check_positive, check_regular_file, check_rotations
+from ..core import (
+    Exportable, Motion, check_angles, check_fps, check_positive, check_regular_file, check_rotations,
+)
 from . import MotionFormat
 
 #: The largest BVH read: 1 GiB (2 hours at 120 fps of an SMPL-24 skeleton is about 0.6 GiB).
@@ -478,6 +480,9 @@ def read(path: Path, fps: float | None) -> Motion:
     if not (np.isfinite(unit) and unit > 0) or bvh.frames.shape[0] == 0:
         raise MotionFormatError(f"{path}: BVH has no frames or zero-length OFFSETs")
     check_fps(1.0 / bvh.frame_time, name=f"{path}: BVH Frame Time {bvh.frame_time:g} s")
+    channels = [name for joint in bvh.channels for name in joint]
+    rotation_columns = [k for k, name in enumerate(channels) if name.endswith("rotation")]
+    check_angles(bvh.frames[:, rotation_columns], name=str(path), what="its rotation channels", degrees=True)
     joints = bvh_forward_kinematics(bvh, order) / unit
     return Motion(name=path.stem, fps=1.0 / float(bvh.frame_time), positions=joints, path=path)
 

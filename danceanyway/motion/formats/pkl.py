@@ -32,7 +32,7 @@ from ...errors import ConfigError, MotionFormatError
 from ...io import atomic_path, check_writable
 from ...skeleton import NUM_JOINTS, SMPL_FPS, SMPL_J0
 from ...upsample import output_motion
-from ..core import Exportable, Motion, as_finite, check_fps, check_positive, check_rotations
+from ..core import Exportable, Motion, as_finite, check_angles, check_fps, check_positive, check_rotations
 from ..safe_pickle import read_pickle
 from . import MotionFormat
 
@@ -83,7 +83,8 @@ def read_aist(path: Path, data: Any = None) -> Motion:
             f"{path}: missing keys {missing}; an AIST++ motion file has "
             f"smpl_poses, smpl_trans, smpl_scaling (found {sorted(map(str, data))})"
         )
-    poses = as_finite(data["smpl_poses"], name=str(path), what="smpl_poses")
+    poses = check_angles(as_finite(data["smpl_poses"], name=str(path), what="smpl_poses"),
+                         name=str(path), what="smpl_poses (axis-angle)")
     trans = as_finite(data["smpl_trans"], name=str(path), what="smpl_trans")
     scaling = as_finite(data["smpl_scaling"], name=str(path), what="smpl_scaling").reshape(-1)
     if poses.ndim == 2 and poses.shape[1] == NUM_JOINTS * 3:
