@@ -242,9 +242,12 @@ def _decode_with_ffmpeg(path: Path, *, sample_rate: int, soundfile_reason: str) 
     proc = subprocess.run(cmd, capture_output=True, check=False)
     if proc.returncode != 0:
         reason = proc.stderr.decode("utf-8", "replace").strip().splitlines()
+        if any("does not contain any stream" in line for line in reason):
+            # ffmpeg's last line ("Error opening output files") would not say what is wrong.
+            raise AudioError(f"{path}: the file has no audio stream (a video without sound?); nothing to dance to")
         raise AudioError(
             f"{path}: not a readable audio file (soundfile: {soundfile_reason}; "
-            f"ffmpeg: {_one_line(reason[-1] if reason else 'exit code ' + str(proc.returncode))})"
+            f"ffmpeg: {_one_line(reason[0] if reason else 'exit code ' + str(proc.returncode))})"
         )
     n = len(proc.stdout) // 8  # 2 channels x 4 bytes
     return np.frombuffer(proc.stdout[: n * 8], dtype="<f4").reshape(n, 2).astype(np.float32)

@@ -397,3 +397,17 @@ def test_telephone_audio_is_read(tmp_path):
 
     sf.write(tmp_path / "phone.wav", np.sin(np.arange(8000)).astype(np.float32) * 0.5, 8000)
     assert len(load_audio(tmp_path / "phone.wav", sample_rate=SR)) == SR
+
+
+@pytest.mark.parametrize("suffix", [".mp4", ".mkv", ".mov"])
+def test_a_video_without_sound_says_so(tmp_path, suffix):
+    """Issue 20: an mp4 without audio printed ffmpeg's "Error opening output files"."""
+    import imageio_ffmpeg
+
+    from danceanyway.audio import load_audio
+
+    video = tmp_path / f"silent{suffix}"
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "lavfi", "-i",
+                    "color=c=black:s=32x32:d=1", "-c:v", "mpeg4", str(video)], check=True)
+    with pytest.raises(AudioError, match=rf"silent{suffix}: the file has no audio stream \(a video without sound\?\)"):
+        load_audio(video, sample_rate=SR)
