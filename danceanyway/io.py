@@ -29,7 +29,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from .errors import ConfigError, DatasetError, OutputExistsError
+from .errors import ConfigError, DanceAnyWayError, DatasetError, OutputExistsError
 
 #: What every temporary file of this package has after ``.<destination name>.`` (then 8 random
 #: characters of ``tempfile`` and the suffix). The sweep removes nothing else.
@@ -172,16 +172,34 @@ def atomic_files(paths: Sequence[str | os.PathLike], *, overwrite: bool = True,
             _finish(tmp, final)
             _place(tmp, final, overwrite=overwrite)
             placed.append(final)
-    except BaseException:
+    except BaseException as exc:
         for final in placed:
             if final not in existed:
                 final.unlink(missing_ok=True)
+        _name_destinations(exc, temps, finals)
         raise
     finally:
         for tmp in temps:
             tmp.unlink(missing_ok=True)
         for fd in locks:
             os.close(fd)
+
+
+def _name_destinations(exc: BaseException, temps: list[Path], finals: list[Path]) -> None:
+    """Name the destination, not its hidden temporary file, in an error raised while writing it
+    (an OSError's file names; this package's messages, which name the path they were given)."""
+    pairs = [(str(t), str(f)) for t, f in zip(temps, finals)] + [(t.name, f.name) for t, f in zip(temps, finals)]
+    if isinstance(exc, OSError):
+        for tmp, final in pairs:
+            if exc.filename == tmp:
+                exc.filename = final
+            if exc.filename2 == tmp:
+                exc.filename2 = final
+    elif isinstance(exc, DanceAnyWayError) and exc.args and isinstance(exc.args[0], str):
+        text = exc.args[0]
+        for tmp, final in pairs:
+            text = text.replace(tmp, final)
+        exc.args = (text, *exc.args[1:])
 
 
 def _locked_temp(final: Path, suffix: str) -> tuple[int, Path]:

@@ -66,3 +66,26 @@ def test_overwriting_keeps_the_mode_of_the_file_it_replaces(tmp_path, mode):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(fresh.stat().st_mode) == 0o666 & ~umask
+
+
+@pytest.mark.parametrize("failure", ["package error", "os error", "os error, second name"])
+def test_errors_while_writing_name_the_destination_not_its_temp_file(tmp_path, failure):
+    """Issue 20: hidden temp names (.d.npz.dancetmp-XXXX.npz) appeared in place of the destination."""
+    import errno
+
+    from danceanyway.errors import MotionFormatError
+    from danceanyway.io import TEMP_MARK, atomic_files
+
+    finals = [tmp_path / "d.npz", tmp_path / "sub" / "d.bvh"]
+    with pytest.raises((MotionFormatError, OSError)) as err:
+        with atomic_files(finals) as temps:
+            if failure == "package error":
+                raise MotionFormatError(f"{temps[1]}: metadata lacks ['seed'] (in {temps[1].name})")
+            if failure == "os error":
+                raise OSError(errno.ENOSPC, "No space left on device", str(temps[0]))
+            raise OSError(errno.EXDEV, "Invalid cross-device link", str(temps[0]), None, str(temps[1]))
+    text = str(err.value)
+    assert TEMP_MARK not in text, text
+    assert str(finals[1] if failure == "package error" else finals[0]) in text
+    if failure == "os error, second name":
+        assert err.value.filename2 == str(finals[1])
