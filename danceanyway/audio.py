@@ -293,7 +293,14 @@ def extract_features(y: np.ndarray, *, config: AudioConfig) -> AudioFeatures:
         for message in _QUIET_WARNINGS:
             warnings.filterwarnings("ignore", message=message, category=UserWarning)
 
-        mfcc = librosa.feature.mfcc(y=y, sr=sr, n_mfcc=config.n_mfcc, hop_length=hop)
+        # Frame-local features in chunks of CHUNK_FRAMES (with MARGIN_FRAMES of context each
+        # side), so memory stays that of one chunk for a song of any length (issue 20: a 2-hour
+        # song needed 7.5 GB); a song of one chunk is computed in one piece, as before.
+        mel_db = _by_chunks(y, hop, lambda part: librosa.power_to_db(
+            librosa.feature.melspectrogram(y=part, sr=sr, hop_length=hop), top_db=None))
+        # mfcc's own top_db clamp, over the whole song (librosa's default: 80 dB below the peak).
+        mel_db = np.maximum(mel_db, mel_db.max() - MFCC_TOP_DB)
+        mfcc = librosa.feature.mfcc(S=mel_db, sr=sr, n_mfcc=config.n_mfcc)
         # Derivatives along TIME (axis=-1 of librosa's (c, t) layout); the authors' code took
         # them along the coefficient axis. 'nearest' works for any length (interp needs
         # t >= delta_width) and keeps edge behaviour the same for short and long inputs.
@@ -301,11 +308,18 @@ def extract_features(y: np.ndarray, *, config: AudioConfig) -> AudioFeatures:
         d2 = librosa.feature.delta(mfcc, width=config.delta_width, order=2, axis=-1, mode="nearest")
         mfcc_all = np.concatenate([mfcc, d1, d2], axis=0)
 
-        chroma = librosa.feature.chroma_cens(y=y, sr=sr, hop_length=hop, n_chroma=config.n_chroma)
+        # The CQT's tuning is estimated over the whole signal when it is one chunk (librosa's
+        # default); over chunks, as the median of theirs, so every chunk uses the same.
+        tuning = None if _chunk_starts(y, hop) is None else float(np.median(
+            [librosa.estimate_tuning(y=y[i: i + CHUNK_FRAMES * hop], sr=sr, bins_per_octave=CENS_BINS_PER_OCTAVE)
+             for i in _chunk_starts(y, hop)]))
+        chroma = _by_chunks(y, hop, lambda part: librosa.feature.chroma_cens(
+            y=part, sr=sr, hop_length=hop, n_chroma=config.n_chroma, tuning=tuning,
+            bins_per_octave=CENS_BINS_PER_OCTAVE))
         # CENS normalises each frame; an all-zero frame can come out 0/0.
         chroma = np.nan_to_num(chroma, nan=0.0, posinf=0.0, neginf=0.0)
 
-        onset = librosa.onset.onset_strength(y=y, sr=sr, hop_length=hop)
+        onset = _by_chunks(y, hop, lambda part: librosa.onset.onset_strength(y=part, sr=sr, hop_length=hop)[None])[0]
 
         beats, tempo = _track_beats(y, config=config, n_frames=n_frames)
 
@@ -338,6 +352,43 @@ def _check_signal(y: Any, *, config: AudioConfig) -> np.ndarray:
     return y
 
 
+#: Frames of one chunk of the frame-local features (5 minutes at 10 fps), and of the context
+#: computed on each side of it and dropped (10 s: more than CENS smoothing's 41 frames and the
+#: longest CQT filter).
+CHUNK_FRAMES = 3000
+MARGIN_FRAMES = 100
+MFCC_TOP_DB = 80.0
+
+
+CENS_BINS_PER_OCTAVE = 36  # librosa's default for chroma_cens
+
+
+def _chunk_starts(y: np.ndarray, hop: int) -> list[int] | None:
+    """The first sample of every chunk, or None when the signal is one chunk."""
+    total = y.shape[0] // hop + 1
+    if total <= CHUNK_FRAMES + 2 * MARGIN_FRAMES:
+        return None
+    return [f0 * hop for f0 in range(0, total, CHUNK_FRAMES)]
+
+
+def _by_chunks(y: np.ndarray, hop: int, feature: Any) -> np.ndarray:
+    """``feature(y)`` (a (c, t) array of centred frames ``hop`` apart), computed chunk by chunk.
+
+    Frame k of a part that starts at sample ``a * hop`` is frame ``a + k`` of the whole, so each
+    chunk's frames are taken from a part that has ``MARGIN_FRAMES`` of context each side.
+    """
+    total = y.shape[0] // hop + 1  # librosa's centred frame count
+    if _chunk_starts(y, hop) is None:
+        return feature(y)
+    pieces = []
+    for f0 in range(0, total, CHUNK_FRAMES):
+        f1 = min(total, f0 + CHUNK_FRAMES)
+        a, b = max(0, f0 - MARGIN_FRAMES), min(total, f1 + MARGIN_FRAMES)
+        part = feature(y[a * hop: b * hop])
+        pieces.append(part[:, f0 - a: f0 - a + (f1 - f0)])
+    return np.concatenate(pieces, axis=1)
+
+
 def _fit_frames(x: np.ndarray, n_frames: int, *, name: str) -> np.ndarray:
     """Crop/edge-pad ``x (c, t)`` to ``(c, n_frames)``; raise if ``t`` is off by more than slack."""
     t = x.shape[-1]
@@ -358,7 +409,7 @@ def _track_beats(y: np.ndarray, *, config: AudioConfig, n_frames: int) -> tuple[
     if float(np.max(np.abs(y))) < SILENCE_PEAK:
         return np.zeros(0, dtype=np.int64), 0.0
     sr, hop = config.sample_rate, config.beat_hop_length
-    envelope = librosa.onset.onset_strength(y=y, sr=sr, hop_length=hop)
+    envelope = _by_chunks(y, hop, lambda part: librosa.onset.onset_strength(y=part, sr=sr, hop_length=hop)[None])[0]
     if not np.any(envelope > 0):
         return np.zeros(0, dtype=np.int64), 0.0
     tempo = float(librosa.feature.tempo(onset_envelope=envelope, sr=sr, hop_length=hop)[0])

@@ -411,3 +411,33 @@ def test_a_video_without_sound_says_so(tmp_path, suffix):
                     "color=c=black:s=32x32:d=1", "-c:v", "mpeg4", str(video)], check=True)
     with pytest.raises(AudioError, match=rf"silent{suffix}: the file has no audio stream \(a video without sound\?\)"):
         load_audio(video, sample_rate=SR)
+
+
+def test_features_of_a_long_song_are_computed_in_chunks_with_the_same_frames(monkeypatch):
+    """Issue 20: a 2-hour song needed 7.5 GB; the frame-local features now go chunk by chunk
+    (with context each side), and give the frames of the one-piece computation."""
+    import librosa
+
+    import danceanyway.audio as audio
+
+    sr, hop = CFG.sample_rate, CFG.hop_length
+    y = click_bursts(60.0, sr=sr).astype(np.float32) + 0.05 * np.random.default_rng(0).normal(size=60 * sr).astype(np.float32)
+    features = {
+        "mel": lambda part: librosa.power_to_db(librosa.feature.melspectrogram(y=part, sr=sr, hop_length=hop), top_db=None),
+        "chroma": lambda part: librosa.feature.chroma_cens(y=part, sr=sr, hop_length=hop, tuning=0.1),
+        "onset": lambda part: librosa.onset.onset_strength(y=part, sr=sr, hop_length=hop)[None],
+    }
+    whole = {name: fn(y) for name, fn in features.items()}
+    whole_features = audio.extract_features(y, config=CFG)
+    monkeypatch.setattr(audio, "CHUNK_FRAMES", 130)
+    monkeypatch.setattr(audio, "MARGIN_FRAMES", 60)
+    assert len(audio._chunk_starts(y, hop)) == 5
+    for name, fn in features.items():
+        chunked = audio._by_chunks(y, hop, fn)
+        assert chunked.shape == whole[name].shape and np.abs(chunked - whole[name]).max() < 1e-5, name
+    chunked_features = audio.extract_features(y, config=CFG)
+    assert np.abs(chunked_features.mfcc - whole_features.mfcc).max() < 1e-3
+    assert np.abs(chunked_features.onset - whole_features.onset).max() < 1e-5
+    assert np.array_equal(chunked_features.beats, whole_features.beats)
+    # The CQT tuning is the median of the chunks' estimates: close to the whole song's.
+    assert np.abs(chunked_features.chroma - whole_features.chroma).mean() < 0.02
