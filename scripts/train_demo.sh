@@ -8,11 +8,13 @@
 #
 # The dance recipe (docs/design/training.md) standardises the audio inputs and gives RPS song positions
 # (a random place per training clip), which is what stops every window from dancing the same
-# template. Epochs 10 / 4 / 4: BPS validation is best at epoch 2 (it over-fits 27 sequences
-# after that), RPS validation at epoch 4 of 8 measured; the trajectory predictor gives only the
+# template, and weighs RPS's GAN term at 0.5 (the paper: 0.05), which makes it commit to a step
+# instead of averaging it away. Epochs 10 / 8 / 4: BPS validation is best at epoch 2 (it
+# over-fits 27 sequences after that); RPS keeps its last epoch (the dwm_targets measures on the
+# validation songs at epochs 4, 6 and 8 are best at 8); the trajectory predictor gives only the
 # heights by default (the travel comes from the feet), 4 epochs.
 #
-# Sized for 2 CPU cores: about 40 min (BPS ~9 min, RPS ~17 min, trajectory ~11 min, with the
+# Sized for 2 CPU cores: about 55 min (BPS ~9 min, RPS ~34 min, trajectory ~11 min, with the
 # cache; docs/benchmarks.md). One intra-op thread per process: the runs are then
 # bit-reproducible on CPU. Every step resumes: rerunning the script after an interruption
 # continues where it stopped. Override any setting from the environment, e.g. the paper's exact
@@ -33,7 +35,7 @@ SECONDS_PER_SEQ=${SECONDS_PER_SEQ:-30}             # synth only
 PRESET=${PRESET:-paper}
 RECIPE=${RECIPE:-dance}
 BPS_EPOCHS=${BPS_EPOCHS:-10}
-RPS_EPOCHS=${RPS_EPOCHS:-4}
+RPS_EPOCHS=${RPS_EPOCHS:-8}
 TRAJ_EPOCHS=${TRAJ_EPOCHS:-4}
 # RPS (G and D) at lr 3e-4: the paper's 1e-4 is sized for 250 epochs, and after 8 it is still far
 # from the dancers' speed (docs/findings/paper-recipe-mean-pose.md). RECIPE=paper keeps the paper's 1e-4.

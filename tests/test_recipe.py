@@ -77,6 +77,9 @@ def test_recipes_and_the_paper_flag():
     assert TrainConfig().loss_weights.ms > 0 and TrainConfig().rps_gt_beats > 0
     paper = TrainConfig(recipe="paper")
     assert paper.loss_weights == LossWeights() and paper.rps_gt_beats == 0.0
+    # The dance recipe's GAN term is ten times the paper's, and its RPS keeps the last epoch.
+    assert TrainConfig().loss_weights.gen == 10 * LossWeights().gen == 0.5
+    assert TrainConfig().rps_keeps_last and not paper.rps_keeps_last
     assert paper.rps_dropout is None and TrainConfig().rps_dropout == 0.0
     assert TrainConfig.from_json(paper.to_json()) == paper
     with pytest.raises(ConfigError, match="recipe must be one of"):

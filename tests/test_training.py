@@ -289,3 +289,17 @@ def test_no_bps_ablation_skips_bps_and_the_model_file_says_so(cache, tmp_path):
     assert not (tmp_path / "bps").exists()
     payload = torch.load(tmp_path / "model.pt", weights_only=True)
     assert payload["stages"] == ["rps", "traj"] and payload["ablation"] == "no-bps"
+
+
+def test_dance_rps_keeps_its_last_epoch_and_bps_its_best(straight):
+    """The dance recipe's RPS model is its last epoch (its validation does not see what the GAN
+    term buys); every other stage keeps its best validation."""
+    for stage, keeps_last in (("rps", True), ("bps", False)):
+        best = torch.load(straight / stage / "best.pt", weights_only=True)
+        last = torch.load(straight / stage / "last.pt", weights_only=True)
+        epochs = [json.loads(line) for line in (straight / stage / "log.jsonl").read_text().splitlines()]
+        epochs = [e for e in epochs if e["type"] == "epoch"]
+        if keeps_last:
+            assert best["epoch"] == last["epoch"] == len(epochs) and all(e["best"] for e in epochs)
+        else:
+            assert best["epoch"] == 1 + min(range(len(epochs)), key=lambda k: epochs[k]["val"])

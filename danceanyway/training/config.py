@@ -14,6 +14,11 @@ from ..config import ABLATIONS, RECIPES, STAGES, ModelConfig, _Config
 from ..errors import ConfigError
 from ..losses import LossWeights
 DANCE_MS_WEIGHT = 10.0
+# "dance": the GAN term of RPS at 0.5, ten times the paper's 0.05: at the paper's weight the
+# generator averages the step's phase away (straight legs, a dancer on the spot); at 0.5 it
+# commits to a step (docs/findings/straight-legs.md: val floor speed 0.61x -> 0.80x of the
+# dancers', FID_k 194 -> 142, FID_g 101 -> 91).
+DANCE_GEN_WEIGHT = 0.5
 # "dance": the share of RPS training clips that get the ground-truth beat poses instead of the
 # frozen BPS's, so RPS learns to pass through the beat poses it is given (docs/design/training.md, "The dance recipe").
 DANCE_GT_BEATS = 0.5
@@ -94,8 +99,18 @@ class TrainConfig(_Config):
 
     @property
     def loss_weights(self) -> "LossWeights":
-        """The loss weights of the recipe: the paper's, plus L_ms for ``"dance"``."""
-        return LossWeights(ms=DANCE_MS_WEIGHT if self.recipe == "dance" else 0.0)
+        """The loss weights of the recipe: the paper's; for ``"dance"`` plus L_ms and the GAN
+        term at :data:`DANCE_GEN_WEIGHT`."""
+        if self.recipe == "dance":
+            return LossWeights(ms=DANCE_MS_WEIGHT, gen=DANCE_GEN_WEIGHT)
+        return LossWeights()
+
+    @property
+    def rps_keeps_last(self) -> bool:
+        """Whether RPS's model is its last epoch rather than its best validation: True for
+        ``"dance"``, whose validation (the reconstruction and L_ms) does not see what the GAN
+        term buys (docs/design/training.md, "The dance recipe")."""
+        return self.recipe == "dance"
 
     @property
     def rps_dropout(self) -> float | None:

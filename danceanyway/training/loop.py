@@ -314,6 +314,11 @@ class StageTrainer:
             net.train()
 
     @torch.no_grad()
+    @property
+    def keeps_last(self) -> bool:
+        """True for a stage whose model is its latest epoch (``best.pt`` follows ``last.pt``)."""
+        return False
+
     def validate(self) -> float:
         """Mean validation loss over the val split (train split if val is empty), all ranks."""
         dataset = self.val_set if len(self.val_set) else self.train_set
@@ -324,11 +329,12 @@ class StageTrainer:
         self.noise_gen.manual_seed(derive_seed(self.train_config.seed, self.stage, "val"))
         self.cpu_gen.manual_seed(derive_seed(self.train_config.seed, self.stage, "val-cpu"))
         total, count = 0.0, 0
-        for batch in loader:
-            batch = _to_device(batch, self.device)
-            n = batch["bones"].shape[0]
-            total += float(self.val_loss(batch)) * n
-            count += n
+        with torch.no_grad():  # every stage's val_loss; no graph is built for it
+            for batch in loader:
+                batch = _to_device(batch, self.device)
+                n = batch["bones"].shape[0]
+                total += float(self.val_loss(batch)) * n
+                count += n
         mean = total / max(count, 1)
         return ddp.all_reduce_mean(mean, self.dist)
 
@@ -439,7 +445,7 @@ class StageTrainer:
     def _end_epoch(self, epoch: int, run: "_RunState", sums: dict[str, float], log: "_Log") -> bool:
         """Validate, log and checkpoint a finished epoch; True when the stage is done."""
         val = self.validate()
-        is_best = val < run.best_val
+        is_best = val < run.best_val or self.keeps_last
         if is_best:
             run.best_val, run.best_epoch = val, epoch + 1
         done = epoch + 1 >= self.hyper.epochs or self._steps_done(run.step)

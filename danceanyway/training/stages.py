@@ -154,6 +154,10 @@ class RPSTrainer(_UsesRPSInputs):
         }
 
     @property
+    def keeps_last(self) -> bool:
+        return self.train_config.rps_keeps_last
+
+    @property
     def rtc_mode(self) -> str | None:
         return {NO_RTC: None, FIXED_REF: "fixed"}.get(self.train_config.ablation, "random")
 
