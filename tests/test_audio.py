@@ -421,7 +421,7 @@ def test_features_of_a_long_song_are_computed_in_chunks_with_the_same_frames(mon
     import danceanyway.audio as audio
 
     sr, hop = CFG.sample_rate, CFG.hop_length
-    y = click_bursts(60.0, sr=sr).astype(np.float32) + 0.05 * np.random.default_rng(0).normal(size=60 * sr).astype(np.float32)
+    y = click_bursts(30.0, sr=sr).astype(np.float32) + 0.05 * np.random.default_rng(0).normal(size=30 * sr).astype(np.float32)
     features = {
         "mel": lambda part: librosa.power_to_db(librosa.feature.melspectrogram(y=part, sr=sr, hop_length=hop), top_db=None),
         "chroma": lambda part: librosa.feature.chroma_cens(y=part, sr=sr, hop_length=hop, tuning=0.1),
@@ -429,9 +429,9 @@ def test_features_of_a_long_song_are_computed_in_chunks_with_the_same_frames(mon
     }
     whole = {name: fn(y) for name, fn in features.items()}
     whole_features = audio.extract_features(y, config=CFG)
-    monkeypatch.setattr(audio, "CHUNK_FRAMES", 130)
+    monkeypatch.setattr(audio, "CHUNK_FRAMES", 60)
     monkeypatch.setattr(audio, "MARGIN_FRAMES", 60)
-    assert len(audio._chunk_starts(y, hop)) == 5
+    assert len(audio._chunk_starts(y, hop)) == 6
     for name, fn in features.items():
         chunked = audio._by_chunks(y, hop, fn)
         assert chunked.shape == whole[name].shape and np.abs(chunked - whole[name]).max() < 1e-5, name

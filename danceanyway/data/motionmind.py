@@ -27,8 +27,9 @@ from ..errors import DatasetError, MotionFormatError
 from ..io import atomic_path
 from ..metrics.beat import beat_alignment_score
 from ..motion import motion_bones, read_motion
-from ..motion.formats.motionmind import AIST_GENRES, NAME_RE, SUFFIX, clip_name
+from ..motion.formats.motionmind import SUFFIX, clip_name
 from ..skeleton import SMPL_FPS, bones_to_joints
+from .aist import GENRES, SequenceName, parse_sequence_name
 from .dwm import split_for_genre
 from .synth_music import aist_music_bpm, synthesize_song
 
@@ -39,19 +40,29 @@ MUSIC_TAIL = 1.0
 PHASE_STEPS = 30
 
 
-def parse_clip_name(name: str) -> dict[str, str]:
-    """The parts of an AIST++ sequence name; DatasetError for another name."""
-    match = NAME_RE.match(name)
-    if match is None or match["genre"] not in AIST_GENRES or match["music"] != match["genre"]:
+#: AIST++ genre codes -> the genre names ``--genre`` takes.
+GENRE_NAMES: dict[str, str] = {
+    "gBR": "break", "gHO": "house", "gJB": "ballet-jazz", "gJS": "street-jazz", "gKR": "krump",
+    "gLH": "la-hiphop", "gLO": "lock", "gMH": "middle-hiphop", "gPO": "pop", "gWA": "waack",
+}
+
+
+def parse_clip_name(name: str) -> SequenceName:
+    """An AIST++ sequence name (``data.aist.parse_sequence_name``) of one of its ten genres,
+    danced to a piece of its own genre; DatasetError naming it otherwise."""
+    try:
+        parts = parse_sequence_name(name)
+    except DatasetError:
+        parts = None
+    if parts is None or parts.genre not in GENRES or parts.music_id[1:3] != parts.genre[1:]:
         raise DatasetError(f"{name}: not an AIST++ sequence name (g<GENRE>_s<SITUATION>_c<CAMERA>_d<DANCER>_m<GENRE><0-5>"
-                           f"_ch<N>, genres {', '.join(AIST_GENRES)})")
-    return match.groupdict()
+                           f"_ch<N>, genres {', '.join(GENRES)})")
+    return parts
 
 
 def clip_bpm(name: str) -> float:
     """The tempo of a clip's music piece (AIST Dance DB's table), from its name."""
-    parts = parse_clip_name(name)
-    return aist_music_bpm(f"m{parts['music']}{parts['piece']}")
+    return aist_music_bpm(parse_clip_name(name).music_id)
 
 
 def beat_phase(joints: np.ndarray, *, bpm: float, fps: float = SMPL_FPS) -> tuple[float, float]:
@@ -92,8 +103,8 @@ class MotionMindDataset:
             except DatasetError as exc:
                 raise DatasetError(f"{self.root / (name + SUFFIX)}: {exc}") from None
         self._splits: dict[str, list[str]] = {"train": [], "val": [], "test": []}
-        for genre in AIST_GENRES:
-            part = split_for_genre([n for n in self.names if parse_clip_name(n)["genre"] == genre])
+        for genre in GENRES:
+            part = split_for_genre([n for n in self.names if parse_clip_name(n).genre == genre])
             for split, names in part.items():
                 self._splits[split].extend(names)
 
@@ -103,7 +114,7 @@ class MotionMindDataset:
         return list(self._splits[split])
 
     def genre(self, seq: str) -> str:
-        return AIST_GENRES[parse_clip_name(seq)["genre"]]
+        return GENRE_NAMES[parse_clip_name(seq).genre]
 
     def music_id(self, seq: str) -> str:
         return seq  # each clip has its own phase, so its own track

@@ -27,7 +27,6 @@ bones and the hips' position (the dataset's README; docs/design/data.md, "AIST++
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Any
 
@@ -52,14 +51,6 @@ BONES: dict[str, str] = {
     "leftLowerLeg": "left_knee", "leftFoot": "left_ankle", "rightUpperLeg": "right_hip",
     "rightLowerLeg": "right_knee", "rightFoot": "right_ankle",
 }
-#: AIST++ genre codes -> genre names (the names ``--genre`` takes).
-AIST_GENRES: dict[str, str] = {
-    "BR": "break", "HO": "house", "JB": "ballet-jazz", "JS": "street-jazz", "KR": "krump", "LH": "la-hiphop",
-    "LO": "lock", "MH": "middle-hiphop", "PO": "pop", "WA": "waack",
-}
-#: ``g<GENRE>_s<SITUATION>_c<CAMERA>_d<DANCER>_m<MUSIC>_ch<CHOREO>`` (AIST++'s sequence names).
-NAME_RE = re.compile(r"^g(?P<genre>[A-Z]{2})_s(?P<situation>[A-Z]{2})_c(?P<camera>\w+?)_d(?P<dancer>\d+)"
-                     r"_m(?P<music>[A-Z]{2})(?P<piece>\d)_ch(?P<choreo>\d+)$")
 # Frames are repeats when every odd frame equals the one before to this (the files round to 4 decimals).
 _REPEAT_TOL = 1e-6
 
