@@ -12,7 +12,9 @@ Prints, for the machine it runs on:
 3. peak resident memory of a 10-minute song, measured in a fresh process.
 
 Usage: ``python benchmarks/bench_generate.py [--quick] [--threads N] [--device cpu]``
-(``--quick``: 3 min -> 30 s and scaling up to 1 min, for a smoke run).
+(``--quick``: 3 min -> 30 s and scaling up to 1 min, for a smoke run);
+``--memory 10 30 60``: only the peak memory (and time) of songs of those minutes, each in a
+fresh process, as one table.
 """
 
 from __future__ import annotations
@@ -97,6 +99,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1,
                         help="torch intra-op threads (default 1, what `danceanyway generate` uses on CPU)")
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--memory", type=float, nargs="+", metavar="MINUTES",
+                        help="only the peak RSS of songs of these lengths, each in a fresh process")
     parser.add_argument("--_child", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
 
@@ -108,6 +112,9 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     work = Path(tempfile.mkdtemp(prefix="bench_generate_"))
     model_path = make_model(work / "paper.pt")
+    if args.memory:
+        memory_table(args, work, model_path)
+        return
     main_len = 30.0 if args.quick else 180.0
     lengths = [10.0, 30.0, 60.0] if args.quick else [10.0, 60.0, 180.0, 600.0]
 
@@ -140,6 +147,27 @@ def main() -> None:
     peak = json.loads(child.stdout.strip().splitlines()[-1])
     print(f"\npeak RSS, {lengths[-1] / 60:g}-minute song in a fresh process: {peak['peak_rss_mib']:.0f} MiB "
           f"(end to end {peak['total']:.1f} s, including cold start)")
+
+
+def peak_in_child(song: Path, model_path: Path, work: Path, args: argparse.Namespace) -> dict[str, float]:
+    child = subprocess.run(
+        [sys.executable, __file__, "--device", args.device, "--threads", str(args.threads),
+         "--_child", str(song), str(model_path), str(work)],
+        check=True, capture_output=True, text=True,
+    )
+    return json.loads(child.stdout.strip().splitlines()[-1])
+
+
+def memory_table(args: argparse.Namespace, work: Path, model_path: Path) -> None:
+    import torch
+
+    print(f"machine: {cpu_name()}, {os.cpu_count()} CPUs, torch {torch.__version__}, {args.threads} threads")
+    print("\n| song | peak RSS (fresh process) | end to end | features |\n|---:|---:|---:|---:|")
+    for minutes in args.memory:
+        song = make_song(work / f"m{minutes:g}.wav", minutes * 60)
+        row = peak_in_child(song, model_path, work, args)
+        print(f"| {minutes:g} min | {row['peak_rss_mib'] / 1024:.2f} GiB | {row['total']:.1f} s | {row['features']:.1f} s |")
+        song.unlink()
 
 
 if __name__ == "__main__":

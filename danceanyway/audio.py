@@ -163,12 +163,11 @@ def load_audio(path: str | os.PathLike, *, sample_rate: int) -> np.ndarray:
     if peak > MAX_PEAK:
         raise AudioError(f"{path}: samples reach {peak:.3g}, far beyond full scale (1.0): not audio a player "
                          f"would play (a float file written without scaling?)")
-    y = data.mean(axis=1, dtype=np.float64).astype(np.float32)
+    # Mono without a float64 copy of the song (a 2-hour file is 0.6 GB as float32 already).
+    y = data[:, 0] if data.shape[1] == 1 else data.mean(axis=1, dtype=np.float32)
+    del data
     if file_rate != sample_rate:
-        import librosa  # heavy (numba); only where audio is analysed
-
-        y = librosa.resample(y, orig_sr=file_rate, target_sr=sample_rate, res_type="soxr_hq")
-        y = np.ascontiguousarray(y, dtype=np.float32)
+        y = _resample(y, file_rate, sample_rate)
     if y.shape[0] == 0:
         raise AudioError(f"{path}: audio file contains no samples at {sample_rate} Hz")
     return y
@@ -196,6 +195,18 @@ def quiet_c_stderr() -> Iterator[None]:
         os.dup2(saved, 2)
         os.close(devnull)
         os.close(saved)
+
+
+def _resample(y: np.ndarray, file_rate: int, sample_rate: int) -> np.ndarray:
+    """``librosa.resample(res_type="soxr_hq")``'s samples, by soxr itself: librosa's wrapper
+    holds two more copies of the song (0.6 GB more for an hour)."""
+    import soxr  # librosa's resampler; installed with it
+
+    out = soxr.resample(np.ascontiguousarray(y, dtype=np.float32), file_rate, sample_rate, quality="soxr_hq")
+    n = int(np.ceil(y.shape[0] * float(sample_rate) / file_rate))  # librosa's length
+    if out.shape[0] < n:
+        out = np.concatenate([out, np.zeros(n - out.shape[0], dtype=np.float32)])
+    return np.ascontiguousarray(out[:n], dtype=np.float32)
 
 
 def _read_soundfile_or_ffmpeg(path: Path, *, sample_rate: int) -> tuple[np.ndarray, int]:
@@ -310,9 +321,9 @@ def extract_features(y: np.ndarray, *, config: AudioConfig) -> AudioFeatures:
 
         # The CQT's tuning is estimated over the whole signal when it is one chunk (librosa's
         # default); over chunks, as the median of theirs, so every chunk uses the same.
-        tuning = None if _chunk_starts(y, hop) is None else float(np.median(
+        tuning = None if _chunk_starts(y, hop) is None else float(np.nanmedian(
             [librosa.estimate_tuning(y=y[i: i + CHUNK_FRAMES * hop], sr=sr, bins_per_octave=CENS_BINS_PER_OCTAVE)
-             for i in _chunk_starts(y, hop)]))
+             for i in _chunk_starts(y, hop) if y.shape[0] - i >= sr] or [0.0]))  # a chunk of at least 1 s
         chroma = _by_chunks(y, hop, lambda part: librosa.feature.chroma_cens(
             y=part, sr=sr, hop_length=hop, n_chroma=config.n_chroma, tuning=tuning,
             bins_per_octave=CENS_BINS_PER_OCTAVE))
@@ -363,27 +374,36 @@ MFCC_TOP_DB = 80.0
 CENS_BINS_PER_OCTAVE = 36  # librosa's default for chroma_cens
 
 
-def _chunk_starts(y: np.ndarray, hop: int) -> list[int] | None:
+#: The tempogram's window (librosa's ``ac_size``) and its chunks, in onset-envelope frames.
+TEMPO_WINDOW_S = 8.0
+TEMPO_CHUNK_FRAMES = 20000
+
+
+def _chunk_starts(y: np.ndarray, hop: int, *, chunk: int | None = None, margin: int | None = None) -> list[int] | None:
     """The first sample of every chunk, or None when the signal is one chunk."""
+    chunk, margin = chunk or CHUNK_FRAMES, MARGIN_FRAMES if margin is None else margin
     total = y.shape[0] // hop + 1
-    if total <= CHUNK_FRAMES + 2 * MARGIN_FRAMES:
+    if total <= chunk + 2 * margin:
         return None
-    return [f0 * hop for f0 in range(0, total, CHUNK_FRAMES)]
+    return [f0 * hop for f0 in range(0, total, chunk)]
 
 
-def _by_chunks(y: np.ndarray, hop: int, feature: Any) -> np.ndarray:
+def _by_chunks(y: np.ndarray, hop: int, feature: Any, *, chunk: int | None = None,
+               margin: int | None = None) -> np.ndarray:
     """``feature(y)`` (a (c, t) array of centred frames ``hop`` apart), computed chunk by chunk.
 
     Frame k of a part that starts at sample ``a * hop`` is frame ``a + k`` of the whole, so each
-    chunk's frames are taken from a part that has ``MARGIN_FRAMES`` of context each side.
+    chunk's frames are taken from a part that has ``margin`` frames (default ``MARGIN_FRAMES``)
+    of context each side; ``chunk`` frames (default ``CHUNK_FRAMES``) at a time.
     """
+    chunk, margin = chunk or CHUNK_FRAMES, MARGIN_FRAMES if margin is None else margin
     total = y.shape[0] // hop + 1  # librosa's centred frame count
-    if _chunk_starts(y, hop) is None:
+    if _chunk_starts(y, hop, chunk=chunk, margin=margin) is None:
         return feature(y)
     pieces = []
-    for f0 in range(0, total, CHUNK_FRAMES):
-        f1 = min(total, f0 + CHUNK_FRAMES)
-        a, b = max(0, f0 - MARGIN_FRAMES), min(total, f1 + MARGIN_FRAMES)
+    for f0 in range(0, total, chunk):
+        f1 = min(total, f0 + chunk)
+        a, b = max(0, f0 - margin), min(total, f1 + margin)
         part = feature(y[a * hop: b * hop])
         pieces.append(part[:, f0 - a: f0 - a + (f1 - f0)])
     return np.concatenate(pieces, axis=1)
@@ -412,7 +432,13 @@ def _track_beats(y: np.ndarray, *, config: AudioConfig, n_frames: int) -> tuple[
     envelope = _by_chunks(y, hop, lambda part: librosa.onset.onset_strength(y=part, sr=sr, hop_length=hop)[None])[0]
     if not np.any(envelope > 0):
         return np.zeros(0, dtype=np.int64), 0.0
-    tempo = float(librosa.feature.tempo(onset_envelope=envelope, sr=sr, hop_length=hop)[0])
+    # librosa's tempo (the mean of the tempogram over time), with the tempogram made chunk by
+    # chunk: whole, it is 384 lags x every envelope frame (1.3 GB for an hour).
+    win = int(librosa.time_to_frames(TEMPO_WINDOW_S, sr=sr, hop_length=hop))
+    tempogram = _by_chunks(envelope, 1, lambda part: librosa.feature.tempogram(
+        onset_envelope=part, sr=sr, hop_length=hop, win_length=win), chunk=TEMPO_CHUNK_FRAMES, margin=win)
+    tempo = float(librosa.feature.tempo(tg=tempogram.mean(axis=1, keepdims=True), sr=sr, hop_length=hop,
+                                        aggregate=None)[0])
     _, times = librosa.beat.beat_track(
         onset_envelope=envelope, sr=sr, hop_length=hop, bpm=tempo, units="time"
     )

@@ -14,6 +14,8 @@ seconds); the ``factor - 1`` frames after the last model frame hold that last fr
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.interpolate import CubicSpline
 
@@ -168,6 +170,18 @@ def output_motion(bones: np.ndarray, root: np.ndarray, *, factor: int) -> tuple[
     if factor == 1:
         bones_out, root_out = bones, root
     else:
-        bones_out = rigidify(upsample_bones(bones, factor=factor))
+        bones_out = _frame_by_frame(rigidify, upsample_bones(bones, factor=factor))
         root_out = lift_above_floor(bones_out, upsample_root(root, factor=factor))
-    return bones_to_joints(bones_out, root_out), bones_to_rotations(bones_out)
+    return bones_to_joints(bones_out, root_out), _frame_by_frame(bones_to_rotations, bones_out)
+
+
+#: Frames per slice of the per-frame steps: their temporaries (3x3 matrices, SVDs) would be
+#: gigabytes for an hour at 30 fps.
+FRAME_CHUNK = 6000
+
+
+def _frame_by_frame(step: Any, bones: np.ndarray) -> np.ndarray:
+    """``step(bones)`` for a step that treats every frame on its own, a slice at a time."""
+    if len(bones) <= FRAME_CHUNK:
+        return step(bones)
+    return np.concatenate([step(bones[i:i + FRAME_CHUNK]) for i in range(0, len(bones), FRAME_CHUNK)])

@@ -8,7 +8,7 @@ import pytest
 from danceanyway.errors import ConfigError
 from danceanyway.skeleton import REST_BONE_LENGTHS, bones_to_joints
 
-from fixtures.motion import bone_lengths
+from fixtures.motion import bone_lengths, rest_pose
 
 
 def _spinning_bones(n: int, *, step: float) -> np.ndarray:
@@ -61,3 +61,19 @@ def test_upsample_rejects_bad_rates():
         upsample_factor(model_fps=10, fps=25)
     with pytest.raises(ConfigError, match="method='quintic'"):
         upsample_root(np.zeros((3, 3)), factor=3, method="quintic")
+
+
+def test_output_motion_slice_by_slice_is_the_same(monkeypatch):
+    """The per-frame steps go a slice at a time (issue 20: an hour of dance at 30 fps cost 1 GB
+    of temporaries), with the frames of the one-piece computation."""
+    import danceanyway.upsample as upsample
+    from danceanyway.skeleton import joints_to_bones
+
+    rng = np.random.default_rng(0)
+    joints = np.cumsum(rng.normal(0, 0.01, (40, 24, 3)), axis=0) + rest_pose() + np.array([0.0, 0.95, 0.0])
+    bones, root = joints_to_bones(joints)
+    whole = upsample.output_motion(bones, root, factor=3)
+    monkeypatch.setattr(upsample, "FRAME_CHUNK", 7)
+    sliced = upsample.output_motion(bones, root, factor=3)
+    for a, b in zip(whole, sliced):
+        assert a.shape == b.shape and np.allclose(a, b, atol=1e-12)
