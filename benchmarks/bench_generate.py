@@ -82,14 +82,26 @@ def run_once(song: Path, model_path: Path, out_dir: Path, *, device: str) -> dic
     return row
 
 
+def peak_rss_mib() -> float:
+    """This process's peak resident memory. Linux: VmHWM, which starts afresh at exec (ru_maxrss
+    keeps the parent's peak from before the fork, so a child would report the parent's songs)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    scale = 1 if sys.platform == "darwin" else 1024  # ru_maxrss: KiB on Linux, bytes on macOS
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale / 2**20
+
+
 def peak_memory_child(song: Path, model_path: Path, out_dir: Path, device: str, threads: int) -> None:
     import torch
 
     torch.set_num_threads(threads)
     row = run_once(song, model_path, out_dir, device=device)
-    # ru_maxrss is KiB on Linux, bytes on macOS.
-    scale = 1 if sys.platform == "darwin" else 1024
-    row["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale / 2**20
+    row["peak_rss_mib"] = peak_rss_mib()
     print(json.dumps(row))
 
 

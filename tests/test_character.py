@@ -30,9 +30,10 @@ from fixtures.cli import REPO, run_cli
 
 NODE_MODULES = Path(os.environ.get("DANCEANYWAY_NODE_MODULES", REPO / ".ci" / "node" / "node_modules"))
 JS = REPO / "tests" / "js"
-# Bones whose parent joint branches (pelvis -> hips and spine, chest -> neck and collars): their
-# directions are the rigid part's shape, which differs from rig to rig (see test_retarget_*).
-BRANCH = {"left_hip", "right_hip", "spine1", "neck", "left_collar", "right_collar"}
+# The offsets of a branching joint besides its own bone (pelvis -> hips, chest -> collars):
+# the rigid part's shape, which differs from rig to rig (see test_retargeted_bones_*). The
+# pelvis' and chest's own bones (to the spine, to the neck) follow the dance like any other.
+BRANCH = {"left_hip", "right_hip", "left_collar", "right_collar"}
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +139,7 @@ def test_retargeted_bones_follow_the_dance(tmp_path, dance, kind):
                 assert error < 2.0, (kind, frame, child, error)
     # A branch keeps the character's own shape: its error is the rest-shape difference, constant.
     for child, errors in branch_error.items():
-        assert max(errors) - min(errors) < 1.0 and max(errors) < 25, (child, errors)
+        assert max(errors) - min(errors) < 1.0 and max(errors) < 35, (child, errors)
     # The hips follow the pelvis path, scaled by the legs (the test body's are 1.095x SMPL's).
     played = play_nodes(out, 89, animation="danceanyway")
     scale = np.linalg.norm(played[name["pelvis"]]) / np.linalg.norm(dance.joints[89, 0])

@@ -4,8 +4,10 @@ One rule serves the VRM Animation export (onto the package's T-pose rig) and ``r
 (onto a user's character). For every SMPL joint ``j`` mapped to a node ``k`` of the target:
 
 - the rest correction ``C_j`` turns the target's rest bone directions (``k`` to the nodes of
-  ``j``'s mapped children, in world space) onto SMPL's rest directions (the minimal rotation
-  for one child, the best fit for several, the parent's correction for a leaf);
+  ``j``'s mapped children, in world space) onto SMPL's rest directions: the minimal rotation
+  for one child; for the pelvis and the chest, their own bone (to the spine, to the neck)
+  exactly and then the turn about it that fits the hips or collars best (their offsets are the
+  body's shape, which differs from rig to rig); the parent's correction for a leaf;
 - the node's animated world rotation is ``G_j(t) C_j R_k``, with ``G_j`` the dance's world
   rotation and ``R_k`` the node's rest world rotation; so every mapped bone points where the
   dance's bone points, whatever the rest pose (T-pose, A-pose) and the bone's own axes;
@@ -79,20 +81,46 @@ def rest_corrections(rig: Rig) -> dict[int, np.ndarray]:
         if j not in rig.joints:
             continue
         k = rig.joints[j]
-        pairs = []
+        pairs, primary = [], None
         for c in _mapped_descendants(j, rig):
             target = node_pos[rig.joints[c]] - node_pos[k]
             source = rest_positions()[c] - rest_positions()[j]
             if np.linalg.norm(target) > 1e-9 and np.linalg.norm(source) > 1e-9:
+                if primary is None and c in _SPINE_CHAIN:
+                    primary = len(pairs)
                 pairs.append((target / np.linalg.norm(target), source / np.linalg.norm(source)))
         if not pairs:
             ancestor = _mapped_ancestor(j, rig)
             corrections[j] = corrections[ancestor] if ancestor is not None else np.eye(3)
         elif len(pairs) == 1:
             corrections[j] = rotation_between(pairs[0][0], pairs[0][1])
+        elif primary is not None:
+            corrections[j] = _along_then_about(pairs, primary)
         else:
             corrections[j] = kabsch(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs]))
     return corrections
+
+
+# The chain a branching joint's own bone follows (the pelvis' is the spine, the chest's the neck).
+_SPINE_CHAIN = frozenset(JOINT_INDEX[n] for n in ("spine1", "spine2", "spine3", "neck", "head"))
+
+
+def _along_then_about(pairs: list[tuple[np.ndarray, np.ndarray]], primary: int) -> np.ndarray:
+    """The rotation that turns the primary direction exactly onto its source (a branching
+    joint's own bone: the pelvis to the spine, the chest to the neck), then about it as the
+    other children fit best (the hips, the collars: the body's shape)."""
+    align = rotation_between(pairs[primary][0], pairs[primary][1])
+    axis = pairs[primary][1]
+    sin_sum = cos_sum = 0.0
+    for i, (target, source) in enumerate(pairs):
+        if i == primary:
+            continue
+        u = align @ target
+        u, v = u - axis * (axis @ u), source - axis * (axis @ source)
+        sin_sum += float(axis @ np.cross(u, v))
+        cos_sum += float(u @ v)
+    angle = np.arctan2(sin_sum, cos_sum)
+    return axis_angle_to_matrix(axis * angle) @ align
 
 
 def _mapped_descendants(j: int, rig: Rig) -> list[int]:
