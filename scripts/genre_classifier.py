@@ -22,7 +22,7 @@ from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.data.motionmind import MotionMindDataset  # noqa: E402
 from danceanyway.metrics.genre import GenreClassifier, genre_accuracy, plot_confusion  # noqa: E402
 from danceanyway.motion import motion_bones, read_motion  # noqa: E402
-from danceanyway.motion.formats.dwm import genre_of  # noqa: E402
+from danceanyway.motion.formats.dwm import DWM_GENRES, genre_of  # noqa: E402
 from danceanyway.skeleton import SMPL_FPS, bones_to_joints  # noqa: E402
 
 
@@ -33,7 +33,7 @@ def clips(dwm: Path, motionmind: Path) -> dict[str, list[tuple[str, str, object]
     for split in out:
         for seq in dance.sequences(split):
             bones, root = motion_bones(read_motion(dwm / seq), fps=SMPL_FPS)
-            out[split].append((seq, genre_of(seq), bones_to_joints(bones, root)))
+            out[split].append((seq, DWM_GENRES[genre_of(seq)], bones_to_joints(bones, root)))
     with tempfile.TemporaryDirectory() as music:
         street = MotionMindDataset(motionmind, music)
         for split in out:
