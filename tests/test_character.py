@@ -26,7 +26,7 @@ from fixtures.browser import headless_chromium
 from fixtures.characters import (
     MIXAMO, RIGIFY, SMPL, TPOSE_BODY, VRM, PARENT, make_character, moving_dance, play_nodes, read_glb, rest_world,
 )
-from fixtures.cli import REPO, run_cli
+from fixtures.cli import REPO
 
 NODE_MODULES = Path(os.environ.get("DANCEANYWAY_NODE_MODULES", REPO / ".ci" / "node" / "node_modules"))
 JS = REPO / "tests" / "js"
@@ -209,11 +209,12 @@ def test_bad_characters_get_one_line_and_nothing_is_written(tmp_path, dance, cas
         ["c.glb"] + (["map.json"] if bone_map else []))
 
 
-def test_bad_character_on_the_command_line(tmp_path, dance):
+def test_bad_character_on_the_command_line(tmp_path, dance, capsys):
     character, _ = _bad(tmp_path, "no skin")
-    done = run_cli("retarget", str(dance.save(tmp_path / "d.npz")), "--onto", str(character), "-o",
-                   str(tmp_path / "out.glb"))
-    assert done.returncode != 0 and len(done.stderr.strip().splitlines()) == 1 and "no skin" in done.stderr
+    assert main(["retarget", str(dance.save(tmp_path / "d.npz")), "--onto", str(character), "-o",
+                 str(tmp_path / "out.glb")]) == 1
+    stderr = capsys.readouterr().err
+    assert len(stderr.strip().splitlines()) == 1 and "no skin" in stderr, stderr
     assert not (tmp_path / "out.glb").exists()
 
 

@@ -173,22 +173,26 @@ def _break(folder, fault):
 
 @pytest.mark.parametrize("fault", ["audio.mp3", "config.json", "skeletons.json", "truncated",
                                    "markers", "nan", "length"])
-def test_a_bad_sequence_gets_one_line_and_no_cache(dataset, tmp_path, fault):
+def test_a_bad_sequence_gets_one_line_and_no_cache(dataset, tmp_path, fault, capsys):
+    """In process (``cli.main``, the commands' one error path; test_faults runs the corpus as a
+    user's shell would)."""
+    from danceanyway.cli import main
+
     root, _ = dataset
     broken = tmp_path / "dwm"
     shutil.copytree(root, broken)
     message = _break(broken / "DANCE_W_2", fault)
     out = tmp_path / "cache"
-    proc = run_cli("prepare", "--dwm", str(broken), "--out", str(out), "--quiet")
-    assert proc.returncode == 1
-    err = proc.stderr.strip().splitlines()
-    assert len(err) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert main(["prepare", "--dwm", str(broken), "--out", str(out), "--quiet"]) == 1
+    stderr = capsys.readouterr().err
+    err = stderr.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in stderr, stderr
     assert "DANCE_W_2" in err[0] and message in err[0], err[0]
     assert not (out / "index.json").exists() and not (out / "seqs").exists()  # nothing written
     # convert names the same problem in one line.
-    conv = run_cli("convert", str(broken / "DANCE_W_2"), "-o", str(tmp_path / "o"))
-    assert conv.returncode == 1 and "DANCE_W_2" in conv.stderr
-    assert len(conv.stderr.strip().splitlines()) == 1
+    assert main(["convert", str(broken / "DANCE_W_2"), "-o", str(tmp_path / "o")]) == 1
+    stderr = capsys.readouterr().err
+    assert "DANCE_W_2" in stderr and len(stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
 
 
