@@ -14,7 +14,7 @@ from danceanyway.motion import check_fps, check_joints, read_motion, resample_jo
 from danceanyway.skeleton import SMPL_J0
 
 from fixtures.aist import SCALING, make_motion
-from fixtures.motion import random_walk, rest_pose, still
+from fixtures.motion import peak_memory, random_walk, rest_pose, still
 from fixtures.pickles import RunsCode, dump
 
 
@@ -282,27 +282,19 @@ def test_a_bvh_nested_deeper_than_a_skeleton_is_refused_in_one_line(tmp_path, de
 def test_an_unused_array_in_an_npz_costs_no_memory(tmp_path, unused_mb):
     """Only the arrays the layout uses are decompressed: a small file that declares a huge extra
     array costs what its used arrays cost."""
-    import tracemalloc
-
     path = tmp_path / "extra.npz"
     np.savez_compressed(path, joints=still(4), fps=np.float64(30),
                         junk=np.zeros(unused_mb << 20, dtype=np.uint8))
     assert path.stat().st_size < (unused_mb << 20) // 50
-    tracemalloc.start()
-    try:
+    with peak_memory() as peak:
         motion = read_motion(path)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    assert motion.joints.shape == (4, 24, 3) and peak < 10 << 20
+    assert motion.joints.shape == (4, 24, 3) and peak[0] < 10 << 20
 
 
 @pytest.mark.parametrize("extra, under", [(1000, "head"), (3000, "left_hand"), (3000, "pelvis")])
 def test_joints_nobody_reads_cost_no_memory(tmp_path, extra, under):
     """A BVH with thousands of extra zero-channel joints (issue 20: 1.3 MB cost 2.5 GB) costs
     what its SMPL-24 joints cost: forward kinematics runs only over the joints that are read."""
-    import tracemalloc
-
     from danceanyway.motion.formats.bvh import bvh_text
     from danceanyway.skeleton import forward_kinematics
 
@@ -316,14 +308,10 @@ def test_joints_nobody_reads_cost_no_memory(tmp_path, extra, under):
                      for k in range(extra))
     path = tmp_path / "extra.bvh"
     path.write_text(text[:at] + filler + text[at:])
-    tracemalloc.start()
-    try:
+    with peak_memory() as peak:
         motion = read_motion(path)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
     assert np.abs(motion.joints - forward_kinematics(rotations, root)).max() < 1e-4
-    assert peak < 200 << 20, peak  # the frames themselves are ~60 MB as text, ~1 MB as numbers
+    assert peak[0] < 200 << 20, peak  # the frames themselves are ~60 MB as text, ~1 MB as numbers
 
 
 @pytest.mark.parametrize("value", [5, 2.5, None, np.zeros(3), ["a.npz"], b"a.npz", True])
@@ -343,8 +331,6 @@ def test_api_misuse_is_one_clear_error_not_a_type_error(tmp_path, value):
 def test_a_pickle_that_declares_a_huge_array_is_refused_before_allocating(tmp_path, build, shape):
     """A few hundred bytes that declare gigabytes (issue 20: a 107-byte AIST++ pickle cost
     6.2 GB): every array must fit in what the file could hold."""
-    import tracemalloc
-
     if build == "ndarray":
         class Huge:
             def __reduce__(self):
@@ -358,14 +344,10 @@ def test_a_pickle_that_declares_a_huge_array_is_refused_before_allocating(tmp_pa
     path = tmp_path / "huge.pkl"
     path.write_bytes(pickle.dumps({"smpl_poses": Huge(), "smpl_trans": np.zeros((3, 3))}, protocol=2))
     assert path.stat().st_size < 1000
-    tracemalloc.start()
-    try:
+    with peak_memory() as peak:
         with pytest.raises(MotionFormatError, match=r"huge.pkl: .*cannot come from a file of \d+ bytes"):
             read_motion(path, fps=60)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-    assert peak < 50 << 20
+    assert peak[0] < 50 << 20
 
 
 @pytest.mark.parametrize("kind", ["npz", "check"])
