@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +18,7 @@ from danceanyway import retarget
 from danceanyway.dance import Dance
 from danceanyway.skeleton import forward_kinematics, joints_to_bones
 
-from _machine import machine_line  # benchmarks/_machine.py
+from _machine import best_of, machine_line  # benchmarks/_machine.py
 
 
 def long_dance(seconds: float, fps: int) -> Dance:
@@ -34,15 +33,6 @@ def long_dance(seconds: float, fps: int) -> Dance:
     bones, _ = joints_to_bones(joints)
     return Dance(joints=joints, fps=fps, bones=bones, root=root, model_fps=fps, beat_times=np.zeros(0),
                  rotations=rotations, metadata={"fps": fps, "duration": seconds})
-
-
-def best_of(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def main() -> None:

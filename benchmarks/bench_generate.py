@@ -150,13 +150,7 @@ def main() -> None:
         print(f"{seconds:>7.0f}s{r['total']:>10.2f}{r['network']:>11.2f}{r['total'] / seconds:>14.4f}"
               f"{seconds / r['network']:>8.0f}x")
 
-    longest = work / f"s{int(lengths[-1])}.wav"
-    child = subprocess.run(
-        [sys.executable, __file__, "--device", args.device, "--threads", str(args.threads),
-         "--_child", str(longest), str(model_path), str(work)],
-        check=True, capture_output=True, text=True,
-    )
-    peak = json.loads(child.stdout.strip().splitlines()[-1])
+    peak = peak_in_child(work / f"s{int(lengths[-1])}.wav", model_path, work, args)
     print(f"\npeak RSS, {lengths[-1] / 60:g}-minute song in a fresh process: {peak['peak_rss_mib']:.0f} MiB "
           f"(end to end {peak['total']:.1f} s, including cold start)")
 

@@ -19,7 +19,7 @@ from danceanyway.metrics import (
 )
 from danceanyway.skeleton import PARENTS, REST_OFFSETS
 
-from _machine import cpu_name  # benchmarks/_machine.py
+from _machine import best_of, cpu_name  # benchmarks/_machine.py
 
 
 def synthetic_motions(n: int, frames: int, seed: int = 0) -> list[np.ndarray]:
@@ -29,15 +29,6 @@ def synthetic_motions(n: int, frames: int, seed: int = 0) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
     return [rest[None] + np.array([0, 0.95, 0]) + np.cumsum(rng.normal(0, 0.004, (frames, 24, 3)), 0)
             for _ in range(n)]
-
-
-def best_of(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:
