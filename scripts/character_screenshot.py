@@ -24,7 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from danceanyway import generate, retarget  # noqa: E402
 from danceanyway.model_file import BUNDLED_SONG  # noqa: E402
-from danceanyway.motion.gltf import ARRAY_BUFFER, BufferBuilder, matrix_columns, pack_glb  # noqa: E402
+from danceanyway.motion.formats.glb import add_skinned_mesh  # noqa: E402
+from danceanyway.motion.gltf import BufferBuilder, pack_glb  # noqa: E402
 from danceanyway.motion.mannequin import figure_on  # noqa: E402
 
 from danceanyway.skeleton import JOINT_NAMES, PARENTS, REST_OFFSETS, matrix_to_quat, rotation_between  # noqa: E402
@@ -84,17 +85,8 @@ def character_glb(path: Path) -> Path:
     document = {"asset": {"version": "2.0", "generator": "danceanyway scripts/character_screenshot.py"},
                 "scene": 0, "scenes": [{"nodes": [0, 25]}], "nodes": nodes}
     builder = BufferBuilder(document)
-    mesh = figure_on(rest)
-    attributes = {"POSITION": builder.add(mesh.positions, target=ARRAY_BUFFER, bounds=True),
-                  "NORMAL": builder.add(mesh.normals, target=ARRAY_BUFFER),
-                  "JOINTS_0": builder.add(mesh.joints, target=ARRAY_BUFFER),
-                  "WEIGHTS_0": builder.add(mesh.weights, target=ARRAY_BUFFER)}
-    document["meshes"] = [{"name": "Body", "primitives": [{"attributes": attributes, "material": 0,
-                                                           "indices": builder.add(mesh.indices)}]}]
-    document["materials"] = [{"name": "Skin", "pbrMetallicRoughness": {"baseColorFactor": [0.36, 0.55, 0.78, 1.0],
-                                                                        "metallicFactor": 0.0, "roughnessFactor": 0.5}}]
-    inverse = np.stack([matrix_columns(np.linalg.inv(world[j + 1])) for j in range(24)]).astype(np.float32)
-    document["skins"] = [{"joints": list(range(1, 25)), "inverseBindMatrices": builder.add(inverse)}]
+    add_skinned_mesh(document, builder, figure_on(rest), joints=list(range(1, 25)),
+                     inverse_bind=np.linalg.inv(world[1:]), name="Body", colour=(0.36, 0.55, 0.78, 1.0))
     path.write_bytes(pack_glb(document, builder.binary()))
     return path
 

@@ -211,11 +211,6 @@ def node_world_matrices(document: dict[str, Any]) -> np.ndarray:
     return world
 
 
-def matrix_columns(m: np.ndarray) -> list[float]:
-    """A row-major 4x4 numpy matrix as glTF's column-major list of 16 floats."""
-    return [float(v) for v in np.asarray(m, dtype=np.float64).T.reshape(16)]
-
-
 def read_glb(path: Path, *, max_bytes: int) -> tuple[dict[str, Any], bytes]:
     """A GLB file's document and binary chunk, refused over ``max_bytes`` (one line naming it)."""
     size = check_regular_file(path, limit=max_bytes, what="glTF binary (.glb)")

@@ -34,7 +34,7 @@ from ..gltf import (
     ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, add_animation, gltf_quaternions, node_local_matrix,
     pack_glb, read_accessor, read_glb,
 )
-from ..mannequin import mannequin
+from ..mannequin import Mesh, mannequin
 from . import MotionFormat
 
 #: The largest .glb read back as a dance (a 2-hour dance at 60 fps is about 170 MB).
@@ -58,13 +58,47 @@ def standing_height() -> float:
     return float(-mannequin().positions[:, 1].min())
 
 
+def dance_document(dance: Exportable) -> dict[str, Any]:
+    """A new glTF document for a dance: its asset (generator, the dance's metadata) and scene 0."""
+    return {"asset": {"version": "2.0", "generator": f"danceanyway {__version__}",
+                      "extras": {"danceanyway": json.loads(json.dumps(dance.metadata, default=str))}},
+            "scene": 0}
+
+
+def add_skeleton_animation(document: dict[str, Any], builder: BufferBuilder, *, fps: float,
+                           pelvis: np.ndarray, rotations: np.ndarray) -> int:
+    """The dance animation of the 24 joint nodes 0-23: the pelvis' translation (T, 3) and every
+    joint's local rotation (T, 24, 4), ``(w, x, y, z)``, keyed at every frame."""
+    quats = np.moveaxis(gltf_quaternions(rotations), 1, 0)
+    return add_animation(document, builder, name=ANIMATION_NAME, times=np.arange(len(pelvis)) / fps,
+                         channels=[(0, "translation", pelvis)] + [(j, "rotation", q) for j, q in enumerate(quats)])
+
+
+def add_skinned_mesh(document: dict[str, Any], builder: BufferBuilder, mesh: Mesh, *, joints: list[int],
+                     inverse_bind: np.ndarray, name: str, colour: tuple[float, ...] = BODY_COLOUR,
+                     offset: np.ndarray | None = None) -> None:
+    """Mesh 0, material 0 and skin 0: ``mesh`` moved by ``offset``, bound to the nodes ``joints``
+    (skin slot k = SMPL joint k) with the row-major (24, 4, 4) ``inverse_bind`` matrices."""
+    attributes = {
+        "POSITION": builder.add((mesh.positions + (0.0 if offset is None else offset)).astype(np.float32),
+                                target=ARRAY_BUFFER, bounds=True),
+        "NORMAL": builder.add(mesh.normals, target=ARRAY_BUFFER),
+        "JOINTS_0": builder.add(mesh.joints, target=ARRAY_BUFFER),
+        "WEIGHTS_0": builder.add(mesh.weights, target=ARRAY_BUFFER),
+    }
+    indices = builder.add(mesh.indices, target=ELEMENT_ARRAY_BUFFER)
+    document["meshes"] = [{"name": name, "primitives": [
+        {"attributes": attributes, "indices": indices, "material": 0, "mode": 4}]}]
+    document["materials"] = [{"name": name, "pbrMetallicRoughness": {
+        "baseColorFactor": list(colour), "metallicFactor": 0.0, "roughnessFactor": 0.6}}]
+    document["skins"] = [{"name": "smpl24", "joints": list(joints), "skeleton": joints[0],
+                          "inverseBindMatrices": builder.add(
+                              np.transpose(inverse_bind, (0, 2, 1)).reshape(len(joints), 16).astype(np.float32))}]
+
+
 def glb_bytes(dance: Exportable) -> bytes:
     """The ``.glb`` file of a dance: skeleton, mannequin, animation (the module docstring)."""
-    document: dict[str, Any] = {
-        "asset": {"version": "2.0", "generator": f"danceanyway {__version__}",
-                  "extras": {"danceanyway": json.loads(json.dumps(dance.metadata, default=str))}},
-        "scene": 0,
-    }
+    document = dance_document(dance)
     builder = BufferBuilder(document)
     lift = np.array([0.0, standing_height(), 0.0])
     nodes = skeleton_nodes(REST_OFFSETS)
@@ -72,34 +106,14 @@ def glb_bytes(dance: Exportable) -> bytes:
     nodes.append({"name": MESH_NAME, "mesh": 0, "skin": 0})
     document["nodes"] = nodes
     document["scenes"] = [{"name": "danceanyway", "nodes": [0, NUM_JOINTS]}]
-    _add_mannequin(document, builder, lift)
-    add_animation(document, builder, name=ANIMATION_NAME, times=np.arange(len(dance.joints)) / dance.fps,
-                  channels=[(0, "translation", dance.joints[:, 0])] + [
-                      (j, "rotation", q) for j, q in
-                      enumerate(np.moveaxis(gltf_quaternions(axis_angle_to_quat(dance.rotations)), 1, 0))])
-    return pack_glb(document, builder.binary())
-
-
-def _add_mannequin(document: dict[str, Any], builder: BufferBuilder, lift: np.ndarray) -> None:
-    """The mesh, its material and its skin (inverse bind matrices of the lifted rest pose)."""
-    mesh = mannequin()
-    positions = (mesh.positions + lift).astype(np.float32)
-    attributes = {
-        "POSITION": builder.add(positions, target=ARRAY_BUFFER, bounds=True),
-        "NORMAL": builder.add(mesh.normals, target=ARRAY_BUFFER),
-        "JOINTS_0": builder.add(mesh.joints, target=ARRAY_BUFFER),
-        "WEIGHTS_0": builder.add(mesh.weights, target=ARRAY_BUFFER),
-    }
-    indices = builder.add(mesh.indices, target=ELEMENT_ARRAY_BUFFER)
-    document["meshes"] = [{"name": MESH_NAME, "primitives": [
-        {"attributes": attributes, "indices": indices, "material": 0, "mode": 4}]}]
-    document["materials"] = [{"name": "mannequin", "pbrMetallicRoughness": {
-        "baseColorFactor": list(BODY_COLOUR), "metallicFactor": 0.0, "roughnessFactor": 0.6}}]
+    # Inverse bind matrices of the lifted rest pose (no rest rotations: translations only).
     inverse_bind = np.tile(np.eye(4), (NUM_JOINTS, 1, 1))
     inverse_bind[:, :3, 3] = -(rest_positions() + lift)
-    document["skins"] = [{"name": "smpl24", "joints": list(range(NUM_JOINTS)), "skeleton": 0,
-                          "inverseBindMatrices": builder.add(
-                              np.transpose(inverse_bind, (0, 2, 1)).reshape(NUM_JOINTS, 16).astype(np.float32))}]
+    add_skinned_mesh(document, builder, mannequin(), joints=list(range(NUM_JOINTS)), inverse_bind=inverse_bind,
+                     name=MESH_NAME, offset=lift)
+    add_skeleton_animation(document, builder, fps=dance.fps, pelvis=dance.joints[:, 0],
+                           rotations=axis_angle_to_quat(dance.rotations))
+    return pack_glb(document, builder.binary())
 
 
 def figure_glb(motion: Motion) -> bytes:

@@ -19,19 +19,16 @@ A player scales the hips' path by the avatar's hips height over this file's (tha
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from ... import __version__
 from ...skeleton import JOINT_INDEX, NUM_JOINTS, PARENTS, rest_positions
 from ..core import Exportable
-from ..gltf import BufferBuilder, add_animation, gltf_quaternions, pack_glb
+from ..gltf import BufferBuilder, pack_glb
 from ..retarget import VRM_BONES, Rig, retarget, tpose_offsets
 from . import MotionFormat
-from .glb import ANIMATION_NAME, skeleton_nodes, standing_height
+from .glb import add_skeleton_animation, dance_document, skeleton_nodes, standing_height
 
 EXTENSION = "VRMC_vrm_animation"
 SPEC_VERSION = "1.0"
@@ -47,24 +44,20 @@ def tpose_rig() -> Rig:
 def vrma_bytes(dance: Exportable) -> bytes:
     """The ``.vrma`` of a dance (the module docstring)."""
     rig = tpose_rig()
-    document: dict[str, Any] = {
-        "asset": {"version": "2.0", "generator": f"danceanyway {__version__}",
-                  "extras": {"danceanyway": json.loads(json.dumps(dance.metadata, default=str))}},
+    document = dance_document(dance)
+    document.update({
         "extensionsUsed": [EXTENSION],
         "extensions": {EXTENSION: {"specVersion": SPEC_VERSION, "humanoid": {"humanBones": {
             bone: {"node": JOINT_INDEX[joint]} for joint, bone in VRM_BONES.items()}}}},
-        "scene": 0,
         "scenes": [{"name": "danceanyway", "nodes": [0]}],
-    }
+    })
     nodes = skeleton_nodes(tpose_offsets())
     nodes[0]["translation"] = [float(v) for v in rig.rest_world[0, :3, 3]]
     document["nodes"] = nodes
     builder = BufferBuilder(document)
     local, hips = retarget(rig, dance.rotations, dance.joints[:, 0])
-    rotations = np.stack([local[j] for j in range(NUM_JOINTS)], axis=1)
-    add_animation(document, builder, name=ANIMATION_NAME, times=np.arange(len(dance.joints)) / dance.fps,
-                  channels=[(0, "translation", hips)] + [
-                      (j, "rotation", q) for j, q in enumerate(np.moveaxis(gltf_quaternions(rotations), 1, 0))])
+    add_skeleton_animation(document, builder, fps=dance.fps, pelvis=hips,
+                           rotations=np.stack([local[j] for j in range(NUM_JOINTS)], axis=1))
     return pack_glb(document, builder.binary())
 
 
