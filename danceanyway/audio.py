@@ -321,9 +321,10 @@ def extract_features(y: np.ndarray, *, config: AudioConfig) -> AudioFeatures:
 
         # The CQT's tuning is estimated over the whole signal when it is one chunk (librosa's
         # default); over chunks, as the median of theirs, so every chunk uses the same.
-        tuning = None if _chunk_starts(y, hop) is None else float(np.nanmedian(
+        starts = _chunk_starts(y, hop)
+        tuning = None if starts is None else float(np.nanmedian(
             [librosa.estimate_tuning(y=y[i: i + CHUNK_FRAMES * hop], sr=sr, bins_per_octave=CENS_BINS_PER_OCTAVE)
-             for i in _chunk_starts(y, hop) if y.shape[0] - i >= sr] or [0.0]))  # a chunk of at least 1 s
+             for i in starts if y.shape[0] - i >= sr] or [0.0]))  # a chunk of at least 1 s
         chroma = _by_chunks(y, hop, lambda part: librosa.feature.chroma_cens(
             y=part, sr=sr, hop_length=hop, n_chroma=config.n_chroma, tuning=tuning,
             bins_per_octave=CENS_BINS_PER_OCTAVE))

@@ -76,6 +76,7 @@ def _orthonormal(m: np.ndarray) -> np.ndarray:
 def rest_corrections(rig: Rig) -> dict[int, np.ndarray]:
     """``C_j`` for every mapped SMPL joint (module docstring)."""
     node_pos = rig.rest_world[:, :3, 3]
+    smpl_pos = rest_positions()
     corrections: dict[int, np.ndarray] = {}
     for j in range(NUM_JOINTS):  # parents before children
         if j not in rig.joints:
@@ -84,7 +85,7 @@ def rest_corrections(rig: Rig) -> dict[int, np.ndarray]:
         pairs, primary = [], None
         for c in _mapped_descendants(j, rig):
             target = node_pos[rig.joints[c]] - node_pos[k]
-            source = rest_positions()[c] - rest_positions()[j]
+            source = smpl_pos[c] - smpl_pos[j]
             if np.linalg.norm(target) > 1e-9 and np.linalg.norm(source) > 1e-9:
                 if primary is None and c in _SPINE_CHAIN:
                     primary = len(pairs)
