@@ -26,7 +26,7 @@ import soundfile as sf
 from ..errors import DatasetError, MotionFormatError
 from ..io import atomic_path
 from ..metrics.beat import beat_alignment_score
-from ..motion import motion_bones, read_motion
+from ..motion import Motion, motion_bones, read_motion
 from ..motion.formats.motionmind import SUFFIX, clip_name
 from ..skeleton import SMPL_FPS, bones_to_joints
 from .aist import GENRES, SequenceName, parse_sequence_name
@@ -107,6 +107,17 @@ class MotionMindDataset:
             part = split_for_genre([n for n in self.names if parse_clip_name(n).genre == genre])
             for split, names in part.items():
                 self._splits[split].extend(names)
+        self._loaded: dict[str, Motion] = {}
+
+    def load(self, seq: str) -> Motion:
+        """The clip as read (the last one kept: ``prepare`` asks for its motion, then its music);
+        a bad clip is one line naming its file."""
+        if seq not in self._loaded:
+            try:
+                self._loaded = {seq: read_motion(self.seed_source(seq))}
+            except MotionFormatError as exc:
+                raise DatasetError(str(exc)) from None
+        return self._loaded[seq]
 
     def sequences(self, split: str, *, drop_ignored: bool | None = None) -> list[str]:
         if split not in self._splits:
@@ -127,8 +138,7 @@ class MotionMindDataset:
 
     def joints(self, seq: str) -> np.ndarray:
         """The clip's joints at 60 fps (the rate of the beat measures)."""
-        motion = read_motion(self.seed_source(seq))
-        bones, root = motion_bones(motion, fps=SMPL_FPS)
+        bones, root = motion_bones(self.load(seq), fps=SMPL_FPS)
         return bones_to_joints(bones, root)
 
     def music_path(self, seq: str) -> Path:
@@ -149,9 +159,5 @@ class MotionMindDataset:
 
     def motion(self, seq: str, *, fps: int) -> tuple[np.ndarray, np.ndarray, int]:
         """``(bones, root, motion_frames)`` at ``fps``; a bad clip is one line naming its file."""
-        try:
-            motion = read_motion(self.seed_source(seq))
-        except MotionFormatError as exc:
-            raise DatasetError(str(exc)) from None
-        bones, root = motion_bones(motion, fps=fps)
+        bones, root = motion_bones(self.load(seq), fps=fps)
         return bones, root, int(bones.shape[0])

@@ -61,14 +61,16 @@ def clip_name(path: Path) -> str:
 
 
 def _numbers(value: Any, count: int, *, what: str, path: Path) -> np.ndarray:
-    array = np.asarray(value, dtype=object) if isinstance(value, list) else None
-    if array is None or array.ndim != 1 or array.size != count:
+    """``value`` as float64 (count,), converted once; one line naming ``path`` otherwise."""
+    if not isinstance(value, list) or len(value) != count:
         got = f"{len(value)} values" if isinstance(value, list) else type(value).__name__
         raise MotionFormatError(f"{path}: {what} must be a flat list of {count} numbers, got {got}")
     try:
         out = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise MotionFormatError(f"{path}: {what} holds something other than numbers") from None
+    if out.ndim != 1:
+        raise MotionFormatError(f"{path}: {what} must be a flat list of {count} numbers, got nested lists")
     if not np.isfinite(out).all():
         raise MotionFormatError(f"{path}: {what} holds NaN or infinite values")
     return out
