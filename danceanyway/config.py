@@ -204,9 +204,12 @@ class ModelConfig(_Config):
     # 0..T-1, the paper's). Not in the paper: with window-local positions RPS dances a template
     # set by the frame's place in its window, the same in every window (docs/findings/window-repetition.md).
     position_period: int = 0
+    # BPS, RPS and the discriminator take a genre (danceanyway.genres: this many, plus the slot of
+    # "no genre"). 0: no genre input, the paper's. Not in the paper (docs/design/genres.md).
+    genres: int = 0
 
     def __post_init__(self) -> None:
-        ints = [f.name for f in fields(self) if f.name not in ("dropout", "feature_norm", "position_period")]
+        ints = [f.name for f in fields(self) if f.name not in ("dropout", "feature_norm", "position_period", "genres")]
         for name in ints:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
@@ -216,6 +219,8 @@ class ModelConfig(_Config):
         if isinstance(self.position_period, bool) or not isinstance(self.position_period, int) \
                 or self.position_period < 0:
             raise ConfigError(f"ModelConfig.position_period must be an integer >= 0, got {self.position_period!r}")
+        if isinstance(self.genres, bool) or not isinstance(self.genres, int) or self.genres < 0:
+            raise ConfigError(f"ModelConfig.genres must be an integer >= 0, got {self.genres!r}")
         if not isinstance(self.feature_norm, bool):
             raise ConfigError(f"ModelConfig.feature_norm must be true or false, got {self.feature_norm!r}")
         self.clip_config()  # the clip geometry, checked where it is defined

@@ -1,10 +1,18 @@
 #!/usr/bin/env bash
 # The exact recipe of the bundled model danceanyway/assets/demo.pt: the paper's networks at the
-# paper's sizes, trained on Dance with Melody (Tang et al. 2018) with the "dance" recipe.
+# paper's sizes, trained on Dance with Melody (Tang et al. 2018) with the "dance" recipe, then
+# fine-tuned with a genre input on Dance with Melody and AIST++ street dance (MotionMind).
 #
 #   1. the training cache (danceanyway prepare --dwm)
-#   2. BPS, RPS and the trajectory predictor on that RPS, one stage after the other
-#   3. -> danceanyway/assets/demo.pt (refused if over 25 MB)
+#   2. BPS, RPS and the trajectory predictor on that RPS, one stage after the other (the ballroom model)
+#   3. the cache of both datasets, with every sequence's genre (prepare --dwm --motionmind)
+#   4. the three stages again from the ballroom model (--init), with the genre input (--genres):
+#      the 14-genre model (GENRES=0 stops after step 2: the ballroom model without genres)
+#   5. -> danceanyway/assets/demo.pt (refused if over 25 MB)
+#
+# Stage 4 (docs/design/genres.md): the genre vectors start at zero, so the fine-tuning starts from
+# the ballroom model itself; street genres' short clips are repeated (ClipDataset balance_genres);
+# a fifth of the clips hide their genre ("no genre asked"). Epochs 3 / 4 / 1.
 #
 # The dance recipe (docs/design/training.md) standardises the audio inputs and gives RPS song positions
 # (a random place per training clip), which is what stops every window from dancing the same
@@ -14,8 +22,8 @@
 # validation songs at epochs 4, 6 and 8 are best at 8); the trajectory predictor gives only the
 # heights by default (the travel comes from the feet), 4 epochs.
 #
-# Sized for 2 CPU cores: about 55 min (BPS ~9 min, RPS ~34 min, trajectory ~11 min, with the
-# cache; docs/benchmarks.md). One intra-op thread per process: the runs are then
+# Sized for 2 CPU cores: about 55 min for the ballroom model (BPS ~9 min, RPS ~34 min, trajectory
+# ~11 min, with the cache; docs/benchmarks.md) and about 40 more for the genres. One intra-op thread per process: the runs are then
 # bit-reproducible on CPU. Every step resumes: rerunning the script after an interruption
 # continues where it stopped. Override any setting from the environment, e.g. the paper's exact
 # losses, or the procedural dataset instead of DWM:
@@ -30,6 +38,11 @@ PY=${PY:-.venv/bin/python}
 WORK=${WORK:-runs/demo}
 DATA=${DATA:-dwm}                                  # dwm | synth
 DWM=${DWM:-../shared/datasets/dance-with-melody}   # the Dance-with-Melody folder
+MOTIONMIND=${MOTIONMIND:-../shared/datasets/aist-motionmind/clips}  # the AIST++ MotionMind clips
+GENRES=${GENRES:-1}                                # 1: fine-tune with genres (dwm data only)
+G_BPS_EPOCHS=${G_BPS_EPOCHS:-3}
+G_RPS_EPOCHS=${G_RPS_EPOCHS:-4}
+G_TRAJ_EPOCHS=${G_TRAJ_EPOCHS:-1}
 SEQUENCES=${SEQUENCES:-60}                         # synth only
 SECONDS_PER_SEQ=${SECONDS_PER_SEQ:-30}             # synth only
 PRESET=${PRESET:-paper}
@@ -78,12 +91,22 @@ if [ "$RPS_SEED" != "$SEED" ]; then
     MODEL="$WORK/final/model.pt"
 fi
 
+if [ "$GENRES" = "1" ] && [ "$DATA" = "dwm" ]; then
+    dance prepare --dwm "$DWM" --motionmind "$MOTIONMIND" --out "$WORK/cache_genres" --quiet
+    tuned=(--data "$WORK/cache_genres" --out "$WORK/genres" --preset "$PRESET" --recipe "$RECIPE" --seed "$SEED"
+           --device cpu --resume --genres --init "$MODEL")
+    dance train "${tuned[@]}" --stage bps  --epochs "$G_BPS_EPOCHS"
+    dance train "${tuned[@]}" --stage rps  --epochs "$G_RPS_EPOCHS" --lr "$RPS_LR"
+    dance train "${tuned[@]}" --stage traj --epochs "$G_TRAJ_EPOCHS" --lr "$TRAJ_LR"
+    MODEL="$WORK/genres/model.pt"
+fi
+
 size=$(stat -c %s "$MODEL")
 if [ "$size" -gt $((MAX_MB * 1024 * 1024)) ]; then
     echo "train_demo: $MODEL is $((size / 1024 / 1024)) MB, over the ${MAX_MB} MB limit of the bundled model" >&2
     exit 1
 fi
-"$PY" scripts/plot_losses.py "$WORK/run" --out "$WORK/run/losses.png" >/dev/null
+"$PY" scripts/plot_losses.py "$(dirname "$MODEL")" --out "$(dirname "$MODEL")/losses.png" >/dev/null
 if [ "$INSTALL" = "1" ]; then
     tmp=$(mktemp danceanyway/assets/.demo.pt.XXXXXX)
     cp "$MODEL" "$tmp" && mv "$tmp" danceanyway/assets/demo.pt

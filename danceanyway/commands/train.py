@@ -40,6 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="losses: 'dance' (default) adds motion statistics to BPS and RPS so "
                              "the model does not settle on the mean pose; 'paper' is exactly the "
                              "paper's recipe")
+    parser.add_argument("--genres", action="store_true",
+                        help="give BPS, RPS and the discriminator the sequences' genres (from the "
+                             "cache), so `generate --genre` can choose one; dance recipe only")
+    parser.add_argument("--init", metavar="MODEL.pt", default=None,
+                        help="start every stage from this model file's networks (fine-tuning, "
+                             "e.g. a model without genres given --genres) instead of fresh weights")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--num-workers", type=int, default=0, help="DataLoader worker processes")
     parser.add_argument("--max-steps", type=int, default=None,
@@ -61,12 +67,13 @@ def run(args: argparse.Namespace) -> int:
     if args.lr is not None and not args.lr > 0:
         raise ConfigError(f"--lr must be > 0, got {args.lr}")
     config = TrainConfig(seed=args.seed, num_workers=args.num_workers, ablation=args.ablation,
-                         recipe=args.recipe)
+                         recipe=args.recipe, genres=args.genres)
     config = config.with_overrides(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr)
     results = train(cache_dir=args.data, run_dir=args.out, stage=args.stage,
                     model_config=ModelConfig.preset(args.preset), train_config=config,
                     clip_config=None, device=args.device, resume=args.resume,
-                    overwrite=args.overwrite, max_steps=args.max_steps, quiet=args.quiet)
+                    overwrite=args.overwrite, max_steps=args.max_steps, quiet=args.quiet,
+                    init=args.init)
     stopped = [r for r in results if r.interrupted]
     if stopped:
         return 128 + (stopped[-1].signum or 2)  # 130 for Ctrl-C, 143 for SIGTERM

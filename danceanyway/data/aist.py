@@ -21,7 +21,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import DatasetError
+from ..errors import ConfigError, DatasetError
+from ..genres import parse_genre
 from ..motion import SMPL_FPS, Motion
 from ..motion.formats.pkl import read_aist
 from ..skeleton import joints_to_bones
@@ -163,6 +164,13 @@ class AistDataset:
             if candidate.is_file():
                 return sorted(set(_read_name_list(candidate)))
         return []
+
+    def genre(self, seq: str) -> str | None:
+        """The genre of a sequence's name (``danceanyway.genres``), None for a code outside them."""
+        try:
+            return parse_genre(parse_sequence_name(seq).genre)
+        except ConfigError:
+            return None
 
     def split_path(self, split: str) -> Path:
         if split not in SPLIT_FILES:

@@ -3,6 +3,7 @@
 Layout (docs/design/contracts.md, "Cache"; decisions in docs/design/data.md)::
 
     CACHE/index.json        format, version, audio_config, splits, ignore, sequences
+                            (each: frames, music, motion_frames, audio_frames, genre)
     CACHE/seqs/<seq>.npz    bones (T, 23, 3) f32, root (T, 3) f32, mfcc (T, 3*n_mfcc) f32,
                             chroma (T, n_chroma) f32, onset (T,) f32, beats (nb,) i64
                             + audio_config (JSON string), motion_frames, audio_frames
@@ -213,7 +214,7 @@ def build_entry(bones: np.ndarray, root: np.ndarray, motion_frames: int, feature
 
 def _datasets(aist_dir: Any, music_dir: Any, dwm_dir: Any, motionmind_dir: Any = None,
               out_dir: Path | None = None) -> list[Any]:
-    """The dataset readers asked for; each has ``sequences``, ``ignore_list``, ``music_id``,
+    """The dataset readers asked for; each has ``sequences``, ``ignore_list``, ``music_id``, ``genre``,
     ``music_path``, ``music_start`` and ``motion``."""
 
     if aist_dir is None and dwm_dir is None and motionmind_dir is None:
@@ -308,6 +309,9 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
         sequences[seq] = {"frames": int(entry["bones"].shape[0]), "music": owner[seq].music_id(seq),
                           "motion_frames": int(entry["motion_frames"]),
                           "audio_frames": int(entry["audio_frames"])}
+        genre = owner[seq].genre(seq)
+        if genre is not None:  # the genre input of training (danceanyway.genres)
+            sequences[seq]["genre"] = genre
     # the index last: its presence means every listed entry is complete
     report.index = {
         "format": CACHE_FORMAT, "version": CACHE_VERSION, "audio_config": audio_config.to_dict(),

@@ -23,12 +23,30 @@ from torch.utils.data import Dataset
 from ..audio import clip_beats
 from ..config import AudioConfig, ClipConfig
 from ..errors import DatasetError
+from ..genres import AUTO, genre_index
 from .aist import SPLITS
 from .cache import entry_path, load_entry, read_cache_index
 
 __all__ = ["ClipDataset", "count_clips", "read_cache_index", "split_sequences"]
 
+#: ``balance_genres``: a genre's clips are repeated up to this share of the largest genre's,
+#: at most MAX_REPEAT times (a genre of a few short clips is not learnt by heart).
+GENRE_BALANCE = 0.15
+MAX_REPEAT = 8
+
 _ARRAYS = ("bones", "root", "mfcc", "chroma", "onset", "beats")
+
+
+def _balanced(items: list[tuple[int, int]], genres: list[int]) -> list[tuple[int, int]]:
+    """``items`` with every small genre's clips repeated (ClipDataset's ``balance_genres``)."""
+    per_genre: dict[int, int] = {}
+    for slot, _ in items:
+        per_genre[genres[slot]] = per_genre.get(genres[slot], 0) + 1
+    if not per_genre:
+        return items
+    largest = max(per_genre.values())
+    repeat = {g: min(MAX_REPEAT, max(1, round(GENRE_BALANCE * largest / n))) for g, n in per_genre.items()}
+    return [item for item in items for _ in range(repeat[genres[item[0]]])]
 
 
 def count_clips(frames: int, *, clip: ClipConfig) -> int:
@@ -68,6 +86,10 @@ class ClipDataset(Dataset):
         Window length, stride and beat slots.
     sequences : sequence of str, optional
         Use exactly these sequences of the cache instead of the split's.
+    balance_genres : bool
+        Repeat the clips of a genre that has fewer than :data:`GENRE_BALANCE` times the clips of
+        the largest genre, up to about that share and at most :data:`MAX_REPEAT` times (street
+        genres' short clips beside ballroom's long sequences, docs/design/genres.md).
 
     Attributes
     ----------
@@ -80,7 +102,7 @@ class ClipDataset(Dataset):
     """
 
     def __init__(self, cache_dir: str | os.PathLike, split: str, *, clip: ClipConfig = ClipConfig(),
-                 sequences: Sequence[str] | None = None) -> None:
+                 sequences: Sequence[str] | None = None, balance_genres: bool = False) -> None:
         self.cache_dir = Path(cache_dir)
         self.split = split
         self.clip = clip
@@ -99,6 +121,7 @@ class ClipDataset(Dataset):
         self.skipped: list[str] = []
         self._arrays: list[dict[str, np.ndarray]] = []
         self._items: list[tuple[int, int]] = []  # (sequence slot, start frame)
+        self._genres: list[int] = []  # per slot: danceanyway.genres' index, AUTO if unknown
         for name in names:
             frames = int(index["sequences"][name]["frames"])
             n_clips = count_clips(frames, clip=clip)
@@ -114,7 +137,11 @@ class ClipDataset(Dataset):
             slot = len(self._arrays)
             self._arrays.append({k: arrays[k] for k in _ARRAYS})
             self.sequences.append(name)
+            genre = index["sequences"][name].get("genre")
+            self._genres.append(AUTO if genre is None else genre_index(genre))
             self._items.extend((slot, i * clip.stride_frames) for i in range(n_clips))
+        if balance_genres:
+            self._items = _balanced(self._items, self._genres)
 
     def __len__(self) -> int:
         return len(self._items)
@@ -142,6 +169,7 @@ class ClipDataset(Dataset):
         item["beat_frames"] = torch.as_tensor(np.asarray(slots["beat_frames"], dtype=np.int64))
         item["beat_mask"] = torch.as_tensor(np.asarray(slots["beat_mask"], dtype=bool))
         item["seed_beat_mask"] = torch.as_tensor(np.asarray(slots["seed_beat_mask"], dtype=bool))
+        item["genre"] = torch.tensor(self._genres[slot], dtype=torch.int64)
         item["seq"] = self.sequences[slot]
         item["start"] = start
         return item

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DatasetError
+from ..genres import parse_genre
 from ..motion.formats.dwm import (
     DWM_FPS, DWM_GENRES, SEQUENCE_RE, DwmSequence, genre_of, read_sequence, sequence_bones,
 )
@@ -78,6 +79,9 @@ class DwmDataset:
 
     def music_id(self, seq: str) -> str:
         return seq
+
+    def genre(self, seq: str) -> str:
+        return parse_genre(genre_of(seq))
 
     def seed_source(self, seq: str) -> Path:
         """What ``generate(seed_motion=...)`` reads to start from this sequence's first 2 s."""

@@ -24,6 +24,7 @@ import numpy as np
 import soundfile as sf
 
 from ..errors import DatasetError, MotionFormatError
+from ..genres import parse_genre
 from ..io import atomic_path
 from ..metrics.beat import beat_alignment_score
 from ..motion import Motion, motion_bones, read_motion
@@ -38,13 +39,6 @@ MUSIC_RATE = 22050
 MUSIC_TAIL = 1.0
 #: Phase steps tried per beat (1/60 s at 120 BPM).
 PHASE_STEPS = 30
-
-
-#: AIST++ genre codes -> the genre names ``--genre`` takes.
-GENRE_NAMES: dict[str, str] = {
-    "gBR": "break", "gHO": "house", "gJB": "ballet-jazz", "gJS": "street-jazz", "gKR": "krump",
-    "gLH": "la-hiphop", "gLO": "lock", "gMH": "middle-hiphop", "gPO": "pop", "gWA": "waack",
-}
 
 
 def parse_clip_name(name: str) -> SequenceName:
@@ -125,7 +119,7 @@ class MotionMindDataset:
         return list(self._splits[split])
 
     def genre(self, seq: str) -> str:
-        return GENRE_NAMES[parse_clip_name(seq).genre]
+        return parse_genre(parse_clip_name(seq).genre)
 
     def music_id(self, seq: str) -> str:
         return seq  # each clip has its own phase, so its own track

@@ -23,8 +23,8 @@ from torch import nn
 
 from ..config import ModelConfig
 from ..skeleton import NUM_BONES
-from .encoders import (EPS, Block, audio_encoders, PoseEncoder, check_audio, check_beats,
-                       check_bones, key_mask, sinusoidal_encoding)
+from .encoders import (EPS, Block, audio_encoders, PoseEncoder, add_genre, check_audio, check_beats,
+                       check_bones, genre_embedding, key_mask, sinusoidal_encoding)
 
 
 class BPS(nn.Module):
@@ -48,10 +48,11 @@ class BPS(nn.Module):
         ])
         self.norm = nn.LayerNorm(w)
         self.head = nn.Linear(w, NUM_BONES * 3)
+        self.genre = genre_embedding(cfg, w)  # not in the paper: the genre asked for
 
     def forward(self, *, mfcc: torch.Tensor, chroma: torch.Tensor, beat_frames: torch.Tensor,
                 beat_mask: torch.Tensor, seed_beat_mask: torch.Tensor,
-                beat_bones: torch.Tensor) -> torch.Tensor:
+                beat_bones: torch.Tensor, genre: torch.Tensor | None = None) -> torch.Tensor:
         """Poses at every beat slot.
 
         Parameters
@@ -66,6 +67,8 @@ class BPS(nn.Module):
             True for the seed beats (inputs).
         beat_bones : torch.Tensor [shape=(b, B, 23, 3)]
             Bones at the beat frames; only the seed slots are read.
+        genre : torch.Tensor [shape=(b,), int64], optional
+            ``danceanyway.genres`` indices (None: no genre asked); read when ``cfg.genres`` > 0.
 
         Returns
         -------
@@ -92,7 +95,7 @@ class BPS(nn.Module):
         pose = torch.where(seed[..., None], pose, self.mask_token.to(pose.dtype))
         # 3. Θ_B over beat tokens, cross-attending to the audio and seed-pose streams
         pe = sinusoidal_encoding(frames, cfg.bps_width).to(audio.dtype)
-        x = torch.cat([audio, pose], dim=-1) + pe
+        x = add_genre(torch.cat([audio, pose], dim=-1) + pe, self.genre, genre)
         memory = torch.cat([self.audio_tokens(audio) + pe, self.pose_tokens(pose) + pe], dim=1)
         self_mask = key_mask(beat_mask)
         cross_mask = key_mask(torch.cat([beat_mask, seed], dim=1))

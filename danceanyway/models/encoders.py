@@ -8,6 +8,7 @@ Shape legend: b batch, t frames (or beat slots), k = 23 bones, p = 6 body parts,
 - :class:`Block` — pre-norm transformer block (self-attention, optional cross-attention,
   feed-forward) with boolean masks and an optional key/value cache for step-by-step decoding.
 - :func:`sinusoidal_encoding` — positional encoding of (possibly irregular) frame indices.
+- :class:`GenreEmbedding` — a learned vector per genre (and for "no genre"), added to tokens.
 """
 
 from __future__ import annotations
@@ -172,6 +173,46 @@ class PoseEncoder(nn.Module):
         h = torch.einsum("pk,btkc->btpc", self.pool, h)
         h = self.part_stage(h)
         return self.out(h.flatten(2))
+
+
+# ---------------------------------------------------------------------------------------------
+# genre
+
+
+class GenreEmbedding(nn.Module):
+    """One learned ``dim`` vector per genre of ``danceanyway.genres`` plus the "no genre" slot.
+
+    Initialised to zero: a network that gets one starts out as the network without it (a model
+    trained without genres is fine-tuned with them unchanged at step 0).
+    """
+
+    def __init__(self, genres: int, dim: int) -> None:
+        super().__init__()
+        self.genres = genres
+        self.table = nn.Embedding(genres + 1, dim)
+        nn.init.zeros_(self.table.weight)
+
+    def forward(self, genre: torch.Tensor | None, batch: int) -> torch.Tensor:
+        """``genre`` (b,) int64 in [0, genres] (None: all "no genre") -> (b, 1, dim)."""
+        if genre is None:
+            genre = torch.full((batch,), self.genres, dtype=torch.int64, device=self.table.weight.device)
+        elif genre.shape != (batch,) or genre.dtype != torch.int64:
+            raise ValueError(f"genre: expected a ({batch},) int64 tensor, got {tuple(genre.shape)} {genre.dtype}")
+        elif bool(((genre < 0) | (genre > self.genres)).any()):
+            raise ValueError(f"genre: indices must lie in [0, {self.genres}], got {genre.tolist()}")
+        return self.table(genre.to(self.table.weight.device))[:, None]
+
+
+def genre_embedding(cfg: ModelConfig, dim: int) -> GenreEmbedding | None:
+    """The network's genre input, None for a model without one (``cfg.genres == 0``, the paper's)."""
+    return GenreEmbedding(cfg.genres, dim) if cfg.genres > 0 else None
+
+
+def add_genre(x: torch.Tensor, embedding: GenreEmbedding | None, genre: torch.Tensor | None) -> torch.Tensor:
+    """``x`` (b, t, dim) plus the genre's vector; ``x`` itself without a genre input."""
+    if embedding is None:
+        return x
+    return x + embedding(genre, x.shape[0]).to(x.dtype)
 
 
 # ---------------------------------------------------------------------------------------------

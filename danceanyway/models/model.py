@@ -82,7 +82,8 @@ class DanceAnyWayModel(nn.Module):
                     beat_mask: torch.Tensor, seed_beat_mask: torch.Tensor, seed_bones: torch.Tensor,
                     seed_beat_bones: torch.Tensor, ablation: Ablation = NO_ABLATION,
                     noise: torch.Tensor | None = None, generator: torch.Generator | None = None,
-                    frame_offset: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                    frame_offset: torch.Tensor | None = None,
+                    genre: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """One window of the paper's pipeline: BPS gives the beat poses, RPS every pose.
 
         Shapes: b windows, T frames, B beat slots, s seed frames, k = 23 bones.
@@ -100,6 +101,9 @@ class DanceAnyWayModel(nn.Module):
             RPS's ε; drawn from ``generator`` when None.
         frame_offset : torch.Tensor [shape=(b,)], optional
             The window's first song frame (RPS's frame encoding, ``ModelConfig.position_period``).
+        genre : torch.Tensor [shape=(b,), int64], optional
+            The genre asked for (``danceanyway.genres`` indices; None: none), for a model with
+            ``ModelConfig.genres`` > 0.
 
         Returns
         -------
@@ -109,16 +113,16 @@ class DanceAnyWayModel(nn.Module):
         bps = None if ablation == NO_BPS else self.bps
         beats, mask = beat_poses(bps, mfcc=mfcc, chroma=chroma, beat_frames=beat_frames,
                                  beat_mask=beat_mask, seed_beat_mask=seed_beat_mask,
-                                 beat_bones=seed_beat_bones)
+                                 beat_bones=seed_beat_bones, genre=genre)
         out, _ = self.rps(mfcc=mfcc, chroma=chroma, beat_frames=beat_frames, beat_mask=mask,
                           seed_bones=seed_bones, beat_bones=beats, noise=noise, generator=generator,
-                          frame_offset=frame_offset)
+                          frame_offset=frame_offset, genre=genre)
         return out, beats
 
 
 def beat_poses(bps: nn.Module | None, *, mfcc: torch.Tensor, chroma: torch.Tensor,
                beat_frames: torch.Tensor, beat_mask: torch.Tensor, seed_beat_mask: torch.Tensor,
-               beat_bones: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+               beat_bones: torch.Tensor, genre: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """The beat poses RPS is given, and the beat mask it sees (the BPS half of a window step).
 
     Seed slots keep the real seed poses ``beat_bones``; BPS predicts only the others. Without a
@@ -133,7 +137,7 @@ def beat_poses(bps: nn.Module | None, *, mfcc: torch.Tensor, chroma: torch.Tenso
     if bps is None:
         return beat_bones * keep, beat_mask & seed_beat_mask
     pred = bps(mfcc=mfcc, chroma=chroma, beat_frames=beat_frames, beat_mask=beat_mask,
-               seed_beat_mask=seed_beat_mask, beat_bones=beat_bones)
+               seed_beat_mask=seed_beat_mask, beat_bones=beat_bones, genre=genre)
     return torch.where(keep, beat_bones, pred.float()), beat_mask
 
 

@@ -24,8 +24,8 @@ from torch import nn
 
 from ..config import ModelConfig
 from ..skeleton import NUM_BONES
-from .encoders import (EPS, Block, audio_encoders, PoseEncoder, check_audio, check_beats,
-                       check_bones, frame_positions, sinusoidal_encoding)
+from .encoders import (EPS, Block, audio_encoders, PoseEncoder, add_genre, check_audio, check_beats,
+                       check_bones, frame_positions, genre_embedding, sinusoidal_encoding)
 
 
 def scatter_beat_poses(*, seed_bones: torch.Tensor, beat_bones: torch.Tensor, beat_frames: torch.Tensor,
@@ -87,11 +87,15 @@ class RPSGenerator(nn.Module):
         ])
         self.u_norm = nn.LayerNorm(dz)
         self.head = nn.Linear(dz, NUM_BONES * 3)
+        # not in the paper: the genre asked for, at the input of Θ_R and of Φ_Z
+        self.genre_enc = genre_embedding(cfg, w)
+        self.genre_z = genre_embedding(cfg, dz)
 
     def forward(self, *, mfcc: torch.Tensor, chroma: torch.Tensor, seed_bones: torch.Tensor,
                 beat_bones: torch.Tensor, beat_frames: torch.Tensor, beat_mask: torch.Tensor,
                 noise: torch.Tensor | None = None, generator: torch.Generator | None = None,
-                frame_offset: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                frame_offset: torch.Tensor | None = None,
+                genre: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Poses at all T frames and the latent sequence Z_R.
 
         Parameters
@@ -111,6 +115,8 @@ class RPSGenerator(nn.Module):
             Where the window starts in the song, in frames; the frame encoding counts
             ``(frame_offset + t) % position_period`` when ``cfg.position_period`` > 0 and is
             the window's own 0..T-1 otherwise (or when None).
+        genre : torch.Tensor [shape=(b,), int64], optional
+            ``danceanyway.genres`` indices (None: no genre asked); read when ``cfg.genres`` > 0.
 
         Returns
         -------
@@ -144,12 +150,12 @@ class RPSGenerator(nn.Module):
             pe_pos = (pe_pos + frame_offset.to(pe_pos.device)[:, None]) % cfg.position_period
         # 3. Θ_R
         x = torch.cat([self.mfcc_enc(mfcc), self.chroma_enc(chroma), pose, noise.to(pose.dtype)], dim=-1)
-        x = x + sinusoidal_encoding(pe_pos, cfg.rps_width).to(x.dtype)
+        x = add_genre(x + sinusoidal_encoding(pe_pos, cfg.rps_width).to(x.dtype), self.genre_enc, genre)
         for block in self.encoder:
             x = block(x)
         e = self.enc_norm(x)
         # 4. Φ_Z
-        z = self.z_in(e) + sinusoidal_encoding(pe_pos, cfg.d_z).to(e.dtype)
+        z = add_genre(self.z_in(e) + sinusoidal_encoding(pe_pos, cfg.d_z).to(e.dtype), self.genre_z, genre)
         for block in self.z_dec:
             z = block(z, e)
         z = self.z_norm(z)
@@ -166,7 +172,9 @@ class Discriminator(nn.Module):
 
     The per-frame logits of the BiGRU outputs are averaged over time, so every frame's
     realism counts equally and the logit does not depend on the sequence length. Returns
-    logits; the losses apply the sigmoid (BCE with logits).
+    logits; the losses apply the sigmoid (BCE with logits). With a genre input
+    (``cfg.genres`` > 0, not in the paper) a projection term ``<h_t, e_genre>`` is added to every
+    frame's logit: the discriminator judges "a real dance of this genre".
     """
 
     def __init__(self, cfg: ModelConfig) -> None:
@@ -177,9 +185,13 @@ class Discriminator(nn.Module):
         self.gru = nn.GRU(cfg.d_pose, cfg.disc_hidden, batch_first=True, bidirectional=True)
         self.fc = nn.Sequential(nn.Linear(2 * cfg.disc_hidden, cfg.disc_fc), nn.LeakyReLU(0.2),
                                 nn.Linear(cfg.disc_fc, 1))
+        self.genre = genre_embedding(cfg, 2 * cfg.disc_hidden)
 
-    def forward(self, bones: torch.Tensor) -> torch.Tensor:
-        """``bones`` (b, t, 23, 3) -> logits (b,)."""
+    def forward(self, bones: torch.Tensor, genre: torch.Tensor | None = None) -> torch.Tensor:
+        """``bones`` (b, t, 23, 3) and ``genre`` (b,) int64 (optional) -> logits (b,)."""
         check_bones("bones", bones)
         h, _ = self.gru(self.pose_enc(bones))
-        return self.fc(h).squeeze(-1).mean(dim=1)
+        logits = self.fc(h).squeeze(-1)
+        if self.genre is not None:
+            logits = logits + (h * self.genre(genre, h.shape[0]).to(h.dtype)).sum(-1)
+        return logits.mean(dim=1)

@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 from ..config import ABLATIONS, RECIPES, STAGES, ModelConfig, _Config
 from ..errors import ConfigError
+from ..genres import GENRES
 from ..losses import LossWeights
 DANCE_MS_WEIGHT = 10.0
 # "dance": the GAN term of RPS at 0.5, ten times the paper's 0.05: at the paper's weight the
@@ -25,6 +26,9 @@ DANCE_GT_BEATS = 0.5
 # "dance": RPS's frame encoding counts song frames modulo this period (5 minutes at 10 fps);
 # training clips get a random start in [0, period), so no pose can be tied to a window position.
 DANCE_POSITION_PERIOD = 3000
+# "dance" with genres: the share of training clips whose genre is hidden (the "no genre" slot), so
+# that a song without --genre is danced as its music suggests (docs/design/genres.md).
+GENRE_DROPOUT = 0.2
 
 
 class StageHyper(NamedTuple):
@@ -71,6 +75,7 @@ class TrainConfig(_Config):
     ablation: str = "none"
     seed_bank_size: int = 64  # seed windows stored in the model file for `generate`
     recipe: str = "dance"
+    genres: bool = False  # BPS, RPS and D take the sequences' genres (dance recipe only)
 
     def __post_init__(self) -> None:
         for name in ("bps_epochs", "rps_epochs", "traj_epochs", "bps_batch_size",
@@ -94,6 +99,11 @@ class TrainConfig(_Config):
             raise ConfigError(f"TrainConfig.seed must be an integer >= 0, got {self.seed!r}")
         if self.recipe not in RECIPES:
             raise ConfigError(f"TrainConfig.recipe must be one of {list(RECIPES)}, got {self.recipe!r}")
+        if not isinstance(self.genres, bool):
+            raise ConfigError(f"TrainConfig.genres must be true or false, got {self.genres!r}")
+        if self.genres and self.recipe != "dance":
+            raise ConfigError("--genres is a deviation of the dance recipe; --recipe paper trains the "
+                              "paper's networks, which take no genre")
         if self.ablation not in ABLATIONS:
             raise ConfigError(f"TrainConfig.ablation must be one of {list(ABLATIONS)}, got {self.ablation!r}")
 
@@ -121,11 +131,13 @@ class TrainConfig(_Config):
 
     def recipe_model_config(self, model_config: ModelConfig) -> ModelConfig:
         """The networks the recipe trains: the ``"dance"`` recipe standardises the audio inputs
-        (``ModelConfig.feature_norm``) and gives RPS song positions
-        (``ModelConfig.position_period``); ``"paper"`` keeps the config as given."""
+        (``ModelConfig.feature_norm``), gives RPS song positions
+        (``ModelConfig.position_period``) and, with ``genres``, a genre input to BPS, RPS and D
+        (``ModelConfig.genres``); ``"paper"`` keeps the config as given."""
         if self.recipe != "dance":
             return model_config
-        return model_config.replace(feature_norm=True, position_period=DANCE_POSITION_PERIOD)
+        return model_config.replace(feature_norm=True, position_period=DANCE_POSITION_PERIOD,
+                                    genres=len(GENRES) if self.genres else 0)
 
     @property
     def rps_gt_beats(self) -> float:

@@ -29,12 +29,14 @@ from torch.utils.data import DataLoader
 from torch.utils.data.distributed import DistributedSampler
 from tqdm.auto import tqdm
 
+from ..checkpoint import load_checkpoint
 from ..data import ClipDataset, read_cache_index
-from ..config import AudioConfig, ClipConfig
+from ..config import AudioConfig, ClipConfig, ModelConfig
 from ..errors import CheckpointError, ConfigError, DatasetError, OutputExistsError
+from ..genres import AUTO
 from ..io import atomic_write_text
 from . import distributed as ddp
-from .config import TrainConfig
+from .config import GENRE_DROPOUT, TrainConfig
 from .state import check_model_config, load_train_state, restore_nets, restore_optimizers, save_train_state
 
 #: The nets each stage trains; names are the attributes of ``DanceAnyWayModel``.
@@ -203,7 +205,7 @@ class StageTrainer:
     def __init__(self, *, cache_dir: str | os.PathLike, run_dir: str | os.PathLike, model_config: Any,
                  train_config: TrainConfig, clip_config: ClipConfig | None = None,
                  dist: ddp.DistInfo | None = None, max_steps: int | None = None,
-                 quiet: bool = False) -> None:
+                 quiet: bool = False, init: str | os.PathLike | None = None) -> None:
 
         if max_steps is not None and (not isinstance(max_steps, int) or max_steps <= 0):
             raise ConfigError(f"max_steps must be a positive integer, got {max_steps!r}")
@@ -221,7 +223,8 @@ class StageTrainer:
         index = read_cache_index(self.cache_dir)
         self.audio_config = AudioConfig.from_dict(index["audio_config"])
 
-        self.train_set = ClipDataset(self.cache_dir, "train", clip=self.clip_config)
+        self.train_set = ClipDataset(self.cache_dir, "train", clip=self.clip_config,
+                                     balance_genres=model_config.genres > 0)
         if len(self.train_set) == 0:
             raise DatasetError(f"{self.cache_dir}: the train split has no clips of "
                                f"{self.clip_config.clip_frames} frames")
@@ -232,6 +235,8 @@ class StageTrainer:
         self.nets: dict[str, nn.Module] = {}
         self.build()
         self.set_feature_stats()
+        if init is not None:
+            self.init_from(init)
         for net in self.nets.values():
             net.to(self.device)
         self.bare = dict(self.nets)  # unwrapped, for eval and checkpoints
@@ -308,6 +313,42 @@ class StageTrainer:
                 encoder = getattr(net, f"{key}_enc", None)
                 if encoder is not None:
                     encoder.set_stats(*(torch.from_numpy(a) for a in stats[key]))
+
+    def init_from(self, path: str | os.PathLike) -> None:
+        """Start this stage's networks from a model file's (``--init``): the same networks, or
+        the same without a genre input, whose genre vectors then start at zero. The file's
+        feature statistics come with its weights."""
+        payload = load_checkpoint(path, require=("model_config", "state_dict"))
+        if payload.get("kind") != "model":
+            raise CheckpointError(f"{path}: kind={payload.get('kind')!r}; --init takes a model file (kind='model')")
+        try:
+            theirs = ModelConfig.from_dict(dict(payload["model_config"]))
+        except ConfigError as exc:
+            raise CheckpointError(f"{path}: {exc}") from None
+        ours = self.model_config
+        if theirs.replace(genres=ours.genres, dropout=ours.dropout) != ours:
+            diff = [k for k, v in theirs.to_dict().items() if k not in ("genres", "dropout") and v != ours.to_dict()[k]]
+            raise CheckpointError(f"{path}: --init needs a model of the same networks; {', '.join(diff[:6])} differ")
+        for name in STAGE_NETS[self.stage]:
+            prefix = f"{name}."
+            state = {k[len(prefix):]: v for k, v in payload["state_dict"].items() if k.startswith(prefix)}
+            result = self.nets[name].load_state_dict(state, strict=False)
+            missing = [k for k in result.missing_keys if not k.startswith("genre")]
+            if missing or result.unexpected_keys:
+                raise CheckpointError(f"{path}: weights of {name!r} do not fit "
+                                      f"({(missing + list(result.unexpected_keys))[:3]})")
+        self._say(f"{self.stage}: starting from {path}")
+
+    def genre_input(self, batch: dict[str, Any]) -> torch.Tensor | None:
+        """The clips' genres for a model with a genre input (None without one); while training
+        a :data:`GENRE_DROPOUT` share of them is hidden (the "no genre" slot)."""
+        if self.model_config.genres == 0:
+            return None
+        genre = batch["genre"]
+        if any(net.training for net in self.bare.values()):
+            hide = torch.rand(genre.shape, generator=self.noise_gen, device=self.noise_gen.device)
+            genre = torch.where((hide < GENRE_DROPOUT).to(genre.device), torch.full_like(genre, AUTO), genre)
+        return genre
 
     def train_mode(self) -> None:
         for net in self.nets.values():

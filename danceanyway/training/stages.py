@@ -85,7 +85,7 @@ class BPSTrainer(_OneNetwork):
         with self.autocast():
             pred = net(mfcc=batch["mfcc"], chroma=batch["chroma"], beat_frames=batch["beat_frames"],
                        beat_mask=batch["beat_mask"], seed_beat_mask=batch["seed_beat_mask"],
-                       beat_bones=beats)
+                       beat_bones=beats, genre=self.genre_input(batch))
         # Seed slots are inputs and padded slots are not beats: neither is a target.
         target_mask = batch["beat_mask"] & ~batch["seed_beat_mask"]
         return _total(bps_loss(pred.float(), beats, mask=target_mask,
@@ -118,13 +118,17 @@ class _UsesRPSInputs(StageTrainer):
     def rps_inputs(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         bones = batch["bones"]
         gt_beats = gather_beats(bones, batch["beat_frames"])
+        genre = self.genre_input(batch)  # one draw: BPS, RPS and D see the same genre
         with self.autocast():
             beat_bones, beat_mask = beat_poses(self.frozen_bps, mfcc=batch["mfcc"], chroma=batch["chroma"],
                                                beat_frames=batch["beat_frames"], beat_mask=batch["beat_mask"],
-                                               seed_beat_mask=batch["seed_beat_mask"], beat_bones=gt_beats)
+                                               seed_beat_mask=batch["seed_beat_mask"], beat_bones=gt_beats,
+                                               genre=genre)
         inputs = {"mfcc": batch["mfcc"], "chroma": batch["chroma"],
                   "seed_bones": bones[:, : self.clip_config.seed_frames], "beat_bones": beat_bones,
                   "beat_frames": batch["beat_frames"], "beat_mask": beat_mask}
+        if genre is not None:
+            inputs["genre"] = genre
         period = self.model_config.position_period
         if period > 0:
             # A random place in the song for every clip: RPS cannot tie a pose to a window position.
@@ -186,7 +190,9 @@ class RPSTrainer(_UsesRPSInputs):
         # forward per backward.
         n = real.shape[0]
         with self.autocast():
-            logits = d(torch.cat([real, fake.detach()], dim=0)).float()
+            genre = inputs.get("genre")
+            both = None if genre is None else torch.cat([genre, genre])
+            logits = d(torch.cat([real, fake.detach()], dim=0), genre=both).float()
         d_loss = discriminator_loss(logits[:n], logits[n:])
         self.optimizers["disc"].zero_grad(set_to_none=True)
         d_loss.backward()
@@ -196,7 +202,7 @@ class RPSTrainer(_UsesRPSInputs):
         d_bare.requires_grad_(False)
         try:
             with self.autocast():
-                fake_logits = d_bare(fake).float()
+                fake_logits = d_bare(fake, genre=genre).float()
             g_loss, parts = self._generator_loss(real, fake, z, fake_logits)
             self.optimizers["rps"].zero_grad(set_to_none=True)
             g_loss.backward()

@@ -21,7 +21,8 @@ import numpy as np
 import torch
 
 from ..checkpoint import load_checkpoint, save_checkpoint
-from ..errors import CheckpointError
+from ..config import ModelConfig
+from ..errors import CheckpointError, ConfigError
 
 TRAIN_KIND = "train"
 _REQUIRED = ("kind", "stage", "model_config", "train_config", "nets", "optimizers",
@@ -140,10 +141,15 @@ def load_train_state(path: str | os.PathLike, *, stage: str,
 
 def check_model_config(payload: Mapping[str, Any], model_config: Mapping[str, Any], *,
                        path: str | os.PathLike) -> None:
-    """CheckpointError unless the checkpoint was trained with ``model_config``'s network sizes."""
-    if dict(payload["model_config"]) != dict(model_config):
-        diff = sorted(k for k in set(payload["model_config"]) | set(model_config)
-                      if payload["model_config"].get(k) != model_config.get(k))
+    """CheckpointError unless the checkpoint was trained with ``model_config``'s network sizes
+    (a key the checkpoint predates counts as its default)."""
+    try:
+        trained = ModelConfig.from_dict(dict(payload["model_config"])).to_dict()
+    except ConfigError as exc:
+        raise CheckpointError(f"{path}: {exc}") from None
+    if trained != dict(model_config):
+        diff = sorted(k for k in set(trained) | set(model_config)
+                      if trained.get(k) != model_config.get(k))
         raise CheckpointError(
             f"{path}: trained with a different model config (keys {diff[:6]} differ); "
             f"use the same --preset or start a new run")

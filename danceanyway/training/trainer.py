@@ -92,8 +92,12 @@ def stages_to_run(stage: str, ablation: str) -> tuple[str, ...]:
 def train(*, cache_dir: str | os.PathLike, run_dir: str | os.PathLike, stage: str, model_config: Any,
           train_config: TrainConfig, clip_config: ClipConfig | None = None,
           device: str = "auto", resume: bool = False, overwrite: bool = False,
-          max_steps: int | None = None, quiet: bool = False) -> list[StageResult]:
+          max_steps: int | None = None, quiet: bool = False,
+          init: str | os.PathLike | None = None) -> list[StageResult]:
     """Train one stage or all three in order, then write ``RUN/model.pt`` after each.
+
+    ``init``: a model file whose networks each stage starts from (fine-tuning; the genre input
+    of ``train_config.genres`` may be new), instead of the seed's initial weights.
 
     Joins the ``torchrun`` process group when launched by it (see :mod:`.distributed`).
     Returns one :class:`StageResult` per stage that ran; stops after an interrupted stage.
@@ -109,7 +113,7 @@ def train(*, cache_dir: str | os.PathLike, run_dir: str | os.PathLike, stage: st
         for name in todo:
             trainer = TRAINERS[name](cache_dir=cache_dir, run_dir=run_dir, model_config=model_config,
                                      train_config=train_config, clip_config=clip_config, dist=info,
-                                     max_steps=max_steps, quiet=quiet)
+                                     max_steps=max_steps, quiet=quiet, init=init)
             result = trainer.fit(resume=resume, overwrite=overwrite)
             results.append(result)
             if result.interrupted:
