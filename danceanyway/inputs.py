@@ -18,6 +18,7 @@ import torch
 from .devices import resolve_device
 from .errors import AudioError, CheckpointError, ConfigError, MotionFormatError
 from .floor import TRAVEL_SOURCES
+from .genres import parse_genre
 from .model_file import LoadedModel
 from .models import DanceAnyWayModel
 from .upsample import OUTPUT_FPS
@@ -70,3 +71,16 @@ def check_options(*, checkpoint: Any, seed_motion: Any, start: Any, end: Any, fp
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**63:
         raise ConfigError(f"seed={seed!r}: expected an integer in [0, 2**63)")
     return resolve_device(device)
+
+
+def check_genre(genre: Any) -> str | None:
+    """The genre asked for, as its name (``danceanyway.genres``: names and codes, any case);
+    None for none. One line listing the valid names otherwise."""
+    return None if genre is None else parse_genre(genre)
+
+
+def check_genre_input(loaded: LoadedModel, genre: str | None) -> None:
+    """A genre needs a model trained with one (``train --genres``)."""
+    if genre is not None and getattr(loaded.model.cfg, "genres", 0) == 0:
+        raise ConfigError(f"{loaded.checkpoint or 'model'}: has no genre input (trained without "
+                          f"--genres), so it cannot dance {genre!r}; leave out the genre")

@@ -39,7 +39,8 @@ from .dance import Dance
 from .devices import one_cpu_thread
 from .errors import AudioError
 from .floor import dancer_path
-from .inputs import check_inputs
+from .genres import AUTO_NAME, genre_index
+from .inputs import check_genre, check_genre_input, check_inputs
 from .model_file import LoadedModel, as_loaded, read_model_file
 from .seeds import SeedMotion, load_seed
 from .skeleton import rigidify
@@ -54,7 +55,8 @@ FALLBACK_BPM = 120.0
 def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None = None,
              seed_motion: str | os.PathLike | None = None, start: float | None = None,
              end: float | None = None, fps: int = 30, seed: int = 0, device: Any = "auto",
-             model: Any = None, travel: str = "feet", progress: bool = False) -> Dance:
+             model: Any = None, travel: str = "feet", genre: str | None = None,
+             progress: bool = False) -> Dance:
     """Generate a beat-aligned dance for a music file of any length.
 
     Parameters
@@ -79,6 +81,11 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     travel : {"feet", "predictor"}
         Where the pelvis' travel over the floor comes from: the stance foot (default; the
         dancer moves as its steps carry it) or the paper's trajectory predictor alone.
+    genre : str, optional
+        The genre to dance (``danceanyway.genres.GENRES``: ``"krump"``, ``"waltz"``, ...; the
+        datasets' codes such as ``"KR"`` too, any case). None: the music decides (the model's
+        "no genre" input); the metadata's ``genre`` is then ``"auto"``. Needs a model trained with
+        genres (the bundled one is).
     progress : bool
         Show a progress bar over windows.
 
@@ -93,18 +100,20 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     """
     dev = check_inputs(music, checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
                        fps=fps, seed=seed, device=device, model=model, travel=travel)
+    genre = check_genre(genre)
     clock = StageClock()
     with clock("load"):
         loaded = as_loaded(model, dev) if model is not None else read_model_file(checkpoint, dev)
+        check_genre_input(loaded, genre)
     with clock("windows"):
-        seed_src = first_seed(seed_motion, loaded, seed=int(seed))
+        seed_src = first_seed(seed_motion, loaded, seed=int(seed), genre=genre)
     return dance_song(music, loaded, seed_src, start=start, end=end, fps=int(fps), seed=int(seed),
-                      travel=travel, progress=progress, clock=clock)
+                      travel=travel, genre=genre, progress=progress, clock=clock)
 
 
 def dance_song(music: str | os.PathLike, loaded: LoadedModel, seed_src: SeedMotion, *,
                start: float | None, end: float | None, fps: int, seed: int, travel: str,
-               progress: bool = False, clock: StageClock | None = None) -> Dance:
+               genre: str | None = None, progress: bool = False, clock: StageClock | None = None) -> Dance:
     """The steps of :func:`generate` after its door, for inputs already checked.
 
     A command with many songs checks its options, loads the model and the first seed once, and
@@ -114,7 +123,7 @@ def dance_song(music: str | os.PathLike, loaded: LoadedModel, seed_src: SeedMoti
     factor = upsample_factor(model_fps=loaded.audio_config.fps, fps=fps)
     song = song_features(music, loaded, start=start, end=end, clock=clock)
     with clock("windows"), one_cpu_thread(loaded.device):
-        bones = dance_windows(loaded, song, seed_src, seed=seed, progress=progress, clock=clock)
+        bones = dance_windows(loaded, song, seed_src, seed=seed, genre=genre, progress=progress, clock=clock)
     with clock("trajectory"), one_cpu_thread(loaded.device):
         root = window_trajectory(loaded, bones, song.starts, seed_root=seed_src.root, total=song.total)
     with clock("upsample"):
@@ -124,10 +133,30 @@ def dance_song(music: str | os.PathLike, loaded: LoadedModel, seed_src: SeedMoti
     metadata = _dance_metadata(loaded, song, fps=fps, seed=seed, seed_src=seed_src,
                                frames=int(joints.shape[0]))
     metadata["travel"] = travel
+    metadata["genre"] = AUTO_NAME if genre is None else genre
+    with clock("genre"):
+        metadata["genre_seen"] = genre_seen(joints, fps=fps)
     return Dance(joints=joints.astype(np.float32), fps=fps, bones=bones.astype(np.float32),
                  root=root.astype(np.float32), model_fps=int(loaded.audio_config.fps),
                  beat_times=song.beats.astype(np.float64) / loaded.audio_config.fps,
                  rotations=rotations.astype(np.float32), metadata=metadata, timings=clock.timings)
+
+
+#: Seconds of the dance that ``genre_seen`` classifies (from its start; ~0.1 s of work).
+GENRE_SEEN_SECONDS = 30.0
+
+
+def genre_seen(joints: np.ndarray, *, fps: int) -> str:
+    """The genre the package's classifier (``metrics.genre``) sees in the dance's first
+    :data:`GENRE_SEEN_SECONDS`: what "auto" danced, and a check on a genre asked for."""
+    from .metrics.genre import bundled_classifier
+    from .motion import resample_joints
+    from .skeleton import SMPL_FPS
+
+    window = np.asarray(joints[: int(GENRE_SEEN_SECONDS * fps)], dtype=np.float64)
+    if fps != SMPL_FPS:
+        window = resample_joints(window, src_fps=fps, dst_fps=SMPL_FPS)
+    return bundled_classifier().predict(window, fps=SMPL_FPS)
 
 
 @dataclass
@@ -186,18 +215,31 @@ def _song_beats(feats: Any, n: int, *, fps: int, music: Any) -> tuple[np.ndarray
     return np.asarray(grid_beats(n, fps=fps, bpm=FALLBACK_BPM), dtype=np.int64), "grid"
 
 
-def first_seed(seed_motion: Any, loaded: LoadedModel, *, seed: int) -> SeedMotion:
-    """The first 2 s of the dance (:func:`danceanyway.seeds.load_seed`); a warning if a model
-    without a seed bank starts from the idle pose."""
+def first_seed(seed_motion: Any, loaded: LoadedModel, *, seed: int, genre: str | None = None) -> SeedMotion:
+    """The first 2 s of the dance (:func:`danceanyway.seeds.load_seed`), drawn from the seed
+    bank's windows of ``genre`` where the bank has some; a warning if a model without a seed bank
+    starts from the idle pose."""
     seed_src = load_seed(seed_motion, seed_frames=loaded.clip_config.seed_frames,
-                         model_fps=loaded.audio_config.fps, seed_bank=loaded.seed_bank, seed=seed)
+                         model_fps=loaded.audio_config.fps, seed_bank=genre_bank(loaded.seed_bank, genre),
+                         seed=seed)
     if seed_motion is None and loaded.seed_bank is None:
         warnings.warn("the model has no seed bank; starting from the idle pose", UserWarning, stacklevel=3)
     return seed_src
 
 
+def genre_bank(bank: Any, genre: str | None) -> Any:
+    """The seed bank's windows of ``genre`` (a bank that records genres, and has that one), or
+    the whole bank."""
+    if bank is None or genre is None or "genre" not in bank:
+        return bank
+    keep = torch.as_tensor(bank["genre"]) == genre_index(genre)
+    if not bool(keep.any()):
+        return bank
+    return {k: torch.as_tensor(v)[keep] for k, v in bank.items()}
+
+
 def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion, *, seed: int,
-                  progress: bool, clock: StageClock) -> np.ndarray:
+                  progress: bool, clock: StageClock, genre: str | None = None) -> np.ndarray:
     """Every window's poses, each seeded with the last 2 s of the dance so far.
 
     Returns
@@ -210,6 +252,7 @@ def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion,
     phase = seed_phase(seed, period=loaded.model.cfg.position_period)
     mfcc = torch.as_tensor(np.asarray(song.feats.mfcc, dtype=np.float32), device=dev)
     chroma = torch.as_tensor(np.asarray(song.feats.chroma, dtype=np.float32), device=dev)
+    genres = None if loaded.model.cfg.genres == 0 else torch.tensor([genre_index(genre)], device=dev)
     bones = np.zeros((song.total, 23, 3), dtype=np.float64)
     bones[:S] = seed_src.bones
     starts = tqdm(song.starts, desc=Path(song.music).name, unit="window", leave=False, disable=not progress)
@@ -231,7 +274,7 @@ def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion,
                     seed_beat_bones=torch.as_tensor(seed_beats, dtype=torch.float32, device=dev)[None],
                     ablation=loaded.ablation,
                     noise=torch.as_tensor(noise[a:a + T], dtype=torch.float32, device=dev)[None],
-                    frame_offset=torch.tensor([song.first + a + phase], device=dev))
+                    frame_offset=torch.tensor([song.first + a + phase], device=dev), genre=genres)
             bones[a + S:a + T] = blend_onto_seed(out[0].double().cpu().numpy()[S:], seed=seed_bones)
     return bones / np.maximum(np.linalg.norm(bones, axis=-1, keepdims=True), 1e-12)
 

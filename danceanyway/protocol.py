@@ -199,7 +199,7 @@ def _generate_one(*, dataset: Any, seq: str, loaded: Any, seconds: float, seed: 
         warnings.simplefilter("ignore", UserWarning)  # beatless-audio fallback is in the metadata
         seed_src = first_seed(dataset.seed_source(seq), loaded, seed=seed)
         dance = dance_song(music, loaded, seed_src, start=start or None, end=end, fps=PROTOCOL_FPS,
-                           seed=seed, travel="feet")
+                           seed=seed, travel="feet", genre=dance_genre(dataset, seq, loaded))
     dance.metadata["evaluate"] = tag
     dance.save(path, overwrite=True)
     return np.asarray(dance.joints, dtype=np.float64)
@@ -278,8 +278,8 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
                                             progress=progress, figure_seq=figure_seq)
     table = aggregate_scores(gt_scores, pred_scores)
     report: dict[str, Any] = {
-        "pred": {k: clean(table["pred"][k]) for k in PRED_KEYS},
-        "gt": {k: clean(table["gt"][k]) for k in GT_KEYS},
+        "pred": {k: clean(table["pred"][k]) for k in (*PRED_KEYS, "genre_acc") if k in table["pred"]},
+        "gt": {k: clean(table["gt"][k]) for k in (*GT_KEYS, "genre_acc") if k in table["gt"]},
         "protocol": _protocol_record(dwm=dwm_dir is not None, splits=splits, seconds=seconds,
                                      seed=seed, checkpoint=checkpoint, loaded=loaded, info=info,
                                      n_sequences=len(sequences), n_reference=len(reference),
@@ -320,9 +320,16 @@ def _score_generated(dataset: Any, sequences: list[str], loaded: Any, *, out_dir
         joints = _generate_one(dataset=dataset, seq=seq, loaded=loaded, seconds=seconds, seed=tag["seed"],
                                path=out_dir / PRED_DIR / f"{seq}.npz", tag=tag, overwrite=overwrite)
         scores.append(motion_scores(seq, joints, max_seconds=seconds,
-                                    music_beats=beats(dataset.music_path(seq), dataset.music_start(seq))))
+                                    music_beats=beats(dataset.music_path(seq), dataset.music_start(seq)),
+                                    genre=dataset.genre(seq)))
         figure = joints if seq == figure_seq else figure
     return scores, figure
+
+
+def dance_genre(dataset: Any, seq: str, loaded: Any) -> str | None:
+    """The genre a sequence's song is danced in: its dataset's, for a model with a genre input
+    (None otherwise: the music decides). Either way the dance is scored against that genre."""
+    return dataset.genre(seq) if loaded.model.cfg.genres > 0 else None
 
 
 def _score_reference(dataset: Any, reference: list[str], *, seconds: float, beats: BeatCache,
@@ -332,7 +339,8 @@ def _score_reference(dataset: Any, reference: list[str], *, seconds: float, beat
     for seq in tqdm(reference, desc="reference", unit="seq", disable=not progress):
         joints = gt_joints(dataset, seq)
         scores.append(motion_scores(seq, joints, max_seconds=seconds,
-                                    music_beats=beats(dataset.music_path(seq), dataset.music_start(seq))))
+                                    music_beats=beats(dataset.music_path(seq), dataset.music_start(seq)),
+                                    genre=dataset.genre(seq)))
         figure = joints if seq == figure_seq else figure
     if figure is None:  # the figure's sequence is on the ignore list
         figure = gt_joints(dataset, figure_seq)

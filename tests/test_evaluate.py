@@ -87,6 +87,10 @@ def test_markdown_table_layout():
     assert len(markdown_table([("a", pred), ("b", pred)]).splitlines()) == 4  # no GT row
     huge = markdown_table([("m", {**pred, "fid_g": 2.6916e17})]).splitlines()[2]
     assert huge.startswith("| m | 17.98 | 2.69e+17 |")
+    # genre accuracy gets its column when a row has it
+    lines = markdown_table([("m", {**pred, "genre_acc": 0.5})], gt=gt).splitlines()
+    assert lines[0].endswith("| PFC ↓ | Genre acc. ↑ |")
+    assert lines[2].endswith("| 0.3200 | – |") and lines[3].endswith("| – | 0.50 |")
 
 
 # --------------------------------------------------------------------------------------------
@@ -136,8 +140,9 @@ def test_end_to_end_report(run_report):
     assert run_report["rc"] == 0
     out, data = run_report["out"], run_report["data"]
     report = json.loads((out / "report.json").read_text())
-    assert set(report["pred"]) == {"fid_k", "fid_g", "div_k", "div_g", "bas", "pfc"}
-    assert set(report["gt"]) == {"div_k", "div_g", "bas", "pfc"}
+    # the synthetic AIST++ names carry genres: both rows say how many dances look like theirs
+    assert set(report["pred"]) == {"fid_k", "fid_g", "div_k", "div_g", "bas", "pfc", "genre_acc"}
+    assert set(report["gt"]) == {"div_k", "div_g", "bas", "pfc", "genre_acc"}
     for row in ("pred", "gt"):
         for key, value in report[row].items():
             assert isinstance(value, float) and np.isfinite(value), (row, key, value)

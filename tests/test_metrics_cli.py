@@ -33,16 +33,17 @@ def test_table_and_json(tmp_path, capsys):
     code, out, err = run(capsys, "--gt", str(gt), "--pred", str(pred), "--max-seconds", "1")
     assert code == 0, err
     lines = out.strip().splitlines()
+    # AIST++ names say each motion's genre (break): the table adds genre accuracy
     assert [c.split()[0] for c in lines[0].strip("|").split("|")] == [
-        "Method", "FID_k", "FID_g", "MD_k", "MD_g", "BAS", "PFC"]
+        "Method", "FID_k", "FID_g", "MD_k", "MD_g", "BAS", "PFC", "Genre"]
     assert lines[2].startswith("| Ground Truth |") and lines[3].startswith("| Prediction |")
 
     code, out, err = run(capsys, "--gt", str(gt), "--pred", str(pred), "--max-seconds", "1", "--json")
     assert code == 0, err
     data = json.loads(out)
     assert list(data) == ["pred", "gt"]
-    assert set(data["pred"]) == {"fid_k", "fid_g", "div_k", "div_g", "pfc"}
-    assert set(data["gt"]) == {"div_k", "div_g", "pfc"}
+    assert set(data["pred"]) == {"fid_k", "fid_g", "div_k", "div_g", "pfc", "genre_acc"}
+    assert set(data["gt"]) == {"div_k", "div_g", "pfc", "genre_acc"}
     assert data["pred"]["fid_k"] > 0 and data["gt"]["div_k"] > 0
     # the table shows the same numbers
     assert f"{data['pred']['fid_k']:.2f}" in lines[3]
@@ -61,8 +62,8 @@ def test_json_with_music_has_bas(tmp_path, capsys):
                          "--max-seconds", "0", "--json")
     assert code == 0, err
     data = json.loads(out)
-    assert set(data["pred"]) == {"fid_k", "fid_g", "div_k", "div_g", "bas", "pfc"}
-    assert set(data["gt"]) == {"div_k", "div_g", "bas", "pfc"}
+    assert set(data["pred"]) == {"fid_k", "fid_g", "div_k", "div_g", "bas", "pfc", "genre_acc"}
+    assert set(data["gt"]) == {"div_k", "div_g", "bas", "pfc", "genre_acc"}
     assert 0.0 <= data["gt"]["bas"] <= 1.0 and data["gt"]["bas"] == data["pred"]["bas"]
 
 

@@ -303,3 +303,15 @@ def test_dance_rps_keeps_its_last_epoch_and_bps_its_best(straight):
             assert best["epoch"] == last["epoch"] == len(epochs) and all(e["best"] for e in epochs)
         else:
             assert best["epoch"] == 1 + min(range(len(epochs)), key=lambda k: epochs[k]["val"])
+
+
+def test_every_stage_says_whether_it_keeps_its_last_epoch_as_a_bool():
+    """``keeps_last`` is a property of every stage (a decorator above it once made it a bound
+    method: always true, so a stage whose validation got worse failed to log its epoch)."""
+    import inspect
+
+    from danceanyway.training.loop import StageTrainer
+    from danceanyway.training.stages import TRAINERS
+
+    for cls in (StageTrainer, *TRAINERS.values()):
+        assert isinstance(inspect.getattr_static(cls, "keeps_last"), property), cls.__name__

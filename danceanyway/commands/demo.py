@@ -29,4 +29,5 @@ def run(args: argparse.Namespace) -> int:
     return dance_files([BUNDLED_SONG], out_dir=args.out_dir, formats=formats,
                        checkpoint=BUNDLED_CHECKPOINT, seed_motion=None, start=None, end=None,
                        fps=args.fps, seed=args.seed, device=args.device,
-                       overwrite=args.overwrite, quiet=args.quiet, figure=args.figure, prog="danceanyway demo")
+                       overwrite=args.overwrite, quiet=args.quiet, figure=args.figure, genre=args.genre,
+                       prog="danceanyway demo")

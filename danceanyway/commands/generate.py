@@ -23,6 +23,7 @@ from ..upsample import OUTPUT_FPS
 from ..errors import AudioError, ConfigError, DanceAnyWayError
 from ..motion import writable_formats
 from ..viewer import FIGURES
+from ..genres import CODES, GENRES
 
 DEFAULT_FORMATS = "npz,bvh,mp4"
 
@@ -41,6 +42,9 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
                              "skinned mannequin of the glb export")
     parser.add_argument("--seed", type=int, default=0, metavar="K",
                         help="random seed; the same seed gives the same dance (default: 0)")
+    parser.add_argument("--genre", default=None, metavar="NAME",
+                        help=f"the genre to dance: {' '.join(GENRES)} (or a code: {' '.join(CODES)}; "
+                             f"any case). Default: the music decides (metadata genre 'auto')")
     add_device_argument(parser, help="where the networks run")
     parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
     parser.add_argument("--quiet", action="store_true", help="print only errors and warnings")
@@ -87,27 +91,30 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
                 formats: Sequence[str], checkpoint: str | os.PathLike | None,
                 seed_motion: str | os.PathLike | None, start: float | None, end: float | None,
                 fps: int, seed: int, device: str, overwrite: bool, quiet: bool,
-                travel: str = "feet", figure: str = "sticks", prog: str = "danceanyway generate") -> int:
+                travel: str = "feet", figure: str = "sticks", genre: str | None = None,
+                prog: str = "danceanyway generate") -> int:
     """Dance to every file in ``music``; returns the exit status (1 if any song failed).
 
     Errors that concern every song (checkpoint, seed motion, options) raise; errors of one
     song are printed as one line and the other songs continue.
     """
-    from ..inputs import check_options
+    from ..inputs import check_genre, check_genre_input, check_options
     from ..model_file import read_model_file
     from ..pipeline import dance_song, first_seed
 
     out = check_out_folder(out_dir, flag="-o")
     dev = check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
                         fps=fps, seed=seed, device=device, model=None, travel=travel)
+    genre = check_genre(genre)
     loaded = read_model_file(checkpoint, dev)
+    check_genre_input(loaded, genre)
     with _warnings_as_lines(prog):  # a bad seed fails every song: loaded once, before any song
-        seed_src = first_seed(seed_motion, loaded, seed=seed)
+        seed_src = first_seed(seed_motion, loaded, seed=seed, genre=genre)
 
     def make(path: Path) -> Any:
         with _warnings_as_lines(prog):
             return dance_song(path, loaded, seed_src, start=start, end=end, fps=fps, seed=seed,
-                              travel=travel, progress=not quiet)
+                              travel=travel, genre=genre, progress=not quiet)
 
     result = run_batch(music, out_dir=out, formats=formats, overwrite=overwrite, name_of=lambda p: p.stem,
                        check=_check_song, make=make, on_error=_print_error(prog, len(music)),
@@ -186,4 +193,5 @@ def run(args: argparse.Namespace) -> int:
     return dance_files(args.music, out_dir=args.out_dir, formats=formats,
                        checkpoint=args.checkpoint, seed_motion=seed_motion, start=args.start,
                        end=args.end, fps=args.fps, seed=args.seed, device=args.device,
-                       overwrite=args.overwrite, quiet=args.quiet, travel=args.travel, figure=args.figure)
+                       overwrite=args.overwrite, quiet=args.quiet, travel=args.travel, figure=args.figure,
+                       genre=args.genre)

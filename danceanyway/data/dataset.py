@@ -146,6 +146,10 @@ class ClipDataset(Dataset):
     def __len__(self) -> int:
         return len(self._items)
 
+    def genre_of(self, i: int) -> int:
+        """The ``danceanyway.genres`` index of clip ``i``'s sequence (AUTO if the cache has none)."""
+        return self._genres[self._items[i][0]]
+
     def feature_stats(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Per-channel mean and std of ``mfcc`` and ``chroma`` over every frame of the split."""
         out = {}

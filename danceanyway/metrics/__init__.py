@@ -5,26 +5,38 @@ alignment score, physical foot contact, and the protocol of Table 1 (read, score
 aggregate, one table).
 """
 
-from .beat import (
-    beat_alignment_score, motion_beats, motion_velocity, music_beats_from_audio, plot_beat_alignment,
-)
-from .evaluate import (
-    PROTOCOL_FPS,
-    BeatCache,
-    MotionScores,
-    aggregate_scores,
-    evaluate_folders,
-    find_music,
-    markdown_table,
-    motion_scores,
-    protocol_features,
-    root_zeroed,
-)
-from .geometric import FEATURE_NAMES as GEOMETRIC_FEATURE_NAMES
-from .geometric import geometric_features, geometric_frame_features
-from .kinetic import kinetic_features
-from .pfc import pfc
-from .stats import diversity, fid, normalize
+import importlib
+from typing import Any
+
+# The exports load on first use (PEP 562): ``generate`` asks only the genre classifier
+# (``metrics.genre``: numpy), and the evaluation driver's scipy and tqdm cost a process ~0.5 s.
+_EXPORTS: dict[str, tuple[str, str]] = {
+    **{name: (".beat", name) for name in ("beat_alignment_score", "motion_beats", "motion_velocity",
+                                         "music_beats_from_audio", "plot_beat_alignment")},
+    **{name: (".evaluate", name) for name in ("PROTOCOL_FPS", "BeatCache", "MotionScores", "aggregate_scores",
+                                             "evaluate_folders", "find_music", "markdown_table",
+                                             "motion_scores", "protocol_features", "root_zeroed")},
+    "GEOMETRIC_FEATURE_NAMES": (".geometric", "FEATURE_NAMES"),
+    "geometric_features": (".geometric", "geometric_features"),
+    "geometric_frame_features": (".geometric", "geometric_frame_features"),
+    "kinetic_features": (".kinetic", "kinetic_features"),
+    "pfc": (".pfc", "pfc"),
+    **{name: (".stats", name) for name in ("diversity", "fid", "normalize")},
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    module, attr = _EXPORTS[name]
+    value = getattr(importlib.import_module(module, __name__), attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
 
 __all__ = [
     "GEOMETRIC_FEATURE_NAMES", "PROTOCOL_FPS", "BeatCache", "MotionScores", "aggregate_scores",

@@ -34,6 +34,9 @@ from .beat import beat_alignment_score, music_beats_from_audio
 from .geometric import geometric_features
 from .kinetic import kinetic_features
 from .pfc import pfc
+from ..genres import parse_genre
+from ..motion.formats.dwm import SEQUENCE_RE as DWM_NAME
+from .genre import bundled_classifier
 from .stats import diversity, fid, normalize
 
 PROTOCOL_FPS = SMPL_FPS
@@ -42,7 +45,7 @@ MUSIC_SUFFIXES: tuple[str, ...] = (".wav", ".mp3", ".flac", ".ogg")
 # the first suffix of this list: the npz holds the dance's own output-rate joints.
 SUFFIX_PREFERENCE: tuple[str, ...] = (".npz", ".pkl", ".bvh")
 # AIST++ sequence name: genre_situation_camera_dancer_music_choreography
-_AISTPP_NAME = re.compile(r"^g[A-Z]{2}_s[A-Z]{2}_c[^_]+_d\d+_(m[A-Z]{2}\d)_ch\d+")
+_AISTPP_NAME = re.compile(r"^(g[A-Z]{2})_s[A-Z]{2}_c[^_]+_d\d+_(m[A-Z]{2}\d)_ch\d+")
 
 # Table 1 columns: (title, key, arrow, digits). The arrow says which way is better; "→" means
 # closer to the ground-truth row is better (diversity).
@@ -50,6 +53,8 @@ COLUMNS: tuple[tuple[str, str, str, int], ...] = (
     ("FID_k", "fid_k", "↓", 2), ("FID_g", "fid_g", "↓", 2), ("MD_k", "div_k", "→", 2),
     ("MD_g", "div_g", "→", 2), ("BAS", "bas", "↑", 4), ("PFC", "pfc", "↓", 4),
 )
+#: The column of genre accuracy, shown when a row has it (motions with a known genre).
+GENRE_COLUMN: tuple[str, str, str, int] = ("Genre acc.", "genre_acc", "↑", 2)
 PRED_KEYS: tuple[str, ...] = ("fid_k", "fid_g", "div_k", "div_g", "bas", "pfc")
 GT_KEYS: tuple[str, ...] = ("div_k", "div_g", "bas", "pfc")
 
@@ -111,6 +116,9 @@ class MotionScores:
         Physical foot contact of the whole motion (x 10000).
     frames : int
         Length of the motion at 60 fps.
+    genre : str or None
+        The genre it is meant to be (:func:`motion_genre`), and ``genre_seen`` the
+        classifier's name for it; both None when it is not known.
     """
 
     name: str
@@ -119,10 +127,13 @@ class MotionScores:
     bas: float
     pfc: float
     frames: int
+    genre: str | None = None
+    genre_seen: str | None = None
 
 
 def motion_scores(name: str, joints: np.ndarray, *, music_beats: np.ndarray | None,
-                  max_seconds: float | None = 20.0, label: str | None = None) -> MotionScores:
+                  max_seconds: float | None = 20.0, label: str | None = None,
+                  genre: str | None = None, classifier: Any = None) -> MotionScores:
     """Score one motion by the protocol (see the module docstring).
 
     Parameters
@@ -138,16 +149,23 @@ def motion_scores(name: str, joints: np.ndarray, *, music_beats: np.ndarray | No
         FID/diversity window from the start; ``None`` uses the whole motion.
     label : str, optional
         What an error message names (default ``"motion NAME"``; the file for folders).
+    genre : str, optional
+        The genre the motion is meant to be; then the genre classifier (``classifier``, default
+        the bundled one) names what it sees in the FID window (genre accuracy).
     """
     try:
         kin, geo = protocol_features(joints, fps=PROTOCOL_FPS, max_seconds=max_seconds)
         bas = (float("nan") if music_beats is None
                else beat_alignment_score(joints, music_beats, fps=PROTOCOL_FPS))
         foot = pfc(joints, fps=PROTOCOL_FPS)
+        # over the FID window: what the other set-level numbers see, and bounded in cost
+        window = joints if max_seconds is None else joints[: int(round(max_seconds * PROTOCOL_FPS))]
+        seen = None if genre is None else (classifier or bundled_classifier()).predict(
+            np.asarray(window, dtype=np.float64), fps=PROTOCOL_FPS)
     except MotionFormatError as exc:
         raise MotionFormatError(f"{label or f'motion {name}'}: {exc}") from None
     return MotionScores(name=name, kinetic=kin, geometric=geo, bas=float(bas), pfc=float(foot),
-                        frames=int(np.shape(joints)[0]))
+                        frames=int(np.shape(joints)[0]), genre=genre, genre_seen=seen)
 
 
 class BeatCache:
@@ -189,14 +207,15 @@ def aggregate_scores(gt: Sequence[MotionScores], pred: Sequence[MotionScores]
     Returns
     -------
     dict
-        ``{"pred": {fid_k, fid_g, div_k, div_g, bas, pfc}, "gt": {div_k, div_g, bas, pfc}}``.
+        ``{"pred": {fid_k, fid_g, div_k, div_g, bas, pfc}, "gt": {div_k, div_g, bas, pfc}}``,
+        and ``genre_acc`` in a row whose motions have genres (:func:`genre_share`).
     """
     for label, scores in (("ground truth", gt), ("generated", pred)):
         if len(scores) < 2:
             raise DatasetError(f"{label} set: {len(scores)} motion(s), FID and diversity need at least 2")
     gt_k, pr_k = normalize(np.stack([s.kinetic for s in gt]), np.stack([s.kinetic for s in pred]))
     gt_g, pr_g = normalize(np.stack([s.geometric for s in gt]), np.stack([s.geometric for s in pred]))
-    return {
+    result: dict[str, dict[str, float | None]] = {
         "pred": {"fid_k": fid(gt_k, pr_k), "fid_g": fid(gt_g, pr_g),
                  "div_k": diversity(pr_k), "div_g": diversity(pr_g),
                  "bas": _mean_or_none(s.bas for s in pred),
@@ -205,6 +224,18 @@ def aggregate_scores(gt: Sequence[MotionScores], pred: Sequence[MotionScores]
                "bas": _mean_or_none(s.bas for s in gt),
                "pfc": float(np.mean([s.pfc for s in gt]))},
     }
+    for row, scores in (("pred", pred), ("gt", gt)):
+        share = genre_share(scores)
+        if share is not None:
+            result[row]["genre_acc"] = share
+    return result
+
+
+def genre_share(scores: Sequence[MotionScores]) -> float | None:
+    """Genre accuracy: the share of the motions with a genre that the classifier names as it;
+    None if no motion has one."""
+    known = [s for s in scores if s.genre is not None]
+    return sum(s.genre_seen == s.genre for s in known) / len(known) if known else None
 
 
 def clean(value: Any) -> float | None:
@@ -240,14 +271,16 @@ def markdown_table(rows: Sequence[tuple[str, Mapping[str, Any]]], *,
     Returns
     -------
     str
-        Columns FID_k↓ FID_g↓ MD_k→ MD_g→ BAS↑ PFC↓ (→: closer to ground truth is better).
+        Columns FID_k↓ FID_g↓ MD_k→ MD_g→ BAS↑ PFC↓ (→: closer to ground truth is better), and
+        Genre acc.↑ when a row has it.
     """
-    header = "| Method | " + " | ".join(f"{t} {a}" for t, _, a, _ in COLUMNS) + " |"
-    rule = "|---|" + "---:|" * len(COLUMNS)
-    body = []
     all_rows = ([("Ground Truth", gt)] if gt is not None else []) + list(rows)
+    columns = COLUMNS + ((GENRE_COLUMN,) if any(v.get("genre_acc") is not None for _, v in all_rows) else ())
+    header = "| Method | " + " | ".join(f"{t} {a}" for t, _, a, _ in columns) + " |"
+    rule = "|---|" + "---:|" * len(columns)
+    body = []
     for label, values in all_rows:
-        cells = " | ".join(_cell(values.get(key), digits) for _, key, _, digits in COLUMNS)
+        cells = " | ".join(_cell(values.get(key), digits) for _, key, _, digits in columns)
         body.append(f"| {label} | {cells} |")
     return "\n".join([header, rule, *body])
 
@@ -264,7 +297,7 @@ def music_candidates(name: str, music_dir: str | os.PathLike) -> list[Path]:
     stems = [name]
     match = _AISTPP_NAME.match(name)
     if match:
-        stems.append(match.group(1))
+        stems.append(match.group(2))
     return [music_dir / f"{stem}{ext}" for stem in stems for ext in MUSIC_SUFFIXES]
 
 
@@ -313,10 +346,32 @@ def _score_folder(folder: Path, *, fps: float, max_seconds: float | None, music_
         joints = resample_joints(motion.joints, src_fps=motion.fps, dst_fps=PROTOCOL_FPS)
         music = None if music_dir is None else beats(find_music(motion.name, music_dir))
         scores.append(motion_scores(motion.name, joints, music_beats=music, max_seconds=max_seconds,
-                                    label=str(path)))
+                                    label=str(path), genre=motion_genre(motion.name, _metadata(motion))))
     if len(scores) < 2:
         raise DatasetError(f"{folder}: {len(scores)} motion, FID and diversity need at least 2")
     return scores
+
+
+def motion_genre(name: str, metadata: Mapping[str, Any] | None = None) -> str | None:
+    """The genre a motion is meant to be: the one a generated dance was asked for (its metadata's
+    ``genre``; "auto" is none) or, for a real clip, its dataset's (an AIST++ sequence name or a
+    Dance-with-Melody ``DANCE_<G>_<N>``); None if neither says."""
+    if metadata and "genre" in metadata:
+        try:
+            return parse_genre(metadata["genre"])
+        except ConfigError:
+            return None
+    match = _AISTPP_NAME.match(name) or DWM_NAME.match(name)
+    try:
+        return parse_genre(match.group(1)) if match else None
+    except ConfigError:
+        return None
+
+
+def _metadata(motion: Any) -> dict[str, Any] | None:
+    """A dance npz's metadata (its ``genre``), None for other motions."""
+    source = getattr(motion, "source", None)
+    return source.get("metadata") if isinstance(source, dict) else None
 
 
 def evaluate_folders(

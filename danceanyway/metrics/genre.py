@@ -12,10 +12,14 @@ accuracy on the real held-out clips is the ceiling a generator is measured again
 - **Classifier** (:class:`GenreClassifier`): multinomial logistic regression on standardised
   features with an L2 penalty, fitted by L-BFGS (scipy); a motion's genre is the class of the
   highest mean log-probability over its windows. It is saved as a plain ``.npz`` (no pickle).
+- **Genre accuracy** (``metrics``, ``evaluate``): the share of motions that the classifier
+  (:func:`bundled_classifier` by default) names as their genre: the genre a dance was asked for
+  (its metadata's ``genre``) or a real clip's own (``metrics.evaluate.motion_genre``).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +31,10 @@ from ..errors import ConfigError, MotionFormatError
 from ..skeleton import SMPL_FPS
 from .geometric import geometric_features
 from .kinetic import kinetic_features
+
+#: The classifier the package ships: fitted on the real training clips of Dance with Melody and
+#: the AIST++ MotionMind export (``scripts/genre_classifier.py``; 0.76 on their held-out clips).
+BUNDLED_CLASSIFIER = Path(__file__).resolve().parents[1] / "assets" / "genre_classifier.npz"
 
 WINDOW_SECONDS = 5.0
 STEP_SECONDS = 2.5
@@ -177,3 +185,9 @@ def plot_confusion(path: str | os.PathLike, confusion: np.ndarray, classes: Sequ
         fig.savefig(tmp, format="png")
     plt.close(fig)
     return path
+
+
+@functools.lru_cache(maxsize=1)
+def bundled_classifier() -> GenreClassifier:
+    """The package's classifier (:data:`BUNDLED_CLASSIFIER`), loaded once."""
+    return GenreClassifier.load(BUNDLED_CLASSIFIER)

@@ -318,9 +318,10 @@ class StageTrainer:
         """Start this stage's networks from a model file's (``--init``): the same networks, or
         the same without a genre input, whose genre vectors then start at zero. The file's
         feature statistics come with its weights."""
-        payload = load_checkpoint(path, require=("model_config", "state_dict"))
-        if payload.get("kind") != "model":
-            raise CheckpointError(f"{path}: kind={payload.get('kind')!r}; --init takes a model file (kind='model')")
+        payload = load_checkpoint(path)
+        if payload.get("kind") != "model" or not {"model_config", "state_dict"} <= set(payload):
+            raise CheckpointError(f"{path}: kind={payload.get('kind')!r}; --init takes a model file "
+                                  f"(kind='model', RUN/model.pt)")
         try:
             theirs = ModelConfig.from_dict(dict(payload["model_config"]))
         except ConfigError as exc:
@@ -354,7 +355,6 @@ class StageTrainer:
         for net in self.nets.values():
             net.train()
 
-    @torch.no_grad()
     @property
     def keeps_last(self) -> bool:
         """True for a stage whose model is its latest epoch (``best.pt`` follows ``last.pt``)."""

@@ -29,23 +29,37 @@ from .stages import TRAINERS, local_root
 MODEL_FILE = "model.pt"
 
 
-def build_seed_bank(dataset: Any, *, size: int, seed: int, seed_frames: int) -> dict[str, torch.Tensor]:
-    """Up to ``size`` seed windows from ``dataset`` (the training split), window-local root.
+def build_seed_bank(dataset: Any, *, size: int, seed: int, seed_frames: int,
+                    per_genre: bool = False) -> dict[str, torch.Tensor]:
+    """Up to ``size`` seed windows from ``dataset`` (the training split), window-local root;
+    ``per_genre``: up to ``max(size // genres, 8)`` windows of each genre of the dataset, and
+    their genres (``generate --genre`` starts from one of its genre).
 
     Returns
     -------
     dict
-        ``bones (S, T_S, 23, 3) f32``, ``root (S, T_S, 3) f32`` with ``root[:, 0, [0, 2]] == 0``.
+        ``bones (S, T_S, 23, 3) f32``, ``root (S, T_S, 3) f32`` with ``root[:, 0, [0, 2]] == 0``;
+        with ``per_genre`` also ``genre (S,) int64`` (``danceanyway.genres`` indices).
     """
     g = torch.Generator().manual_seed(derive_seed(seed, "seed-bank"))
-    order = torch.randperm(len(dataset), generator=g)[:size].tolist()
-    bones, roots = [], []
+    shuffled = torch.randperm(len(dataset), generator=g).tolist()
+    if per_genre:
+        genres = sorted({dataset.genre_of(i) for i in shuffled})
+        each = max(size // max(len(genres), 1), 8)
+        order = [i for genre in genres for i in [j for j in shuffled if dataset.genre_of(j) == genre][:each]]
+    else:
+        order = shuffled[:size]
+    bones, roots, labels = [], [], []
     for i in sorted(order):
         item = dataset[i]
         bones.append(torch.as_tensor(item["bones"][:seed_frames], dtype=torch.float32))
         roots.append(torch.as_tensor(item["root"][:seed_frames], dtype=torch.float32))
+        labels.append(int(item["genre"]))
     root = local_root(torch.stack(roots))
-    return {"bones": torch.stack(bones), "root": root}
+    bank = {"bones": torch.stack(bones), "root": root}
+    if per_genre:
+        bank["genre"] = torch.tensor(labels, dtype=torch.int64)
+    return bank
 
 
 def write_model_file(run_dir: str | os.PathLike, *, cache_dir: str | os.PathLike, model_config: Any,
@@ -70,7 +84,7 @@ def write_model_file(run_dir: str | os.PathLike, *, cache_dir: str | os.PathLike
     index = read_cache_index(cache_dir)
     bank = build_seed_bank(ClipDataset(cache_dir, "train", clip=clip_config),
                            size=train_config.seed_bank_size, seed=train_config.seed,
-                           seed_frames=clip_config.seed_frames)
+                           seed_frames=clip_config.seed_frames, per_genre=model_config.genres > 0)
     payload = model.model_payload(audio_config=AudioConfig.from_dict(index["audio_config"]),
                                   clip_config=clip_config, stages=trained, seed_bank=bank)
     # Tells the pipeline (and a reader) that an ablated run made this file.

@@ -29,6 +29,7 @@ import soundfile as sf
 from ..audio import load_audio, load_features
 from ..config import AudioConfig
 from ..errors import AudioError, ConfigError, MotionFormatError
+from ..genres import parse_genre
 from ..io import atomic_path, check_writable, signals_held
 from ..skeleton import JOINT_NAMES, PARENTS
 
@@ -56,6 +57,9 @@ class ViewerDance:
     figure : bytes or None
         The dance as a ``.glb`` (a skinned character and its animation), shown by the
         mannequin figure; the motion layer makes it (``motion.formats.glb``).
+    genre : str or None
+        The genre it was danced in (its metadata's ``genre``; None for "auto" or none), shown in
+        the page's title.
     """
 
     label: str
@@ -65,6 +69,7 @@ class ViewerDance:
     music: Path | None = None
     music_start: float = 0.0
     figure: bytes | None = field(default=None, repr=False)
+    genre: str | None = None
 
 
 def dance_for_viewer(item: Any, *, label: str | None = None) -> ViewerDance:
@@ -85,7 +90,23 @@ def dance_for_viewer(item: Any, *, label: str | None = None) -> ViewerDance:
     name = label or getattr(item, "name", None) or (Path(music).stem if music else "dance")
     return ViewerDance(label=str(name), joints=np.asarray(item.joints, dtype=np.float32),
                        fps=float(item.fps), beat_times=np.asarray(beats, dtype=np.float64),
-                       music=None if music is None else Path(music), music_start=start)
+                       music=None if music is None else Path(music), music_start=start,
+                       genre=_metadata_genre(metadata))
+
+
+def _metadata_genre(metadata: dict[str, Any] | None) -> str | None:
+    """The genre a dance's metadata names (``danceanyway.genres``), None for "auto", none or
+    anything else."""
+    try:
+        return parse_genre(metadata["genre"]) if metadata else None
+    except (KeyError, ConfigError):
+        return None
+
+
+def page_title(title: str, dances: Sequence[ViewerDance]) -> str:
+    """``title``, then the genres the dances were danced in (``"song · krump"``)."""
+    genres = [g for g in dict.fromkeys(d.genre for d in dances) if g and g not in title]
+    return " · ".join([title, ", ".join(genres)]) if genres else title
 
 
 def _metadata_song(metadata: dict[str, Any], *, where: Any) -> tuple[Path, float]:
@@ -136,7 +157,7 @@ def build_page(dances: Sequence[ViewerDance], *, title: str, music: str | os.Pat
                    for d in dances],
     }
     return _TEMPLATE.format(
-        title=html.escape(title), css=(HERE / "viewer.css").read_text(encoding="utf-8"),
+        title=html.escape(page_title(title, dances)), css=(HERE / "viewer.css").read_text(encoding="utf-8"),
         importmap=json.dumps({"imports": _three_modules(loader=figure == "mannequin")}),
         audio=f'<audio id="music" preload="auto" src="{audio_uri}"></audio>' if audio_uri else '<audio id="music"></audio>',
         data=json.dumps(data).replace("<", "\\u003c"),  # no "</script>" or "<!--" in the JSON

@@ -1,0 +1,188 @@
+"""Genre control: the names, the networks' genre input, generate --genre, training with genres,
+and genre accuracy in metrics."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from danceanyway.cli import main
+from danceanyway.config import ModelConfig
+from danceanyway.errors import ConfigError
+from danceanyway.genres import AUTO, CODES, GENRES, genre_index, parse_genre
+from danceanyway.models import DanceAnyWayModel
+from danceanyway.models.model import example_inputs
+from fixtures.audio import click_track
+from fixtures.models import make_model_file
+
+
+@pytest.fixture(scope="module")
+def genre_model(tmp_path_factory):
+    return make_model_file(tmp_path_factory.mktemp("genre-model") / "genres.pt", seed_bank_size=4, genres=True)
+
+
+@pytest.fixture(scope="module")
+def songs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("songs")
+    return [click_track(folder / f"song{i}.wav", seconds=6.0, bpm=100 + 20 * i) for i in range(2)]
+
+
+def test_names_and_codes_any_case():
+    assert len(GENRES) == 14 and len(set(GENRES)) == 14
+    assert parse_genre("Krump") == parse_genre("KR") == parse_genre("gKR") == parse_genre(" kr ") == "krump"
+    assert parse_genre("W") == "waltz" and parse_genre("la-hiphop") == "la-hiphop"
+    assert {parse_genre(code) for code in CODES} == set(GENRES)
+    assert genre_index("waltz") == 13 and genre_index(None) == AUTO == 14
+    for bad in ("disco", "", None, 3, "cha cha"):
+        with pytest.raises(ConfigError) as info:
+            parse_genre(bad)
+        message = str(info.value)
+        assert "\n" not in message and all(name in message for name in GENRES)
+
+
+def test_the_genre_input_starts_at_zero_and_then_sets_the_dance():
+    """A fresh genre input changes nothing (fine-tuning starts from the model without it);
+    trained genre vectors give each genre its own dance from the same music and seed."""
+    torch.manual_seed(0)
+    plain = DanceAnyWayModel(ModelConfig.preset("tiny")).eval()
+    with_genres = DanceAnyWayModel(ModelConfig.preset("tiny").replace(genres=len(GENRES))).eval()
+    missing = with_genres.load_state_dict(plain.state_dict(), strict=False).missing_keys
+    assert sorted(missing) == ["bps.genre.table.weight", "disc.genre.table.weight",
+                               "rps.genre_enc.table.weight", "rps.genre_z.table.weight"]
+    x = example_inputs(with_genres.cfg, generator=torch.Generator().manual_seed(1))
+    step = dict(mfcc=x["mfcc"], chroma=x["chroma"], beat_frames=x["beat_frames"], beat_mask=x["beat_mask"],
+                seed_beat_mask=x["seed_beat_mask"], seed_bones=x["bones"][:, :with_genres.cfg.seed_frames],
+                seed_beat_bones=x["beat_bones"], noise=torch.zeros(1, x["mfcc"].shape[1], with_genres.cfg.rps_noise_dim))
+    with torch.no_grad():
+        reference, _ = plain.window_step(**step)
+        same, _ = with_genres.window_step(**step, genre=torch.tensor([genre_index("krump")]))
+        assert torch.equal(reference, same)
+        for name, param in with_genres.named_parameters():
+            if ".genre" in name:
+                param.normal_()
+        krump, _ = with_genres.window_step(**step, genre=torch.tensor([genre_index("krump")]))
+        waltz, _ = with_genres.window_step(**step, genre=torch.tensor([genre_index("waltz")]))
+        logits = with_genres.disc(x["bones"].expand(2, -1, -1, -1), genre=torch.tensor([0, 13]))
+    assert (krump - waltz).norm(dim=-1).mean() > 0.05
+    assert logits[0] != logits[1]
+    with pytest.raises(ValueError, match="genre"):
+        with_genres.window_step(**step, genre=torch.tensor([15]))
+
+
+def test_generate_dances_the_genre_asked_for_into_every_output(genre_model, songs, tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["generate", *map(str, songs), "--checkpoint", str(genre_model), "--genre", "KR",
+                 "--format", "npz,html,glb", "-o", str(out), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    for song in songs:
+        with np.load(out / f"{song.stem}.npz") as npz:
+            assert json.loads(str(npz["metadata"]))["genre"] == "krump"
+        assert "<title>song" in (out / f"{song.stem}.html").read_text() and \
+            "· krump</title>" in (out / f"{song.stem}.html").read_text()
+    from danceanyway import generate
+
+    krump = generate(songs[0], checkpoint=genre_model, genre="krump", end=5.0)
+    waltz = generate(songs[0], checkpoint=genre_model, genre="Waltz", end=5.0)
+    auto = generate(songs[0], checkpoint=genre_model, end=5.0)
+    assert waltz.metadata["genre"] == "waltz" and auto.metadata["genre"] == "auto"
+    assert np.abs(krump.joints - waltz.joints).mean() > 1e-3
+    # the first 2 s come from the seed bank's windows of the genre (entries 0-3: break, house, ...)
+    house = generate(songs[0], checkpoint=genre_model, genre="house", end=5.0)
+    assert house.metadata["seed_motion"] == "seed_bank[0]"
+
+
+def test_a_bad_genre_is_one_line_and_writes_nothing(genre_model, tiny_model, songs, tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["generate", str(songs[0]), "--checkpoint", str(genre_model), "--genre", "disco", "-o", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code != 0 and len(err.splitlines()) == 1 and "disco" in err and "waack" in err
+    code = main(["generate", str(songs[0]), "--checkpoint", str(tiny_model), "--genre", "pop", "-o", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert code != 0 and len(err.splitlines()) == 1 and "no genre input" in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_the_cache_knows_genres_and_training_balances_them(tmp_path):
+    from danceanyway.data import ClipDataset, prepare_cache
+    from fixtures.dwm import write_dataset
+    from fixtures.motionmind import write_clip
+
+    dwm = tmp_path / "dwm"
+    write_dataset(dwm)
+    street = tmp_path / "street"
+    street.mkdir()
+    for i in range(6):
+        write_clip(street, f"gKR_sBM_cAll_d0{i % 3 + 1}_mKR{i % 6}_ch0{i + 1}", frames=600)
+    cache = tmp_path / "cache"
+    prepare_cache(None, None, cache, dwm_dir=dwm, motionmind_dir=street, progress=False)
+    index = json.loads((cache / "index.json").read_text())
+    genres = {seq: entry["genre"] for seq, entry in index["sequences"].items()}
+    assert genres["DANCE_C_1"] == "cha-cha" and genres["DANCE_W_1"] == "waltz"
+    assert {g for s, g in genres.items() if s.startswith("gKR")} == {"krump"}
+    plain = ClipDataset(cache, "train")
+    balanced = ClipDataset(cache, "train", balance_genres=True)
+    count = lambda d: {g: sum(d.genre_of(i) == g for i in range(len(d))) for g in set(map(d.genre_of, range(len(d))))}
+    before, after = count(plain), count(balanced)
+    largest = max(before.values())
+    for g, n in before.items():
+        assert after[g] == n * min(8, max(1, round(0.15 * largest / n)))
+    item = plain[0]
+    assert item["genre"].dtype == torch.int64 and int(item["genre"]) == genre_index(genres[item["seq"]])
+
+
+def test_training_with_genres_from_a_model_without(tmp_path, tmp_path_factory, tiny_model, capsys):
+    from fixtures.training import tiny_cache
+
+    cache = tiny_cache(tmp_path_factory)
+    common = ["--data", str(cache), "--preset", "tiny", "--max-steps", "1", "--device", "cpu", "--quiet"]
+    assert main(["train", *common, "--out", str(tmp_path / "plain")]) == 0, capsys.readouterr().err
+    plain = tmp_path / "plain" / "model.pt"
+    run = tmp_path / "run"
+    code = main(["train", *common, "--out", str(run), "--genres", "--init", str(plain)])
+    assert code == 0, capsys.readouterr().err
+    payload = torch.load(run / "model.pt", weights_only=True)
+    assert payload["model_config"]["genres"] == len(GENRES) and "genre" in payload["seed_bank"]
+    start = torch.load(plain, weights_only=True)["state_dict"]
+    bps = torch.load(run / "bps" / "last.pt", weights_only=True)["nets"]["bps"]
+    assert not torch.equal(bps["head.weight"], start["bps.head.weight"])  # trained from it...
+    assert (bps["head.weight"] - start["bps.head.weight"]).abs().max() < 0.05  # ...one small step
+    for argv, words in ((["--genres", "--recipe", "paper"], "paper"),
+                        (["--init", str(run / "bps" / "last.pt")], "model file"),
+                        (["--init", str(tiny_model)], "same networks")):
+        code = main(["train", *common, "--out", str(tmp_path / "other"), *argv])
+        err = capsys.readouterr().err.strip()
+        assert code != 0 and len(err.splitlines()) == 1 and words in err, err
+
+
+def test_genre_accuracy_in_metrics(tmp_path, capsys):
+    from danceanyway.metrics.evaluate import motion_genre
+    from danceanyway.metrics.genre import bundled_classifier
+
+    assert motion_genre("x", {"genre": "KR"}) == "krump" and motion_genre("x", {"genre": "auto"}) is None
+    assert motion_genre("gWA_sBM_cAll_d25_mWA1_ch01") == "waack" and motion_genre("DANCE_T_3") == "tango"
+    assert motion_genre("song") is None
+    classifier = bundled_classifier()
+    assert set(classifier.classes) == set(GENRES)
+    rng = np.random.default_rng(0)
+    base = np.zeros((24, 3))
+    base[:, 1] = np.linspace(0.0, 1.6, 24)
+    pred = tmp_path / "pred"
+    pred.mkdir()
+    seen = []
+    from danceanyway.motion.formats.npz import write_npz
+    from danceanyway.skeleton import joints_to_bones
+
+    for i, genre in enumerate(("krump", "waltz", "pop")):
+        joints = base[None] + np.cumsum(rng.normal(0, 0.01, size=(300, 24, 3)), axis=0)
+        bones, root = joints_to_bones(joints[::6])
+        metadata = {"fps": 60, "model_fps": 10, "duration": 5.0, "checkpoint_sha256": "x", "seed": 0,
+                    "package_version": "0", "music": "song.wav", "genre": genre}
+        write_npz(pred / f"d{i}.npz", joints=joints, bones=bones, root=root, beat_times=np.zeros(0),
+                  metadata=metadata)
+        seen.append(classifier.predict(joints) == genre)
+    code = main(["metrics", "--gt", str(pred), "--pred", str(pred), "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["pred"]["genre_acc"] == pytest.approx(np.mean(seen))
