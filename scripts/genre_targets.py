@@ -15,7 +15,8 @@ at 60 fps. Then:
   the beats of their synthesised tracks).
 
 It prints the tables, writes ``genre_targets.json``, the confusion matrix and a filmstrip of
-one song danced in four genres (``filmstrip_genres.png``).
+one song danced in four genres (``filmstrip_genres.png``) with their pelvis paths
+(``paths_genres.png``).
 
 Usage::
 
@@ -42,6 +43,7 @@ from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.data.motionmind import MotionMindDataset  # noqa: E402
 from danceanyway.genres import GENRES  # noqa: E402
 from danceanyway.metrics import PROTOCOL_FPS, BeatCache, aggregate_scores, motion_scores  # noqa: E402
+from danceanyway.metrics.choreography import floor_speed  # noqa: E402
 from danceanyway.metrics.genre import GenreClassifier, genre_accuracy, plot_confusion  # noqa: E402
 from danceanyway.protocol import gt_joints  # noqa: E402
 
@@ -118,14 +120,20 @@ def per_genre(dances: dict[str, dict[str, np.ndarray]], real: dict[str, dict[str
         which = "held" if len(real[genre]["held"]) >= 2 else "all"
         theirs = [(j, b) for j, b in real[genre][which]]
         theirs_scores = scores([(f"{genre}{i}", j, b) for i, (j, b) in enumerate(theirs)])
-        fid_k, fid_g = _fid_against(reference, theirs_scores, ours)
+        # FID needs two motions a side: tango has one sequence in all (measured as "–")
+        fid_k, fid_g = _fid_against(reference, theirs_scores, ours) if len(theirs) >= 2 else (None, None)
         speed = float(np.mean([body_speed(j) for j in dances[genre].values()]))
         real_speed = float(np.mean([body_speed(j) for j, _ in theirs]))
-        table[genre] = {"speed": speed, "real_speed": real_speed, "speed_ratio": speed / real_speed,
+        floor = float(np.mean([floor_speed(j, fps=FPS) for j in dances[genre].values()]))
+        table[genre] = {"speed": speed, "real_speed": real_speed, "speed_ratio": speed / real_speed, "floor": floor,
                         "fid_k": fid_k, "fid_g": fid_g, "bas": _mean(s.bas for s in ours),
                         "real_bas": _mean(s.bas for s in theirs_scores), "real_clips": len(theirs),
                         "real_set": which}
     return table
+
+
+def _num(value: float | None) -> str:
+    return "–" if value is None else f"{value:.0f}"
 
 
 def _mean(values) -> float:
@@ -147,6 +155,26 @@ def _fid_against(reference: list, real: list, ours: list) -> tuple[float, float]
         b = (np.stack([getattr(s, key) for s in ours]) - mean) / std
         out.append(fid(a, b))
     return out[0], out[1]
+
+
+def plot_paths(path: Path, song: str, dances: dict[str, np.ndarray]) -> None:
+    """The pelvis on the floor (x, z) over the 30 s, one line per genre."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 5), dpi=110)
+    for genre, joints in dances.items():
+        ax.plot(joints[:, 0, 0] - joints[0, 0, 0], joints[:, 0, 2] - joints[0, 0, 2], label=genre, lw=1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_title(f"{song}, 30 s: the pelvis on the floor", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 def main() -> int:
@@ -191,12 +219,14 @@ def main() -> int:
           f"{accuracy / ceiling:.2f}x; chance {1 / len(GENRES):.3f})")
     print(f"targets: >= 0.7x ceiling and >= 0.35: {'met' if accuracy >= max(0.7 * ceiling, 0.35) else 'NOT met'}; "
           f"body speed 0.7-1.3x in {in_band} of 14 genres (>= 12: {'met' if in_band >= 12 else 'NOT met'})\n")
-    print("| genre | classified as asked | body speed m/s (real) | ratio | FID_k | FID_g | BAS (real) | real clips |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print("| genre | classified as asked | body speed m/s (real) | ratio | FID_k | FID_g | BAS (real) | "
+          "floor m/s | real clips |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for g, r in table.items():
         print(f"| {g} | {r['classified']}/{r['dances']} | {r['speed']:.2f} ({r['real_speed']:.2f}) | "
-              f"{r['speed_ratio']:.2f} | {r['fid_k']:.0f} | {r['fid_g']:.0f} | "
-              f"{r['bas']:.3f} ({r['real_bas']:.3f}) | {r['real_clips']}{'' if r['real_set'] == 'held' else ' (all)'} |")
+              f"{r['speed_ratio']:.2f} | {_num(r['fid_k'])} | {_num(r['fid_g'])} | "
+              f"{r['bas']:.3f} ({r['real_bas']:.3f}) | {r['floor']:.2f} | "
+              f"{r['real_clips']}{'' if r['real_set'] == 'held' else ' (all)'} |")
     (args.out / "genre_targets.json").write_text(json.dumps(
         {"model": str(args.model), "accuracy": accuracy, "ceiling": ceiling, "speed_in_band": in_band,
          "genres": list(GENRES), "confusion": confusion.tolist(), "per_genre": table}, indent=1))
@@ -206,6 +236,7 @@ def main() -> int:
     strip = [(f"{song}\n{g}", dances[g][song]) for g in STRIP_GENRES]
     render_filmstrip(args.out / "filmstrip_genres.png", strip, fps=FPS,
                      times=[2.5 * i for i in range(12)] + [29.5], overwrite=True)
+    plot_paths(args.out / "paths_genres.png", song, {g: dances[g][song] for g in STRIP_GENRES})
     print(f"\nwrote {args.out / 'genre_targets.json'}, confusion_generated.png and filmstrip_genres.png", file=sys.stderr)
     return 0
 

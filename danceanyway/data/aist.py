@@ -140,6 +140,9 @@ class AistDataset:
     as listed, which is the reference evaluation protocol (Bailando/EDGE).
     """
 
+    #: The sequences dance to their own songs: the music says the genre ("no genre" is trained on them).
+    own_music = True
+
     def __init__(self, root: str | os.PathLike, music_dir: str | os.PathLike) -> None:
         self.root = Path(root)
         self.music_dir = Path(music_dir)

@@ -32,7 +32,7 @@ from ..errors import DatasetError
 from ..io import atomic_path, atomic_write_text, check_out_folder, remove_stale_temps
 from .aist import SPLITS, AistDataset
 from .dwm import DwmDataset
-from .motionmind import MotionMindDataset
+from .motionmind import MotionMindDataset, carrier_songs
 
 #: Where ``prepare --motionmind`` keeps the clips' synthesised tracks, inside the cache.
 MOTIONMIND_MUSIC = "motionmind_music"
@@ -228,8 +228,15 @@ def _datasets(aist_dir: Any, music_dir: Any, dwm_dir: Any, motionmind_dir: Any =
     if dwm_dir is not None:
         datasets.append(DwmDataset(dwm_dir))
     if motionmind_dir is not None:
-        # The clips' synthesised tracks are part of the cache (made once, deterministic).
-        datasets.append(MotionMindDataset(motionmind_dir, Path(out_dir) / MOTIONMIND_MUSIC))
+        # The clips' tracks are part of the cache (made once, deterministic). With Dance with
+        # Melody in the same cache they are its training songs, stretched to each clip's tempo
+        # and phase: every genre is then heard on real music (docs/design/genres.md).
+        carriers = None
+        if dwm_dir is not None:
+            dwm = datasets[-1]
+            carriers = lambda: carrier_songs([(dwm.music_path(s), dwm.music_start(s))  # noqa: E731
+                                              for s in dwm.sequences("train")])
+        datasets.append(MotionMindDataset(motionmind_dir, Path(out_dir) / MOTIONMIND_MUSIC, carriers=carriers))
     return datasets
 
 
@@ -312,6 +319,7 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
         genre = owner[seq].genre(seq)
         if genre is not None:  # the genre input of training (danceanyway.genres)
             sequences[seq]["genre"] = genre
+            sequences[seq]["own_music"] = owner[seq].own_music  # False: training never hides it
     # the index last: its presence means every listed entry is complete
     report.index = {
         "format": CACHE_FORMAT, "version": CACHE_VERSION, "audio_config": audio_config.to_dict(),

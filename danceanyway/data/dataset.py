@@ -122,6 +122,7 @@ class ClipDataset(Dataset):
         self._arrays: list[dict[str, np.ndarray]] = []
         self._items: list[tuple[int, int]] = []  # (sequence slot, start frame)
         self._genres: list[int] = []  # per slot: danceanyway.genres' index, AUTO if unknown
+        self._own_music: list[bool] = []  # per slot: danced to its own song (the music says the genre)
         for name in names:
             frames = int(index["sequences"][name]["frames"])
             n_clips = count_clips(frames, clip=clip)
@@ -139,6 +140,7 @@ class ClipDataset(Dataset):
             self.sequences.append(name)
             genre = index["sequences"][name].get("genre")
             self._genres.append(AUTO if genre is None else genre_index(genre))
+            self._own_music.append(bool(index["sequences"][name].get("own_music", True)))
             self._items.extend((slot, i * clip.stride_frames) for i in range(n_clips))
         if balance_genres:
             self._items = _balanced(self._items, self._genres)
@@ -174,6 +176,7 @@ class ClipDataset(Dataset):
         item["beat_mask"] = torch.as_tensor(np.asarray(slots["beat_mask"], dtype=bool))
         item["seed_beat_mask"] = torch.as_tensor(np.asarray(slots["seed_beat_mask"], dtype=bool))
         item["genre"] = torch.tensor(self._genres[slot], dtype=torch.int64)
+        item["own_music"] = torch.tensor(self._own_music[slot])
         item["seq"] = self.sequences[slot]
         item["start"] = start
         return item

@@ -51,6 +51,9 @@ class DwmDataset:
 
     ignore_list: list[str] = []
 
+    #: The sequences dance to their own songs: the music says the genre ("no genre" is trained on them).
+    own_music = True
+
     def __init__(self, root: str | os.PathLike) -> None:
         self.root = Path(root)
         if not self.root.is_dir():

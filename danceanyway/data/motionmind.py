@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import hashlib
 import os
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import soundfile as sf
 
+from ..audio import load_audio
 from ..errors import DatasetError, MotionFormatError
 from ..genres import parse_genre
 from ..io import atomic_path
@@ -77,14 +80,70 @@ def beat_phase(joints: np.ndarray, *, bpm: float, fps: float = SMPL_FPS) -> tupl
     return best
 
 
+@dataclass(frozen=True)
+class Carrier:
+    """A real song that street clips can dance to: its file, where its dance starts, its tempo
+    and its beats (seconds from ``start``)."""
+
+    path: Path
+    start: float
+    bpm: float
+    beats: np.ndarray
+
+
+def carrier_songs(songs: list[tuple[Path, float]]) -> list[Carrier]:
+    """The songs (file, start) with their tempo and beats (librosa's tracker, from ``start``)."""
+    import librosa
+
+    out = []
+    for path, start in songs:
+        y = load_audio(path, sample_rate=MUSIC_RATE)[int(start * MUSIC_RATE):]
+        tempo, frames = librosa.beat.beat_track(y=y, sr=MUSIC_RATE, units="time")
+        beats = np.asarray(frames, dtype=np.float64)
+        if len(beats) >= 8:
+            out.append(Carrier(path=Path(path), start=float(start), bpm=60.0 / float(np.median(np.diff(beats))),
+                               beats=beats))
+    return out
+
+
+def carried_track(carrier: Carrier, *, bpm: float, first: float, seconds: float) -> np.ndarray:
+    """``seconds`` of ``carrier`` stretched to ``bpm``, its beats moved onto the grid whose first
+    beat is ``first`` (the clip's): a real song in the street clip's tempo and phase."""
+    import librosa
+
+    rate = bpm / carrier.bpm
+    need = int((seconds * rate + 2 * 60.0 / carrier.bpm) * MUSIC_RATE)
+    y = load_audio(carrier.path, sample_rate=MUSIC_RATE)[int(carrier.start * MUSIC_RATE):][:need]
+    y = librosa.effects.time_stretch(y, rate=rate)
+    # The stretched song's own beats (the tracker prepare uses): the phase they share most, moved
+    # onto `first` by dropping the start.
+    _, beats = librosa.beat.beat_track(y=y, sr=MUSIC_RATE, units="time")
+    period = 60.0 / bpm
+    phases = np.mod(np.asarray(beats, dtype=np.float64), period)
+    bins = np.histogram(phases, bins=PHASE_STEPS, range=(0.0, period))[0]
+    peak = (np.argmax(bins) + 0.5) * period / PHASE_STEPS
+    near = phases[np.abs((phases - peak + period / 2) % period - period / 2) < period / PHASE_STEPS]
+    phase = float(np.median(near)) if len(near) else peak
+    y = y[int(round(((phase - first) % period) * MUSIC_RATE)):]
+    out = np.zeros(int(seconds * MUSIC_RATE), dtype=np.float32)
+    out[: min(len(y), len(out))] = y[: len(out)]
+    return out
+
+
 class MotionMindDataset:
-    """A folder of ``<AIST++ name>.t2.json`` clips; their music is synthesised into ``music_dir``."""
+    """A folder of ``<AIST++ name>.t2.json`` clips; their music is written into ``music_dir``:
+    synthesised, or with ``carriers`` a real song stretched to the clip's tempo and phase."""
 
     ignore_list: list[str] = []
+    #: The genre is not in the music (synthesised, or another genre's song): training always tells it.
+    own_music = False
 
-    def __init__(self, root: str | os.PathLike, music_dir: str | os.PathLike) -> None:
+    def __init__(self, root: str | os.PathLike, music_dir: str | os.PathLike,
+                 carriers: Callable[[], list[Carrier]] | None = None) -> None:
         self.root = Path(root)
         self.music_dir = Path(music_dir)
+        self._carrier_songs = carriers  # asked for once, when a first track is written
+        self._carriers: list[Carrier] | None = None
         if not self.root.is_dir():
             raise DatasetError(f"{self.root}: MotionMind folder not found")
         files = sorted(p for p in self.root.iterdir() if p.name.endswith(SUFFIX))
@@ -136,7 +195,9 @@ class MotionMindDataset:
         return bones_to_joints(bones, root)
 
     def music_path(self, seq: str) -> Path:
-        """The clip's synthesised track (written once, atomically): its piece's tempo, its phase."""
+        """The clip's track (written once, atomically) at its piece's tempo and its phase: the
+        carrier song of the nearest tempo (several equally near: one by the clip's name), or
+        without carriers the package's procedural music."""
         path = self.music_dir / f"{seq}.wav"
         if path.is_file():
             return path
@@ -144,11 +205,19 @@ class MotionMindDataset:
         bpm = clip_bpm(seq)
         first, _ = beat_phase(joints, bpm=bpm)
         seed = int(hashlib.sha256(seq.encode()).hexdigest()[:8], 16)  # one track per clip, always the same
-        song = synthesize_song(bpm=bpm, seconds=len(joints) / SMPL_FPS + MUSIC_TAIL, sample_rate=MUSIC_RATE,
-                               rng=np.random.default_rng(seed), first_beat=first)
+        seconds = len(joints) / SMPL_FPS + MUSIC_TAIL
+        if self._carriers is None:
+            self._carriers = self._carrier_songs() if self._carrier_songs is not None else []
+        if self._carriers:
+            ranked = sorted(self._carriers, key=lambda c: (round(abs(np.log(bpm / c.bpm)), 1), str(c.path)))
+            near = [c for c in ranked if round(abs(np.log(bpm / c.bpm)), 1) == round(abs(np.log(bpm / ranked[0].bpm)), 1)]
+            waveform = carried_track(near[seed % len(near)], bpm=bpm, first=first, seconds=seconds)
+        else:
+            waveform = synthesize_song(bpm=bpm, seconds=seconds, sample_rate=MUSIC_RATE,
+                                       rng=np.random.default_rng(seed), first_beat=first).waveform
         self.music_dir.mkdir(parents=True, exist_ok=True)
         with atomic_path(path) as tmp:
-            sf.write(tmp, song.waveform, MUSIC_RATE, format="WAV", subtype="PCM_16")
+            sf.write(tmp, waveform, MUSIC_RATE, format="WAV", subtype="PCM_16")
         return path
 
     def motion(self, seq: str, *, fps: int) -> tuple[np.ndarray, np.ndarray, int]:

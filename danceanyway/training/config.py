@@ -29,6 +29,10 @@ DANCE_POSITION_PERIOD = 3000
 # "dance" with genres: the share of training clips whose genre is hidden (the "no genre" slot), so
 # that a song without --genre is danced as its music suggests (docs/design/genres.md).
 GENRE_DROPOUT = 0.2
+# The genre vectors learn at this many times the stage's lr: they start at zero in a model
+# fine-tuned from one without genres, and 4 epochs at the stage's lr left them too small to
+# matter (docs/design/genres.md).
+GENRE_LR_SCALE = 10.0
 
 
 class StageHyper(NamedTuple):

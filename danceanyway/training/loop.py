@@ -36,7 +36,7 @@ from ..errors import CheckpointError, ConfigError, DatasetError, OutputExistsErr
 from ..genres import AUTO
 from ..io import atomic_write_text
 from . import distributed as ddp
-from .config import GENRE_DROPOUT, TrainConfig
+from .config import GENRE_DROPOUT, GENRE_LR_SCALE, TrainConfig
 from .state import check_model_config, load_train_state, restore_nets, restore_optimizers, save_train_state
 
 #: The nets each stage trains; names are the attributes of ``DanceAnyWayModel``.
@@ -252,8 +252,7 @@ class StageTrainer:
 
     def build_optimizers(self) -> dict[str, torch.optim.Optimizer]:
         name = STAGE_NETS[self.stage][0]
-        return {name: torch.optim.Adam(self.nets[name].parameters(), lr=self.hyper.lr,
-                                       betas=self.hyper.betas)}
+        return {name: torch.optim.Adam(self.param_groups(self.nets[name], self.hyper.lr), betas=self.hyper.betas)}
 
     def train_step(self, batch: dict[str, Any]) -> dict[str, float]:
         raise NotImplementedError
@@ -342,14 +341,23 @@ class StageTrainer:
 
     def genre_input(self, batch: dict[str, Any]) -> torch.Tensor | None:
         """The clips' genres for a model with a genre input (None without one); while training
-        a :data:`GENRE_DROPOUT` share of them is hidden (the "no genre" slot)."""
+        a :data:`GENRE_DROPOUT` share of the clips danced to their own song is hidden (the "no
+        genre" slot: there the music says the genre)."""
         if self.model_config.genres == 0:
             return None
         genre = batch["genre"]
         if any(net.training for net in self.bare.values()):
             hide = torch.rand(genre.shape, generator=self.noise_gen, device=self.noise_gen.device)
-            genre = torch.where((hide < GENRE_DROPOUT).to(genre.device), torch.full_like(genre, AUTO), genre)
+            hide = (hide < GENRE_DROPOUT).to(genre.device) & batch["own_music"].to(genre.device)
+            genre = torch.where(hide, torch.full_like(genre, AUTO), genre)
         return genre
+
+    def param_groups(self, net: nn.Module, lr: float) -> list[dict[str, Any]]:
+        """``net``'s parameters for Adam: the genre vectors (new in a fine-tuning, starting at
+        zero) at :data:`GENRE_LR_SCALE` times ``lr``, the rest at ``lr``."""
+        genre = [p for n, p in net.named_parameters() if ".genre" in f".{n}"]
+        rest = [p for n, p in net.named_parameters() if ".genre" not in f".{n}"]
+        return [{"params": rest, "lr": lr}] + ([{"params": genre, "lr": lr * GENRE_LR_SCALE}] if genre else [])
 
     def train_mode(self) -> None:
         for net in self.nets.values():

@@ -152,8 +152,8 @@ class RPSTrainer(_UsesRPSInputs):
 
     def build_optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {
-            "rps": torch.optim.Adam(self.nets["rps"].parameters(), lr=self.hyper.lr, betas=self.hyper.betas),
-            "disc": torch.optim.Adam(self.nets["disc"].parameters(), lr=self.train_config.rps_disc_lr,
+            "rps": torch.optim.Adam(self.param_groups(self.nets["rps"], self.hyper.lr), betas=self.hyper.betas),
+            "disc": torch.optim.Adam(self.param_groups(self.nets["disc"], self.train_config.rps_disc_lr),
                                      betas=self.hyper.betas),
         }
 
