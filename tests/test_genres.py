@@ -122,6 +122,9 @@ def test_the_cache_knows_genres_and_training_balances_them(tmp_path):
     genres = {seq: entry["genre"] for seq, entry in index["sequences"].items()}
     assert genres["DANCE_C_1"] == "cha-cha" and genres["DANCE_W_1"] == "waltz"
     assert {g for s, g in genres.items() if s.startswith("gKR")} == {"krump"}
+    # the street clips dance to the ballroom songs, stretched: their genre is never hidden
+    own = {seq: entry["own_music"] for seq, entry in index["sequences"].items()}
+    assert all(own[s] for s in own if s.startswith("DANCE")) and not any(own[s] for s in own if s.startswith("gKR"))
     plain = ClipDataset(cache, "train")
     balanced = ClipDataset(cache, "train", balance_genres=True)
     count = lambda d: {g: sum(d.genre_of(i) == g for i in range(len(d))) for g in set(map(d.genre_of, range(len(d))))}
@@ -186,3 +189,42 @@ def test_genre_accuracy_in_metrics(tmp_path, capsys):
     code = main(["metrics", "--gt", str(pred), "--pred", str(pred), "--json"])
     data = json.loads(capsys.readouterr().out)
     assert code == 0 and data["pred"]["genre_acc"] == pytest.approx(np.mean(seen))
+
+
+def test_a_carrier_song_is_stretched_onto_the_clips_beat_grid(tmp_path):
+    """A real song for a street clip: at the clip's tempo, its beats on the clip's phase."""
+    from danceanyway.data.motionmind import MUSIC_RATE, carried_track, carrier_songs
+    from danceanyway.metrics.beat import music_beats_from_audio
+    import soundfile as sf
+
+    song = click_track(tmp_path / "carrier.wav", seconds=20.0, bpm=100.0)
+    (carrier,) = carrier_songs([(song, 1.0)])
+    assert carrier.bpm == pytest.approx(100.0, rel=0.03)
+    track = carried_track(carrier, bpm=120.0, first=0.3, seconds=10.0)
+    assert track.shape == (10 * MUSIC_RATE,)
+    sf.write(tmp_path / "carried.wav", track, MUSIC_RATE)
+    beats = music_beats_from_audio(tmp_path / "carried.wav", fps=60) / 60.0
+    assert np.median(np.diff(beats)) == pytest.approx(0.5, abs=0.03)
+    off = np.abs((beats - 0.3 + 0.25) % 0.5 - 0.25)
+    assert np.median(off) < 0.04
+
+
+def test_genre_vectors_learn_faster_and_only_own_songs_hide_their_genre():
+    from danceanyway.training.config import GENRE_LR_SCALE
+    from danceanyway.training.loop import StageTrainer
+
+    net = DanceAnyWayModel(ModelConfig.preset("tiny").replace(genres=len(GENRES))).rps
+    groups = StageTrainer.param_groups(None, net, 1e-3)
+    assert [g["lr"] for g in groups] == [1e-3, 1e-3 * GENRE_LR_SCALE]
+    assert sum(p.numel() for p in groups[1]["params"]) == sum(
+        p.numel() for n, p in net.named_parameters() if n.startswith("genre"))
+
+    class Fake:
+        model_config = ModelConfig.preset("tiny").replace(genres=len(GENRES))
+        bare = {"rps": net.train()}
+        noise_gen = torch.Generator().manual_seed(0)
+
+    batch = {"genre": torch.full((4000,), 3), "own_music": torch.arange(4000) % 2 == 0}
+    genre = StageTrainer.genre_input(Fake(), batch)
+    hidden = genre == AUTO
+    assert not hidden[1::2].any() and 0.15 < hidden[::2].float().mean() < 0.25

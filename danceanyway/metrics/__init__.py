@@ -8,19 +8,21 @@ aggregate, one table).
 import importlib
 from typing import Any
 
-# The exports load on first use (PEP 562): ``generate`` asks only the genre classifier
+# numpy only, and named like their modules (``pfc``): imported now
+from .geometric import FEATURE_NAMES as GEOMETRIC_FEATURE_NAMES
+from .geometric import geometric_features, geometric_frame_features
+from .kinetic import kinetic_features
+from .pfc import pfc
+
+# The other exports load on first use (PEP 562): ``generate`` asks only the genre classifier
 # (``metrics.genre``: numpy), and the evaluation driver's scipy and tqdm cost a process ~0.5 s.
+# (No lazy name may be a submodule's: importing the submodule would replace it.)
 _EXPORTS: dict[str, tuple[str, str]] = {
     **{name: (".beat", name) for name in ("beat_alignment_score", "motion_beats", "motion_velocity",
                                          "music_beats_from_audio", "plot_beat_alignment")},
     **{name: (".evaluate", name) for name in ("PROTOCOL_FPS", "BeatCache", "MotionScores", "aggregate_scores",
                                              "evaluate_folders", "find_music", "markdown_table",
                                              "motion_scores", "protocol_features", "root_zeroed")},
-    "GEOMETRIC_FEATURE_NAMES": (".geometric", "FEATURE_NAMES"),
-    "geometric_features": (".geometric", "geometric_features"),
-    "geometric_frame_features": (".geometric", "geometric_frame_features"),
-    "kinetic_features": (".kinetic", "kinetic_features"),
-    "pfc": (".pfc", "pfc"),
     **{name: (".stats", name) for name in ("diversity", "fid", "normalize")},
 }
 
