@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from danceanyway.checkpoint import load_checkpoint
+from danceanyway.genres import GENRES
 from danceanyway.model_file import BUNDLED_CHECKPOINT, BUNDLED_SONG
 from danceanyway.pipeline import generate
 
@@ -24,11 +25,14 @@ def test_bundled_model_is_a_complete_paper_preset_model_file():
     from danceanyway.config import ModelConfig
     from danceanyway.training import TrainConfig
 
-    # The paper's sizes, with the two input settings the dance recipe adds (docs/design/training.md).
+    # The paper's sizes, with the input settings the dance recipe adds and the genre input
+    # (docs/design/training.md, docs/design/genres.md).
     assert ModelConfig.from_dict(payload["model_config"]) == \
-        TrainConfig(recipe="dance").recipe_model_config(ModelConfig.preset("paper"))
+        TrainConfig(recipe="dance", genres=True).recipe_model_config(ModelConfig.preset("paper"))
     bank = payload["seed_bank"]
     assert bank["bones"].ndim == 4 and bank["bones"].shape[1:] == (20, 23, 3)
+    # every genre has seed windows of its own
+    assert sorted(set(bank["genre"].tolist())) == list(range(len(GENRES)))
     load_checkpoint(BUNDLED_CHECKPOINT, require=("state_dict", "seed_bank"))
 
 
@@ -50,3 +54,14 @@ def test_bundled_model_dances_to_the_bundled_song():
     assert body > 0.25
     assert np.abs(joints[:, 0, [0, 2]] - joints[0, 0, [0, 2]]).max() < 3.0
     assert dance.beat_times.size >= 8  # the example song is 110 BPM: ~14 beats in 8 s
+
+
+def test_bundled_model_dances_a_genre_asked_for():
+    krump = generate(BUNDLED_SONG, end=8.0, fps=30, seed=0, genre="krump")
+    waltz = generate(BUNDLED_SONG, end=8.0, fps=30, seed=0, genre="waltz")
+    assert krump.metadata["genre"] == "krump" and waltz.metadata["genre"] == "waltz"
+    assert krump.metadata["genre_seen"] in GENRES
+    # a different dance, not the same one relabelled
+    rel = [d.joints - d.joints[:, :1] for d in (krump, waltz)]
+    assert np.linalg.norm(rel[0] - rel[1], axis=-1).mean() > 0.03
+
