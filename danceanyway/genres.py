@@ -22,8 +22,6 @@ CODES: dict[str, str] = {
     "LH": "la-hiphop", "LO": "lock", "MH": "middle-hiphop", "PO": "pop", "WA": "waack",
     "C": "cha-cha", "R": "rumba", "T": "tango", "W": "waltz",
 }
-STREET: tuple[str, ...] = GENRES[:10]
-BALLROOM: tuple[str, ...] = GENRES[10:]
 #: The networks' index of "no genre asked".
 AUTO = len(GENRES)
 #: What the metadata says when no genre was asked.
@@ -45,6 +43,17 @@ def parse_genre(value: object, *, what: str = "genre") -> str:
             return name
     raise ConfigError(f"{what} {value!r}: unknown; expected one of {' '.join(GENRES)} "
                       f"(or a code: {' '.join(CODES)})")
+
+
+def metadata_genre(metadata: object) -> str | None:
+    """The genre a dance's metadata names (its ``genre``), None for "auto", none or anything
+    that is not a genre (a crafted file's metadata is not trusted)."""
+    if not isinstance(metadata, dict) or "genre" not in metadata:
+        return None
+    try:
+        return parse_genre(metadata["genre"])
+    except ConfigError:
+        return None
 
 
 def genre_index(name: str | None) -> int:

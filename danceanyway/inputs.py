@@ -81,6 +81,6 @@ def check_genre(genre: Any) -> str | None:
 
 def check_genre_input(loaded: LoadedModel, genre: str | None) -> None:
     """A genre needs a model trained with one (``train --genres``)."""
-    if genre is not None and getattr(loaded.model.cfg, "genres", 0) == 0:
+    if genre is not None and loaded.model.cfg.genres == 0:
         raise ConfigError(f"{loaded.checkpoint or 'model'}: has no genre input (trained without "
                           f"--genres), so it cannot dance {genre!r}; leave out the genre")

@@ -46,16 +46,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.metrics import PROTOCOL_FPS, BeatCache, aggregate_scores, motion_scores  # noqa: E402
-from danceanyway.metrics.choreography import floor_speed, lag_repetition, max_travel, take_distance  # noqa: E402
+from danceanyway.metrics.choreography import body_speed, floor_speed, lag_repetition, max_travel, take_distance  # noqa: E402
 from danceanyway.protocol import gt_joints  # noqa: E402
 
 FPS = PROTOCOL_FPS
-
-
-def body_speed(joints: np.ndarray) -> float:
-    """Mean joint speed relative to the pelvis, m/s."""
-    rel = joints - joints[:, :1]
-    return float(np.linalg.norm(np.diff(rel, axis=0), axis=-1).mean() * FPS)
 
 
 #: The dances of every model: seed 0, seed 1, and seed 0 from half a window later in the song.
@@ -181,13 +175,13 @@ def score(rows: dict[str, dict[str, dict[str, np.ndarray]]], gt: dict[str, np.nd
 
     reference = scores({seq: gt_joints(dataset, seq) for seq in dataset.names})
     table: dict[str, dict[str, float | None]] = {}
-    gt_speed = float(np.mean([body_speed(j) for j in gt.values()]))
+    gt_speed = float(np.mean([body_speed(j, fps=FPS) for j in gt.values()]))
     gt_floor = float(np.mean([floor_speed(j, fps=FPS) for j in gt.values()]))
     for name, variants in {"Ground Truth": {"seed0": gt}, **rows}.items():
         motions = variants["seed0"]
         agg = aggregate_scores(reference, scores(motions))
-        speed = float(np.mean([body_speed(j) for j in motions.values()]))
-        last_first = float(np.mean([body_speed(j[-ten:]) / max(body_speed(j[:ten]), 1e-9)
+        speed = float(np.mean([body_speed(j, fps=FPS) for j in motions.values()]))
+        last_first = float(np.mean([body_speed(j[-ten:], fps=FPS) / max(body_speed(j[:ten], fps=FPS), 1e-9)
                                     for j in motions.values()]))
         row = {"speed": speed, "speed_ratio": speed / gt_speed, "last_first": last_first,
                "div_k": agg["pred"]["div_k"], "div_g": agg["pred"]["div_g"],

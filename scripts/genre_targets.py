@@ -42,20 +42,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.data.motionmind import MotionMindDataset  # noqa: E402
 from danceanyway.genres import GENRES  # noqa: E402
-from danceanyway.metrics import PROTOCOL_FPS, BeatCache, aggregate_scores, motion_scores  # noqa: E402
-from danceanyway.metrics.choreography import floor_speed  # noqa: E402
+from danceanyway.metrics import PROTOCOL_FPS, BeatCache, motion_scores  # noqa: E402
+from danceanyway.metrics.choreography import body_speed, floor_speed  # noqa: E402
 from danceanyway.metrics.genre import GenreClassifier, genre_accuracy, plot_confusion  # noqa: E402
 from danceanyway.protocol import gt_joints  # noqa: E402
 
 FPS = PROTOCOL_FPS
 #: The filmstrip's genres: two street, two ballroom, as different as they come.
 STRIP_GENRES = ("krump", "ballet-jazz", "waltz", "cha-cha")
-
-
-def body_speed(joints: np.ndarray) -> float:
-    """Mean joint speed relative to the pelvis, m/s."""
-    rel = joints - joints[:, :1]
-    return float(np.linalg.norm(np.diff(rel, axis=0), axis=-1).mean() * FPS)
 
 
 def generated(model: Path, dataset: DwmDataset, tests: list[str], seconds: float,
@@ -122,8 +116,8 @@ def per_genre(dances: dict[str, dict[str, np.ndarray]], real: dict[str, dict[str
         theirs_scores = scores([(f"{genre}{i}", j, b) for i, (j, b) in enumerate(theirs)])
         # FID needs two motions a side: tango has one sequence in all (measured as "–")
         fid_k, fid_g = _fid_against(reference, theirs_scores, ours) if len(theirs) >= 2 else (None, None)
-        speed = float(np.mean([body_speed(j) for j in dances[genre].values()]))
-        real_speed = float(np.mean([body_speed(j) for j, _ in theirs]))
+        speed = float(np.mean([body_speed(j, fps=FPS) for j in dances[genre].values()]))
+        real_speed = float(np.mean([body_speed(j, fps=FPS) for j, _ in theirs]))
         floor = float(np.mean([floor_speed(j, fps=FPS) for j in dances[genre].values()]))
         table[genre] = {"speed": speed, "real_speed": real_speed, "speed_ratio": speed / real_speed, "floor": floor,
                         "fid_k": fid_k, "fid_g": fid_g, "bas": _mean(s.bas for s in ours),
@@ -145,14 +139,13 @@ def _fid_against(reference: list, real: list, ours: list) -> tuple[float, float]
     """FID_k and FID_g of ``ours`` against ``real``, features z-normalised by ``reference``'s
     statistics (as ``dwm_targets`` normalises by its reference set: a genre's few clips alone
     leave features with no spread)."""
-    from danceanyway.metrics.stats import NORM_EPS, fid
+    from danceanyway.metrics.stats import fid, normalize
 
     out = []
     for key in ("kinetic", "geometric"):
         ref = np.stack([getattr(s, key) for s in reference])
-        mean, std = ref.mean(0), ref.std(0) + NORM_EPS
-        a = (np.stack([getattr(s, key) for s in real]) - mean) / std
-        b = (np.stack([getattr(s, key) for s in ours]) - mean) / std
+        _, a = normalize(ref, np.stack([getattr(s, key) for s in real]))
+        _, b = normalize(ref, np.stack([getattr(s, key) for s in ours]))
         out.append(fid(a, b))
     return out[0], out[1]
 

@@ -15,6 +15,7 @@ and index.json last, so an interrupted run leaves only complete entries and a re
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import zipfile
@@ -231,13 +232,15 @@ def _datasets(aist_dir: Any, music_dir: Any, dwm_dir: Any, motionmind_dir: Any =
         # The clips' tracks are part of the cache (made once, deterministic). With Dance with
         # Melody in the same cache they are its training songs, stretched to each clip's tempo
         # and phase: every genre is then heard on real music (docs/design/genres.md).
-        carriers = None
-        if dwm_dir is not None:
-            dwm = datasets[-1]
-            carriers = lambda: carrier_songs([(dwm.music_path(s), dwm.music_start(s))  # noqa: E731
-                                              for s in dwm.sequences("train")])
+        # (the songs are read only when a clip's track is first written)
+        carriers = None if dwm_dir is None else functools.partial(_training_songs, datasets[-1])
         datasets.append(MotionMindDataset(motionmind_dir, Path(out_dir) / MOTIONMIND_MUSIC, carriers=carriers))
     return datasets
+
+
+def _training_songs(dwm: DwmDataset) -> list:
+    """Dance with Melody's training songs, from where their dances start, as street clips' carriers."""
+    return carrier_songs([(dwm.music_path(s), dwm.music_start(s)) for s in dwm.sequences("train")])
 
 
 def _write_entry(path: Path, arrays: dict[str, np.ndarray]) -> None:

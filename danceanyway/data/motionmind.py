@@ -209,8 +209,10 @@ class MotionMindDataset:
         if self._carriers is None:
             self._carriers = self._carrier_songs() if self._carrier_songs is not None else []
         if self._carriers:
-            ranked = sorted(self._carriers, key=lambda c: (round(abs(np.log(bpm / c.bpm)), 1), str(c.path)))
-            near = [c for c in ranked if round(abs(np.log(bpm / c.bpm)), 1) == round(abs(np.log(bpm / ranked[0].bpm)), 1)]
+            def gap(c: Carrier) -> float:  # tempo ratio, to one decimal of its log
+                return round(abs(np.log(bpm / c.bpm)), 1)
+            nearest = min(map(gap, self._carriers))
+            near = sorted((c for c in self._carriers if gap(c) == nearest), key=lambda c: str(c.path))
             waveform = carried_track(near[seed % len(near)], bpm=bpm, first=first, seconds=seconds)
         else:
             waveform = synthesize_song(bpm=bpm, seconds=seconds, sample_rate=MUSIC_RATE,

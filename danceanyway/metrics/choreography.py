@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["floor_speed", "lag_repetition", "max_travel", "pose_distance", "random_pair_distance",
+__all__ = ["body_speed", "floor_speed", "lag_repetition", "max_travel", "pose_distance", "random_pair_distance",
            "take_distance"]
 
 _PAIRS = 4000
@@ -57,6 +57,12 @@ def take_distance(a: np.ndarray, b: np.ndarray) -> float:
     n = min(len(a), len(b))
     ra, rb = _relative(a[:n]), _relative(b[:n])
     return float(pose_distance(ra, rb).mean() / random_pair_distance(a[:n], b[:n]))
+
+
+def body_speed(joints: np.ndarray, *, fps: float) -> float:
+    """Mean joint speed relative to the pelvis, m/s: how fast the body moves, not the dancer."""
+    rel = _relative(joints)
+    return float(np.linalg.norm(np.diff(rel, axis=0), axis=-1).mean() * fps)
 
 
 def floor_speed(joints: np.ndarray, *, fps: float) -> float:

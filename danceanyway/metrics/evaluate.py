@@ -34,7 +34,7 @@ from .beat import beat_alignment_score, music_beats_from_audio
 from .geometric import geometric_features
 from .kinetic import kinetic_features
 from .pfc import pfc
-from ..genres import parse_genre
+from ..genres import metadata_genre, parse_genre
 from ..motion.formats.dwm import SEQUENCE_RE as DWM_NAME
 from .genre import bundled_classifier
 from .stats import diversity, fid, normalize
@@ -357,10 +357,7 @@ def motion_genre(name: str, metadata: Mapping[str, Any] | None = None) -> str | 
     ``genre``; "auto" is none) or, for a real clip, its dataset's (an AIST++ sequence name or a
     Dance-with-Melody ``DANCE_<G>_<N>``); None if neither says."""
     if metadata and "genre" in metadata:
-        try:
-            return parse_genre(metadata["genre"])
-        except ConfigError:
-            return None
+        return metadata_genre(metadata)
     match = _AISTPP_NAME.match(name) or DWM_NAME.match(name)
     try:
         return parse_genre(match.group(1)) if match else None

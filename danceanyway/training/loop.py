@@ -327,7 +327,8 @@ class StageTrainer:
             raise CheckpointError(f"{path}: {exc}") from None
         ours = self.model_config
         if theirs.replace(genres=ours.genres, dropout=ours.dropout) != ours:
-            diff = [k for k, v in theirs.to_dict().items() if k not in ("genres", "dropout") and v != ours.to_dict()[k]]
+            mine = ours.to_dict()
+            diff = [k for k, v in theirs.to_dict().items() if k not in ("genres", "dropout") and v != mine[k]]
             raise CheckpointError(f"{path}: --init needs a model of the same networks; {', '.join(diff[:6])} differ")
         for name in STAGE_NETS[self.stage]:
             prefix = f"{name}."

@@ -44,9 +44,11 @@ def build_seed_bank(dataset: Any, *, size: int, seed: int, seed_frames: int,
     g = torch.Generator().manual_seed(derive_seed(seed, "seed-bank"))
     shuffled = torch.randperm(len(dataset), generator=g).tolist()
     if per_genre:
-        genres = sorted({dataset.genre_of(i) for i in shuffled})
-        each = max(size // max(len(genres), 1), 8)
-        order = [i for genre in genres for i in [j for j in shuffled if dataset.genre_of(j) == genre][:each]]
+        by_genre: dict[int, list[int]] = {}
+        for i in shuffled:
+            by_genre.setdefault(dataset.genre_of(i), []).append(i)
+        each = max(size // max(len(by_genre), 1), 8)
+        order = [i for genre in sorted(by_genre) for i in by_genre[genre][:each]]
     else:
         order = shuffled[:size]
     bones, roots, labels = [], [], []

@@ -29,7 +29,7 @@ import soundfile as sf
 from ..audio import load_audio, load_features
 from ..config import AudioConfig
 from ..errors import AudioError, ConfigError, MotionFormatError
-from ..genres import parse_genre
+from ..genres import metadata_genre
 from ..io import atomic_path, check_writable, signals_held
 from ..skeleton import JOINT_NAMES, PARENTS
 
@@ -91,16 +91,7 @@ def dance_for_viewer(item: Any, *, label: str | None = None) -> ViewerDance:
     return ViewerDance(label=str(name), joints=np.asarray(item.joints, dtype=np.float32),
                        fps=float(item.fps), beat_times=np.asarray(beats, dtype=np.float64),
                        music=None if music is None else Path(music), music_start=start,
-                       genre=_metadata_genre(metadata))
-
-
-def _metadata_genre(metadata: dict[str, Any] | None) -> str | None:
-    """The genre a dance's metadata names (``danceanyway.genres``), None for "auto", none or
-    anything else."""
-    try:
-        return parse_genre(metadata["genre"]) if metadata else None
-    except (KeyError, ConfigError):
-        return None
+                       genre=metadata_genre(metadata))
 
 
 def page_title(title: str, dances: Sequence[ViewerDance]) -> str:
