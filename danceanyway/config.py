@@ -207,9 +207,13 @@ class ModelConfig(_Config):
     # BPS, RPS and the discriminator take a genre (danceanyway.genres: this many, plus the slot of
     # "no genre"). 0: no genre input, the paper's. Not in the paper (docs/design/genres.md).
     genres: int = 0
+    # With a genre input: the genre also scales and shifts RPS's stream before every transformer
+    # block (FiLM; zero-initialised). False: only at the inputs of Θ_R and Φ_Z. Not in the paper.
+    genre_film: bool = False
 
     def __post_init__(self) -> None:
-        ints = [f.name for f in fields(self) if f.name not in ("dropout", "feature_norm", "position_period", "genres")]
+        ints = [f.name for f in fields(self) if f.name not in ("dropout", "feature_norm", "position_period", "genres",
+                                                                "genre_film")]
         for name in ints:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
@@ -221,8 +225,9 @@ class ModelConfig(_Config):
             raise ConfigError(f"ModelConfig.position_period must be an integer >= 0, got {self.position_period!r}")
         if isinstance(self.genres, bool) or not isinstance(self.genres, int) or self.genres < 0:
             raise ConfigError(f"ModelConfig.genres must be an integer >= 0, got {self.genres!r}")
-        if not isinstance(self.feature_norm, bool):
-            raise ConfigError(f"ModelConfig.feature_norm must be true or false, got {self.feature_norm!r}")
+        for name in ("feature_norm", "genre_film"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"ModelConfig.{name} must be true or false, got {getattr(self, name)!r}")
         self.clip_config()  # the clip geometry, checked where it is defined
         if self.clip_frames > self.max_frames:
             raise ConfigError(f"ModelConfig: need clip_frames <= max_frames, got {self.clip_frames}, "

@@ -43,30 +43,44 @@ def test_names_and_codes_any_case():
         assert "\n" not in message and all(name in message for name in GENRES)
 
 
-def test_the_genre_input_starts_at_zero_and_then_sets_the_dance():
+@pytest.mark.parametrize("film", [False, True], ids=["inputs", "film"])
+def test_the_genre_input_starts_at_zero_and_then_sets_the_dance(film):
     """A fresh genre input changes nothing (fine-tuning starts from the model without it);
-    trained genre vectors give each genre its own dance from the same music and seed."""
+    trained genre vectors give each genre its own dance from the same music and seed. With
+    ``genre_film`` the per-block FiLM alone already does."""
     torch.manual_seed(0)
     plain = DanceAnyWayModel(ModelConfig.preset("tiny")).eval()
-    with_genres = DanceAnyWayModel(ModelConfig.preset("tiny").replace(genres=len(GENRES))).eval()
+    cfg = ModelConfig.preset("tiny").replace(genres=len(GENRES), genre_film=film)
+    with_genres = DanceAnyWayModel(cfg).eval()
     missing = with_genres.load_state_dict(plain.state_dict(), strict=False).missing_keys
-    assert sorted(missing) == ["bps.genre.table.weight", "disc.genre.table.weight",
-                               "rps.genre_enc.table.weight", "rps.genre_z.table.weight"]
+    films = [f"rps.genre_film_{stack}.{i}.embedding.table.weight"
+             for stack, blocks in (("enc", cfg.rps_blocks), ("z", cfg.z_blocks), ("u", cfg.u_blocks))
+             for i in range(blocks)] if film else []
+    assert sorted(missing) == sorted(["bps.genre.table.weight", "disc.genre.table.weight",
+                                      "rps.genre_enc.table.weight", "rps.genre_z.table.weight", *films])
     x = example_inputs(with_genres.cfg, generator=torch.Generator().manual_seed(1))
     step = dict(mfcc=x["mfcc"], chroma=x["chroma"], beat_frames=x["beat_frames"], beat_mask=x["beat_mask"],
                 seed_beat_mask=x["seed_beat_mask"], seed_bones=x["bones"][:, :with_genres.cfg.seed_frames],
                 seed_beat_bones=x["beat_bones"], noise=torch.zeros(1, x["mfcc"].shape[1], with_genres.cfg.rps_noise_dim))
+    krump, waltz = (torch.tensor([genre_index(name)]) for name in ("krump", "waltz"))
+
+    def randomise(part: str) -> None:
+        for name, param in with_genres.named_parameters():
+            if part in name:
+                param.normal_()
+
     with torch.no_grad():
         reference, _ = plain.window_step(**step)
-        same, _ = with_genres.window_step(**step, genre=torch.tensor([genre_index("krump")]))
+        same, _ = with_genres.window_step(**step, genre=krump)
         assert torch.equal(reference, same)
-        for name, param in with_genres.named_parameters():
-            if ".genre" in name:
-                param.normal_()
-        krump, _ = with_genres.window_step(**step, genre=torch.tensor([genre_index("krump")]))
-        waltz, _ = with_genres.window_step(**step, genre=torch.tensor([genre_index("waltz")]))
+        if film:
+            randomise(".genre_film")
+            apart = with_genres.window_step(**step, genre=krump)[0] - with_genres.window_step(**step, genre=waltz)[0]
+            assert apart.norm(dim=-1).mean() > 0.05
+        randomise(".genre")
+        apart = with_genres.window_step(**step, genre=krump)[0] - with_genres.window_step(**step, genre=waltz)[0]
         logits = with_genres.disc(x["bones"].expand(2, -1, -1, -1), genre=torch.tensor([0, 13]))
-    assert (krump - waltz).norm(dim=-1).mean() > 0.05
+    assert apart.norm(dim=-1).mean() > 0.05
     assert logits[0] != logits[1]
     with pytest.raises(ValueError, match="genre"):
         with_genres.window_step(**step, genre=torch.tensor([15]))
@@ -148,6 +162,7 @@ def test_training_with_genres_from_a_model_without(tmp_path, tmp_path_factory, t
     assert code == 0, capsys.readouterr().err
     payload = torch.load(run / "model.pt", weights_only=True)
     assert payload["model_config"]["genres"] == len(GENRES) and "genre" in payload["seed_bank"]
+    assert payload["model_config"]["genre_film"]  # --genres gives RPS its per-block FiLM
     start = torch.load(plain, weights_only=True)["state_dict"]
     bps = torch.load(run / "bps" / "last.pt", weights_only=True)["nets"]["bps"]
     assert not torch.equal(bps["head.weight"], start["bps.head.weight"])  # trained from it...

@@ -208,6 +208,34 @@ def genre_embedding(cfg: ModelConfig, dim: int) -> GenreEmbedding | None:
     return GenreEmbedding(cfg.genres, dim) if cfg.genres > 0 else None
 
 
+class GenreFilm(nn.Module):
+    """A per-genre scale and shift of a stream (FiLM): ``x * (1 + γ_g) + β_g``.
+
+    Zero-initialised like :class:`GenreEmbedding`, so it starts as the identity.
+    """
+
+    def __init__(self, genres: int, dim: int) -> None:
+        super().__init__()
+        self.embedding = GenreEmbedding(genres, 2 * dim)
+
+    def forward(self, x: torch.Tensor, genre: torch.Tensor | None) -> torch.Tensor:
+        """``x`` (b, t, dim) and ``genre`` (b,) int64 (None: "no genre") -> (b, t, dim)."""
+        gamma, beta = self.embedding(genre, x.shape[0]).to(x.dtype).chunk(2, dim=-1)
+        return x * (1 + gamma) + beta
+
+
+def genre_films(cfg: ModelConfig, dim: int, count: int) -> nn.ModuleList | None:
+    """One :class:`GenreFilm` per transformer block of a stack; None without ``cfg.genre_film``."""
+    if cfg.genres == 0 or not cfg.genre_film:
+        return None
+    return nn.ModuleList(GenreFilm(cfg.genres, dim) for _ in range(count))
+
+
+def film(films: nn.ModuleList | None, index: int, x: torch.Tensor, genre: torch.Tensor | None) -> torch.Tensor:
+    """``x`` through the ``index``-th FiLM of ``films``; ``x`` itself when there are none."""
+    return x if films is None else films[index](x, genre)
+
+
 def add_genre(x: torch.Tensor, embedding: GenreEmbedding | None, genre: torch.Tensor | None) -> torch.Tensor:
     """``x`` (b, t, dim) plus the genre's vector; ``x`` itself without a genre input."""
     if embedding is None:

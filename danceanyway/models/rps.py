@@ -14,6 +14,10 @@ Generator
 5. Φ_U: a transformer decoder on Z_R, cross-attending to E_R -> 23 bone vectors per frame,
    normalised to unit length.
 The ablation "-BPS" is a call with ``beat_mask`` all False: only the seed is known.
+
+Not in the paper, with a genre input (``cfg.genres`` > 0): a genre vector is added at the
+inputs of Θ_R and Φ_Z, and with ``cfg.genre_film`` the stream is also scaled and shifted per
+genre before every block of Θ_R, Φ_Z and Φ_U (FiLM; docs/design/genres.md).
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from torch import nn
 from ..config import ModelConfig
 from ..skeleton import NUM_BONES
 from .encoders import (EPS, Block, audio_encoders, PoseEncoder, add_genre, check_audio, check_beats,
-                       check_bones, frame_positions, genre_embedding, sinusoidal_encoding)
+                       check_bones, film, frame_positions, genre_embedding, genre_films, sinusoidal_encoding)
 
 
 def scatter_beat_poses(*, seed_bones: torch.Tensor, beat_bones: torch.Tensor, beat_frames: torch.Tensor,
@@ -90,6 +94,10 @@ class RPSGenerator(nn.Module):
         # not in the paper: the genre asked for, at the input of Θ_R and of Φ_Z
         self.genre_enc = genre_embedding(cfg, w)
         self.genre_z = genre_embedding(cfg, dz)
+        # ... and with cfg.genre_film, a FiLM of the stream before every block of Θ_R, Φ_Z, Φ_U
+        self.genre_film_enc = genre_films(cfg, w, cfg.rps_blocks)
+        self.genre_film_z = genre_films(cfg, dz, cfg.z_blocks)
+        self.genre_film_u = genre_films(cfg, dz, cfg.u_blocks)
 
     def forward(self, *, mfcc: torch.Tensor, chroma: torch.Tensor, seed_bones: torch.Tensor,
                 beat_bones: torch.Tensor, beat_frames: torch.Tensor, beat_mask: torch.Tensor,
@@ -151,18 +159,18 @@ class RPSGenerator(nn.Module):
         # 3. Θ_R
         x = torch.cat([self.mfcc_enc(mfcc), self.chroma_enc(chroma), pose, noise.to(pose.dtype)], dim=-1)
         x = add_genre(x + sinusoidal_encoding(pe_pos, cfg.rps_width).to(x.dtype), self.genre_enc, genre)
-        for block in self.encoder:
-            x = block(x)
+        for i, block in enumerate(self.encoder):
+            x = block(film(self.genre_film_enc, i, x, genre))
         e = self.enc_norm(x)
         # 4. Φ_Z
         z = add_genre(self.z_in(e) + sinusoidal_encoding(pe_pos, cfg.d_z).to(e.dtype), self.genre_z, genre)
-        for block in self.z_dec:
-            z = block(z, e)
+        for i, block in enumerate(self.z_dec):
+            z = block(film(self.genre_film_z, i, z, genre), e)
         z = self.z_norm(z)
         # 5. Φ_U
         u = z
-        for block in self.u_dec:
-            u = block(u, e)
+        for i, block in enumerate(self.u_dec):
+            u = block(film(self.genre_film_u, i, u, genre), e)
         bones = self.head(self.u_norm(u)).view(b, t, NUM_BONES, 3)
         return F.normalize(bones, dim=-1, eps=EPS), z
 

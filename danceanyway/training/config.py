@@ -137,11 +137,12 @@ class TrainConfig(_Config):
         """The networks the recipe trains: the ``"dance"`` recipe standardises the audio inputs
         (``ModelConfig.feature_norm``), gives RPS song positions
         (``ModelConfig.position_period``) and, with ``genres``, a genre input to BPS, RPS and D
-        (``ModelConfig.genres``); ``"paper"`` keeps the config as given."""
+        (``ModelConfig.genres``) and RPS's per-block genre FiLM (``ModelConfig.genre_film``);
+        ``"paper"`` keeps the config as given."""
         if self.recipe != "dance":
             return model_config
         return model_config.replace(feature_norm=True, position_period=DANCE_POSITION_PERIOD,
-                                    genres=len(GENRES) if self.genres else 0)
+                                    genres=len(GENRES) if self.genres else 0, genre_film=self.genres)
 
     @property
     def rps_gt_beats(self) -> float:

@@ -326,9 +326,10 @@ class StageTrainer:
         except ConfigError as exc:
             raise CheckpointError(f"{path}: {exc}") from None
         ours = self.model_config
-        if theirs.replace(genres=ours.genres, dropout=ours.dropout) != ours:
+        relaxed = ("genres", "genre_film", "dropout")
+        if theirs.replace(**{k: getattr(ours, k) for k in relaxed}) != ours:
             mine = ours.to_dict()
-            diff = [k for k, v in theirs.to_dict().items() if k not in ("genres", "dropout") and v != mine[k]]
+            diff = [k for k, v in theirs.to_dict().items() if k not in relaxed and v != mine[k]]
             raise CheckpointError(f"{path}: --init needs a model of the same networks; {', '.join(diff[:6])} differ")
         for name in STAGE_NETS[self.stage]:
             prefix = f"{name}."
