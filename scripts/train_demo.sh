@@ -12,7 +12,8 @@
 #
 # Stage 4 (docs/design/genres.md): the genre vectors start at zero, so the fine-tuning starts from
 # the ballroom model itself; street genres' short clips are repeated (ClipDataset balance_genres);
-# a fifth of the clips hide their genre ("no genre asked"). Epochs 3 / 4 / 1.
+# a fifth of the clips hide their genre ("no genre asked"); RPS gets the genre before every block
+# (FiLM). Epochs 3 / 8 / 1.
 #
 # The dance recipe (docs/design/training.md) standardises the audio inputs and gives RPS song positions
 # (a random place per training clip), which is what stops every window from dancing the same
@@ -23,7 +24,7 @@
 # heights by default (the travel comes from the feet), 4 epochs.
 #
 # Sized for 2 CPU cores: about 55 min for the ballroom model (BPS ~9 min, RPS ~34 min, trajectory
-# ~11 min, with the cache; docs/benchmarks.md) and about 40 more for the genres. One intra-op thread per process: the runs are then
+# ~11 min, with the cache; docs/benchmarks.md) and about 62 more for the genres. One intra-op thread per process: the runs are then
 # bit-reproducible on CPU. Every step resumes: rerunning the script after an interruption
 # continues where it stopped. Override any setting from the environment, e.g. the paper's exact
 # losses, or the procedural dataset instead of DWM:
@@ -41,7 +42,7 @@ DWM=${DWM:-../shared/datasets/dance-with-melody}   # the Dance-with-Melody folde
 MOTIONMIND=${MOTIONMIND:-../shared/datasets/aist-motionmind/clips}  # the AIST++ MotionMind clips
 GENRES=${GENRES:-1}                                # 1: fine-tune with genres (dwm data only)
 G_BPS_EPOCHS=${G_BPS_EPOCHS:-3}
-G_RPS_EPOCHS=${G_RPS_EPOCHS:-4}
+G_RPS_EPOCHS=${G_RPS_EPOCHS:-8}
 G_TRAJ_EPOCHS=${G_TRAJ_EPOCHS:-1}
 SEQUENCES=${SEQUENCES:-60}                         # synth only
 SECONDS_PER_SEQ=${SECONDS_PER_SEQ:-30}             # synth only
