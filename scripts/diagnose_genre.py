@@ -44,9 +44,11 @@ from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.genres import GENRES  # noqa: E402
 from danceanyway.metrics import PROTOCOL_FPS  # noqa: E402
 from danceanyway.metrics.choreography import body_speed  # noqa: E402
-from danceanyway.metrics.genre import bundled_classifier, genre_features, windows  # noqa: E402
+from danceanyway.metrics.genre import bundled_classifier  # noqa: E402
 
 FPS = PROTOCOL_FPS
+#: Where the genre reaches the networks (module docstring); ``strength=S`` gives every input.
+PLACES = ("all", "bps", "rps")
 
 
 @contextlib.contextmanager
@@ -59,7 +61,7 @@ def variant(loaded, name: str):
     bps = [net.bps.genre]
     rps = [m for n, m in net.rps.named_modules() if isinstance(m, encoders.GenreEmbedding)]
     strength = float(name.split("=")[1]) if name.startswith("strength=") else 1.0
-    keep = {"all": bps + rps, "bps": bps, "rps": rps}.get(name, bps + rps)
+    keep = {"bps": bps, "rps": rps}.get(name, bps + rps)
 
     def forward(self, genre, batch):
         asked = original(self, genre if any(self is k for k in keep) else None, batch)
@@ -75,13 +77,6 @@ def variant(loaded, name: str):
         encoders.GenreEmbedding.forward = original
 
 
-def window_classes(classifier, joints: np.ndarray) -> list[str]:
-    """The class of each 5 s window of a dance."""
-    x = np.asarray([genre_features(w, fps=FPS) for w in windows(joints, fps=FPS)])
-    logits = np.hstack([(x - classifier.mean) / classifier.scale, np.ones((len(x), 1))]) @ classifier.weights
-    return [classifier.classes[i] for i in logits.argmax(1)]
-
-
 def diagnose(loaded, dataset: DwmDataset, songs: list[str], seconds: float, name: str, classifier) -> dict:
     from danceanyway.pipeline import generate
 
@@ -94,8 +89,9 @@ def diagnose(loaded, dataset: DwmDataset, songs: list[str], seconds: float, name
                     warnings.simplefilter("ignore", UserWarning)
                     joints = generate(dataset.music_path(seq), model=loaded, start=start, end=start + seconds,
                                       fps=FPS, seed=0, genre=genre).joints
-                named = classifier.predict(joints, fps=FPS)
-                per_window = window_classes(classifier, joints)
+                log_p = classifier.window_log_probabilities(joints, fps=FPS)  # the dance's class: best mean
+                named = classifier.classes[int(np.argmax(log_p.mean(0)))]
+                per_window = [classifier.classes[i] for i in log_p.argmax(1)]
                 hits.append(named == genre)
                 seen[named] += 1
                 first.append(per_window[0] == genre)
@@ -119,6 +115,9 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--variants", nargs="+", default=["all", "bps", "rps", "strength=2", "strength=3"])
     args = parser.parse_args()
+    for name in args.variants:
+        if name not in PLACES and not name.startswith("strength="):
+            parser.error(f"--variants: {name!r} is not one of {', '.join(PLACES)} or strength=S")
     torch.set_num_threads(1)
     dataset = DwmDataset(args.dwm)
     songs = dataset.sequences(args.split)

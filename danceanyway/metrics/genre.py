@@ -107,12 +107,16 @@ class GenreClassifier:
         return cls(classes=classes, mean=mean, scale=scale,
                    weights=result.x.reshape(xs.shape[1], len(classes)))
 
-    def log_probabilities(self, joints: np.ndarray, *, fps: float = SMPL_FPS) -> np.ndarray:
-        """Mean log-probability of every class over the motion's windows, (classes,)."""
+    def window_log_probabilities(self, joints: np.ndarray, *, fps: float = SMPL_FPS) -> np.ndarray:
+        """Log-probability of every class in each of the motion's windows, (windows, classes)."""
         x = np.asarray([genre_features(w, fps=fps) for w in windows(joints, fps=fps)])
         logits = np.hstack([(x - self.mean) / self.scale, np.ones((len(x), 1))]) @ self.weights
         logits -= logits.max(1, keepdims=True)
-        return (logits - np.log(np.exp(logits).sum(1, keepdims=True))).mean(0)
+        return logits - np.log(np.exp(logits).sum(1, keepdims=True))
+
+    def log_probabilities(self, joints: np.ndarray, *, fps: float = SMPL_FPS) -> np.ndarray:
+        """Mean log-probability of every class over the motion's windows, (classes,)."""
+        return self.window_log_probabilities(joints, fps=fps).mean(0)
 
     def predict(self, joints: np.ndarray, *, fps: float = SMPL_FPS) -> str:
         """The genre of one motion."""
