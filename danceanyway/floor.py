@@ -5,7 +5,9 @@ numpy only; model-rate arrays. Shapes: n frames, 23 bones, 24 joints, y up, metr
 - :func:`feet_travel`: the pelvis' horizontal path from the stance foot. A dancer travels by
   pushing off a planted foot: while a foot is on the floor, the body moves by the opposite of
   that foot's motion relative to the pelvis. Measured on the real Dance-with-Melody test
-  dancers, this path travels at 0.94x their true pelvis speed (docs/findings/travel.md).
+  dancers, this path travels at 0.94x their true pelvis speed (docs/findings/travel.md), but
+  only half as far from where they started: their feet also glide, so its slow part is
+  doubled (``GLIDE_GAIN``).
 - :func:`stay_on_floor`: keeps any path on a round floor around its start, at its own speed.
 """
 
@@ -16,8 +18,8 @@ from scipy.ndimage import gaussian_filter1d
 
 from .skeleton import JOINT_INDEX, bones_to_joints
 
-__all__ = ["FLOOR_RADIUS", "FLOOR_SOFT_RADIUS", "STANCE_SOFTNESS", "TRAVEL_SMOOTHING", "TRAVEL_SOURCES",
-           "dancer_path", "feet_travel", "stay_on_floor"]
+__all__ = ["FLOOR_RADIUS", "FLOOR_SOFT_RADIUS", "GLIDE_GAIN", "GLIDE_SMOOTHING", "STANCE_SOFTNESS",
+           "TRAVEL_SMOOTHING", "TRAVEL_SOURCES", "dancer_path", "feet_travel", "stay_on_floor"]
 
 #: Where ``generate`` takes the pelvis' horizontal travel from: the stance foot
 #: (:func:`feet_travel`, the default) or the paper's trajectory predictor alone. Heights always
@@ -35,6 +37,13 @@ STANCE_SOFTNESS = 0.02
 #: is heavy: on the real DWM dancers this keeps 97 % of the path's length, and on the generated
 #: legs it removes the sub-0.1 s jitter that is not travel (1.44x -> 1.03x the dancers' speed).
 TRAVEL_SMOOTHING = 1.0
+#: The glide: the feet's path with its slow part (a Gaussian of ``GLIDE_SMOOTHING`` frames, 1 s)
+#: scaled by ``GLIDE_GAIN``. On 45 real 30 s windows of the Dance-with-Melody train and val
+#: dancers the stance foot's path gets 0.46x as far from its start as the pelvis does (a
+#: ballroom stance foot turns and slides); doubled, 0.88x, at 0.94x the path's speed, and closer
+#: to the true path (rms 1.49 -> 1.33 m). docs/findings/travel.md.
+GLIDE_SMOOTHING = 10.0
+GLIDE_GAIN = 2.0
 
 _FEET = {side: [JOINT_INDEX[f"{side}_ankle"], JOINT_INDEX[f"{side}_foot"]] for side in ("left", "right")}
 
@@ -56,14 +65,16 @@ def dancer_path(bones: np.ndarray, root: np.ndarray, *, travel: str = "feet") ->
 
 
 def feet_travel(bones: np.ndarray, *, start: np.ndarray | None = None,
-                smoothing: float = TRAVEL_SMOOTHING) -> np.ndarray:
+                smoothing: float = TRAVEL_SMOOTHING, glide: float = GLIDE_GAIN) -> np.ndarray:
     """Horizontal pelvis path (x, z) that keeps the stance foot where it stands.
 
     Each foot is the mean of its ankle and toe joints. The stance weight of the left foot is
     a logistic function of how much lower it is than the right (:data:`STANCE_SOFTNESS`), so
     the lower foot carries the body and both share it while level. The pelvis' step is minus
     the weighted step of the feet relative to the pelvis. The path is then smoothed with a
-    Gaussian of ``smoothing`` frames (:data:`TRAVEL_SMOOTHING`; 0 = none) and starts at ``start``.
+    Gaussian of ``smoothing`` frames (:data:`TRAVEL_SMOOTHING`; 0 = none), its slow part (over
+    :data:`GLIDE_SMOOTHING` frames) is scaled by ``glide`` (:data:`GLIDE_GAIN`; 1 = the stance
+    foot alone), and it starts at ``start``.
 
     Parameters
     ----------
@@ -84,6 +95,9 @@ def feet_travel(bones: np.ndarray, *, start: np.ndarray | None = None,
     path = np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
     if smoothing > 0:
         path = gaussian_filter1d(path, smoothing, axis=0, mode="nearest")
+    if glide != 1.0:
+        slow = gaussian_filter1d(path, GLIDE_SMOOTHING, axis=0, mode="nearest")
+        path = path + (glide - 1.0) * (slow - slow[0])
     origin = np.zeros(2) if start is None else np.asarray(start, dtype=np.float64)
     return origin + path - path[0]
 

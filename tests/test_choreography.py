@@ -88,7 +88,7 @@ def test_feet_travel_keeps_the_stance_foot_planted(stance):
     from danceanyway.skeleton import JOINT_INDEX, bones_to_joints
 
     bones = _walking_bones(30, stance=stance)
-    path = feet_travel(bones, start=np.array([1.0, 2.0]), smoothing=0)
+    path = feet_travel(bones, start=np.array([1.0, 2.0]), smoothing=0, glide=1.0)
     root = np.zeros((30, 3))
     root[:, [0, 2]] = path
     joints = bones_to_joints(bones, root)
@@ -111,6 +111,20 @@ def test_feet_travel_smoothing_removes_jitter_and_keeps_the_walk():
     shaky = _walking_bones(60, stance="left", theta=swing)  # the leg trembles around the same walk
     assert length(feet_travel(shaky)) < 0.6 * length(feet_travel(shaky, smoothing=0))
     np.testing.assert_allclose(feet_travel(shaky)[0], 0.0)
+
+
+def test_feet_travel_glide_doubles_the_slow_travel_not_the_steps():
+    def reach(path):
+        return np.linalg.norm(path - path[0], axis=-1)
+
+    walk = _walking_bones(80, stance="left")
+    glided, planted = feet_travel(walk), feet_travel(walk, glide=1.0)
+    assert 1.6 < reach(glided)[40] / reach(planted)[40] < 2.05  # twice as far along the walk
+    rocking = _walking_bones(80, stance="left", theta=0.3 + 0.3 * np.sin(np.arange(80) * 2.0))
+    # rocking on the spot stays on the spot: no travel that grows over the 8 s
+    assert reach(feet_travel(rocking)).max() < 0.15 < 0.5 * reach(glided)[40]
+    np.testing.assert_allclose(feet_travel(walk, start=np.array([1.0, 2.0]))[0], [1.0, 2.0])
+    np.testing.assert_allclose(feet_travel(np.repeat(walk[:1], 10, axis=0)), 0.0, atol=1e-12)
 
 
 def test_song_noise_is_set_by_the_song_time_not_the_window():
