@@ -228,12 +228,16 @@ def first_seed(seed_motion: Any, loaded: LoadedModel, *, seed: int, genre: str |
 
 
 def genre_bank(bank: Any, genre: str | None) -> Any:
-    """The seed bank's windows of ``genre`` (a bank that records genres, and has that one), or
-    the whole bank."""
-    if bank is None or genre is None or "genre" not in bank:
+    """The seed bank's windows of ``genre`` (a bank that records genres, and has that one); for
+    no genre, its windows danced to their own song (a bank that records that: the clips the "no
+    genre" slot learnt on); else the whole bank."""
+    if bank is None:
         return bank
-    keep = torch.as_tensor(bank["genre"]) == genre_index(genre)
-    if not bool(keep.any()):
+    if genre is None:
+        keep = torch.as_tensor(bank["own_music"]) if "own_music" in bank else None
+    else:
+        keep = torch.as_tensor(bank["genre"]) == genre_index(genre) if "genre" in bank else None
+    if keep is None or not bool(keep.any()):
         return bank
     return {k: torch.as_tensor(v)[keep] for k, v in bank.items()}
 

@@ -150,6 +150,18 @@ def test_the_cache_knows_genres_and_training_balances_them(tmp_path):
     assert item["genre"].dtype == torch.int64 and int(item["genre"]) == genre_index(genres[item["seq"]])
 
 
+def test_a_dance_without_genre_starts_from_the_no_genre_slots_own_clips():
+    from danceanyway.pipeline import genre_bank
+
+    bank = {"bones": torch.arange(4.0), "genre": torch.tensor([0, 1, 11, 13]),
+            "own_music": torch.tensor([False, False, True, True])}
+    assert genre_bank(bank, None)["genre"].tolist() == [11, 13]  # rumba, waltz: danced to their songs
+    assert genre_bank(bank, "house")["bones"].tolist() == [1.0]
+    assert genre_bank(bank, "tango") is bank  # a genre the bank has no window of: all of it
+    older = {k: v for k, v in bank.items() if k != "own_music"}  # a model file from before
+    assert genre_bank(older, None) is older
+
+
 def test_training_with_genres_from_a_model_without(tmp_path, tmp_path_factory, tiny_model, capsys):
     from fixtures.training import tiny_cache
 
@@ -162,6 +174,7 @@ def test_training_with_genres_from_a_model_without(tmp_path, tmp_path_factory, t
     assert code == 0, capsys.readouterr().err
     payload = torch.load(run / "model.pt", weights_only=True)
     assert payload["model_config"]["genres"] == len(GENRES) and "genre" in payload["seed_bank"]
+    assert payload["seed_bank"]["own_music"].dtype == torch.bool
     assert payload["model_config"]["genre_film"]  # --genres gives RPS its per-block FiLM
     start = torch.load(plain, weights_only=True)["state_dict"]
     bps = torch.load(run / "bps" / "last.pt", weights_only=True)["nets"]["bps"]

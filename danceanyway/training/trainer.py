@@ -32,14 +32,17 @@ MODEL_FILE = "model.pt"
 def build_seed_bank(dataset: Any, *, size: int, seed: int, seed_frames: int,
                     per_genre: bool = False) -> dict[str, torch.Tensor]:
     """Up to ``size`` seed windows from ``dataset`` (the training split), window-local root;
-    ``per_genre``: up to ``max(size // genres, 8)`` windows of each genre of the dataset, and
-    their genres (``generate --genre`` starts from one of its genre).
+    ``per_genre``: up to ``max(size // genres, 8)`` windows of each genre of the dataset, their
+    genres (``generate --genre`` starts from one of its genre) and whether each was danced to
+    its own song (the clips the "no genre" slot learnt on: a dance without ``--genre`` starts
+    from one of those).
 
     Returns
     -------
     dict
         ``bones (S, T_S, 23, 3) f32``, ``root (S, T_S, 3) f32`` with ``root[:, 0, [0, 2]] == 0``;
-        with ``per_genre`` also ``genre (S,) int64`` (``danceanyway.genres`` indices).
+        with ``per_genre`` also ``genre (S,) int64`` (``danceanyway.genres`` indices) and
+        ``own_music (S,) bool``.
     """
     g = torch.Generator().manual_seed(derive_seed(seed, "seed-bank"))
     shuffled = torch.randperm(len(dataset), generator=g).tolist()
@@ -51,16 +54,18 @@ def build_seed_bank(dataset: Any, *, size: int, seed: int, seed_frames: int,
         order = [i for genre in sorted(by_genre) for i in by_genre[genre][:each]]
     else:
         order = shuffled[:size]
-    bones, roots, labels = [], [], []
+    bones, roots, labels, own = [], [], [], []
     for i in sorted(order):
         item = dataset[i]
         bones.append(torch.as_tensor(item["bones"][:seed_frames], dtype=torch.float32))
         roots.append(torch.as_tensor(item["root"][:seed_frames], dtype=torch.float32))
         labels.append(int(item["genre"]))
+        own.append(bool(item["own_music"]))
     root = local_root(torch.stack(roots))
     bank = {"bones": torch.stack(bones), "root": root}
     if per_genre:
         bank["genre"] = torch.tensor(labels, dtype=torch.int64)
+        bank["own_music"] = torch.tensor(own, dtype=torch.bool)
     return bank
 
 
