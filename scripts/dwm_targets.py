@@ -64,10 +64,26 @@ def _sha(path: str) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
-def generate_rows(models: list[tuple[str, str]], dataset: DwmDataset, tests: list[str],
+def parse_row(text: str) -> tuple[str, str, str | None]:
+    """``NAME=MODEL`` or ``NAME=MODEL@GENRE``: the row's name, model file and ``--genre`` (a
+    genre name, ``own`` for each song's own Dance-with-Melody genre, or None: no ``--genre``)."""
+    name, _, spec = text.partition("=")
+    path, _, genre = spec.partition("@")
+    if not name or not path:
+        raise SystemExit(f"dwm_targets.py: {text!r} is not NAME=MODEL or NAME=MODEL@GENRE")
+    return name, path, genre or None
+
+
+def row_genre(genre: str | None, dataset: DwmDataset, seq: str) -> str | None:
+    """The ``genre=`` of ``seq``'s dance in a row danced with ``genre`` (see :func:`parse_row`)."""
+    return dataset.genre(seq) if genre == "own" else genre
+
+
+def generate_rows(models: list[tuple[str, str, str | None]], dataset: DwmDataset, tests: list[str],
                   seconds: float, cache: Path) -> dict[str, dict[str, dict[str, np.ndarray]]]:
     """``rows[model][variant][seq]``: each model's dances of :data:`VARIANTS`; kept in ``cache``
-    (keyed by the model file's sha256, seconds and variant) so a rerun only scores again."""
+    (keyed by the model file's sha256, the row's genre, seconds and variant) so a rerun only
+    scores again."""
     import torch
 
     from danceanyway.model_file import load_model
@@ -76,11 +92,11 @@ def generate_rows(models: list[tuple[str, str]], dataset: DwmDataset, tests: lis
 
     torch.set_num_threads(1)
     out: dict[str, dict[str, dict[str, np.ndarray]]] = {}
-    for name, path in models:
+    for name, path, genre in models:
         out[name] = {}
         loaded = None
         for variant, (seed, shift) in VARIANTS.items():
-            kept = cache / f"{_sha(path)}_{seconds:g}s_{variant}.npz"
+            kept = cache / f"{_sha(path)}{'' if genre is None else '_' + genre}_{seconds:g}s_{variant}.npz"
             if kept.exists():
                 with np.load(kept) as npz:
                     out[name][variant] = {seq: npz[seq] for seq in tests}
@@ -92,7 +108,8 @@ def generate_rows(models: list[tuple[str, str]], dataset: DwmDataset, tests: lis
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", UserWarning)
                     dances[seq] = generate(dataset.music_path(seq), model=loaded, start=start,
-                                           end=start + seconds, fps=FPS, seed=seed).joints
+                                           end=start + seconds, fps=FPS, seed=seed,
+                                           genre=row_genre(genre, dataset, seq)).joints
             print(f"  {name}: {variant} done", file=sys.stderr)
             cache.mkdir(parents=True, exist_ok=True)
             np.savez(kept, **dances)
@@ -121,18 +138,20 @@ def long_song(dataset: DwmDataset, tests: list[str], cache: Path) -> Path:
     return path
 
 
-def long_roots(models: list[tuple[str, str]], song: Path, cache: Path) -> dict[str, np.ndarray]:
-    """Each model's pelvis path (10 fps) over the long song, seed 0; kept in ``cache``."""
+def long_roots(models: list[tuple[str, str, str | None]], song: Path, cache: Path) -> dict[str, np.ndarray]:
+    """Each model's pelvis path (10 fps) over the long song, seed 0, in the row's genre (none for
+    ``own``: the long song is several genres' songs); kept in ``cache``."""
     from danceanyway.model_file import load_model
     from danceanyway.pipeline import generate
 
     out = {}
-    for name, path in models:
-        kept = cache / f"{_sha(path)}_long_root.npy"
+    for name, path, genre in models:
+        genre = None if genre == "own" else genre
+        kept = cache / f"{_sha(path)}{'' if genre is None else '_' + genre}_long_root.npy"
         if not kept.exists():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                dance = generate(song, model=load_model(path, device="cpu"), fps=10, seed=0)
+                dance = generate(song, model=load_model(path, device="cpu"), fps=10, seed=0, genre=genre)
             np.save(kept, dance.joints[:, :1])
         out[name] = np.load(kept)
     return out
@@ -254,14 +273,15 @@ def main() -> int:
     parser.add_argument("--old", default="OLD", help="row name of the old bundled model (FID target)")
     parser.add_argument("--no-long", action="store_true", help="skip the 10-minute song (travel)")
     parser.add_argument("--out", required=True, help="folder for targets.json, filmstrip.png and paths.png")
-    parser.add_argument("models", nargs="+", metavar="NAME=MODEL",
-                        help="model files; the first is the one the targets are checked for")
+    parser.add_argument("models", nargs="+", metavar="NAME=MODEL[@GENRE]",
+                        help="model files; the first is the one the targets are checked for; "
+                             "@GENRE dances with --genre GENRE (@own: each song's own genre)")
     args = parser.parse_args()
     dataset = DwmDataset(args.dwm)
     tests = dataset.sequences(args.split)
     n = int(args.seconds * FPS)
     gt = {seq: gt_joints(dataset, seq)[:n] for seq in tests}
-    models = [tuple(m.split("=", 1)) for m in args.models]
+    models = [parse_row(m) for m in args.models]
     out = Path(args.out)
     rows = generate_rows(models, dataset, tests, args.seconds, out / "dances")
     roots = {} if args.no_long else long_roots(models, long_song(dataset, tests, out / "dances"), out / "dances")
@@ -293,7 +313,7 @@ def main() -> int:
         strip += [(f"{seq}\nreal dancer", gt[seq]), (f"{seq}\n{new} seed 0", rows[new]["seed0"][seq]),
                   (f"{seq}\n{new} seed 1", rows[new]["seed1"][seq])]
         paths.append((f"{seq}, 30 s", [("real dancer", gt[seq])] + [
-            (f"{name} seed {s}", rows[name][f"seed{s}"][seq]) for name, _ in models for s in (0, 1)]))
+            (f"{name} seed {s}", rows[name][f"seed{s}"][seq]) for name, _, _ in models for s in (0, 1)]))
     if roots:
         paths.append((f"{LONG_MINUTES:g}-minute song, seed 0", list(roots.items())))
     render_filmstrip(out / "filmstrip.png", strip, fps=FPS, times=times, overwrite=True)
