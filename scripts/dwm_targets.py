@@ -245,6 +245,7 @@ def fmt(v: float | None, digits: int = 2) -> str:
 
 def plot_paths(path: Path, rows: list[tuple[str, list[tuple[str, np.ndarray]]]]) -> None:
     """Top-down pelvis paths (x, z), one panel per entry of ``rows``, one line per motion."""
+    import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -252,9 +253,12 @@ def plot_paths(path: Path, rows: list[tuple[str, list[tuple[str, np.ndarray]]]])
     FigureCanvasAgg(fig)
     for i, (title, lines) in enumerate(rows):
         ax = fig.add_subplot(1, len(rows), i + 1)
+        colors = iter(matplotlib.colormaps["tab20"].colors)  # 20 lines before a colour repeats
         for label, joints in lines:
             xz = joints[:, 0, [0, 2]] - joints[0, 0, [0, 2]]
-            ax.plot(xz[:, 0], xz[:, 1], lw=1, label=label)
+            real = label == "real dancer"
+            ax.plot(xz[:, 0], xz[:, 1], lw=2 if real else 1, label=label,
+                    color="black" if real else next(colors), zorder=3 if real else 2)
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("x (m)")
