@@ -79,6 +79,11 @@ def row_genre(genre: str | None, dataset: DwmDataset, seq: str) -> str | None:
     return dataset.genre(seq) if genre == "own" else genre
 
 
+def cached(cache: Path, path: str, genre: str | None, what: str) -> Path:
+    """Where a row's dances (``what``) are kept: keyed by the model file's sha256 and the row's genre."""
+    return cache / f"{_sha(path)}{'' if genre is None else '_' + genre}_{what}"
+
+
 def generate_rows(models: list[tuple[str, str, str | None]], dataset: DwmDataset, tests: list[str],
                   seconds: float, cache: Path) -> dict[str, dict[str, dict[str, np.ndarray]]]:
     """``rows[model][variant][seq]``: each model's dances of :data:`VARIANTS`; kept in ``cache``
@@ -96,7 +101,7 @@ def generate_rows(models: list[tuple[str, str, str | None]], dataset: DwmDataset
         out[name] = {}
         loaded = None
         for variant, (seed, shift) in VARIANTS.items():
-            kept = cache / f"{_sha(path)}{'' if genre is None else '_' + genre}_{seconds:g}s_{variant}.npz"
+            kept = cached(cache, path, genre, f"{seconds:g}s_{variant}.npz")
             if kept.exists():
                 with np.load(kept) as npz:
                     out[name][variant] = {seq: npz[seq] for seq in tests}
@@ -147,7 +152,7 @@ def long_roots(models: list[tuple[str, str, str | None]], song: Path, cache: Pat
     out = {}
     for name, path, genre in models:
         genre = None if genre == "own" else genre
-        kept = cache / f"{_sha(path)}{'' if genre is None else '_' + genre}_long_root.npy"
+        kept = cached(cache, path, genre, "long_root.npy")
         if not kept.exists():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
