@@ -22,12 +22,14 @@ from .io import atomic_write_bytes
 
 FORMAT = "danceanyway"
 FORMAT_VERSION = 1
+#: A model file's second set of networks, the ones that dance without a genre (model_file.py).
+NO_GENRE_NETWORKS = "no_genre_networks"
 _COMMON = {"kind", "format", "format_version", "package_version", "model_config", "audio_config", "clip_config"}
 #: Every entry a file of each kind may hold (model files: ``DanceAnyWayModel.model_payload`` and
 #: the trainer; training checkpoints: ``training.state.save_train_state``). An entry no kind has
 #: is refused before it is used: a crafted file cannot smuggle in an unknown (large) tensor.
 KNOWN_KEYS = {
-    "model": _COMMON | {"state_dict", "stages", "seed_bank", "ablation"},
+    "model": _COMMON | {"state_dict", "stages", "seed_bank", "ablation", NO_GENRE_NETWORKS},
     "train": _COMMON | {"stage", "train_config", "nets", "optimizers", "epoch", "step", "best_val",
                         "best_epoch", "finished", "rng"},
 }

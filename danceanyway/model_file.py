@@ -1,16 +1,21 @@
 """A model file, loaded once for any number of songs: :class:`LoadedModel` and
-:func:`load_model` (the bundled ``assets/demo.pt`` by default)."""
+:func:`load_model` (the bundled ``assets/demo.pt`` by default).
+
+A file may also hold a second set of networks under :data:`NO_GENRE_NETWORKS`, the ones that
+dance when no genre is asked (the bundled model's, docs/design/genres.md): the file's seed bank
+and configs serve both. :func:`attach_no_genre_networks` writes such a file.
+"""
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping
 
 import torch
 
-from .checkpoint import load_checkpoint
+from .checkpoint import NO_GENRE_NETWORKS, load_checkpoint, save_checkpoint
 from .config import NO_ABLATION, NO_BPS, STAGES, Ablation, AudioConfig, ClipConfig, ModelConfig
 from .devices import resolve_device
 from .errors import CheckpointError, DanceAnyWayError
@@ -34,6 +39,14 @@ class LoadedModel:
     checkpoint: str | None = None
     checkpoint_sha256: str | None = None
     ablation: Ablation = NO_ABLATION  # NO_BPS: trained without BPS (the paper's -BPS row)
+    no_genre_model: Any = None  # DanceAnyWayModel that dances without a genre, where the file has one
+
+    def networks_for(self, genre: str | None) -> "LoadedModel":
+        """The model that dances ``genre``: the file's no-genre networks for None where it has
+        them, itself otherwise."""
+        if genre is None and self.no_genre_model is not None:
+            return replace(self, model=self.no_genre_model, no_genre_model=None)
+        return self
 
 
 def load_model(checkpoint: str | os.PathLike | None = None, *, device: Any = "auto") -> LoadedModel:
@@ -68,18 +81,23 @@ def read_model_file(checkpoint: str | os.PathLike | None, device: torch.device) 
         audio_config = AudioConfig.from_dict(dict(payload.get("audio_config", {})))
         clip_config = ClipConfig.from_dict(dict(payload.get("clip_config", {})))
         model = DanceAnyWayModel.from_payload(payload)
+        no_genre = payload.get(NO_GENRE_NETWORKS)
+        no_genre_model = None if no_genre is None else DanceAnyWayModel.from_payload(no_genre)
     except DanceAnyWayError as exc:
         raise CheckpointError(f"{path}: {exc}") from None
     except (RuntimeError, KeyError, TypeError, ValueError) as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise CheckpointError(f"{path}: weights do not match the model config ({reason[:200]})") from None
     _check_trained(payload, path)
+    if no_genre is not None:
+        _check_trained(no_genre, path)
+        no_genre_model.to(device).eval()
     model.to(device).eval()
     bank = payload.get("seed_bank")
     return LoadedModel(model=model, audio_config=audio_config, clip_config=clip_config,
                        seed_bank=bank, device=device, checkpoint=str(path),
                        checkpoint_sha256=file_sha256(path),
-                       ablation=str(payload.get("ablation", "none")))
+                       ablation=str(payload.get("ablation", "none")), no_genre_model=no_genre_model)
 
 
 def _check_trained(payload: dict[str, Any], path: Path) -> None:
@@ -99,6 +117,38 @@ def _check_trained(payload: dict[str, Any], path: Path) -> None:
     for name, tensor in payload["state_dict"].items():
         if torch.is_tensor(tensor) and tensor.is_floating_point() and not torch.isfinite(tensor).all():
             raise CheckpointError(f"{path}: weights {name} contain NaN or infinite values")
+
+
+def attach_no_genre_networks(model_file: str | os.PathLike, no_genre_file: str | os.PathLike,
+                             out: str | os.PathLike) -> Path:
+    """Write ``out``: ``model_file`` with ``no_genre_file``'s networks as the ones that dance
+    without a genre (:data:`NO_GENRE_NETWORKS`). Weights equal in both files are stored once.
+
+    Raises
+    ------
+    CheckpointError
+        Naming the file that is not a trained model file, or whose clip geometry or audio
+        features differ from ``model_file``'s (its windows would not fit the song's).
+    """
+    main = _model_payload(Path(model_file))
+    other = _model_payload(Path(no_genre_file))
+    for key in ("audio_config", "clip_config"):
+        if dict(main.get(key, {})) != dict(other.get(key, {})):
+            raise CheckpointError(f"{no_genre_file}: its {key} differs from {model_file}'s")
+    if other.get("ablation", NO_ABLATION) != NO_ABLATION:
+        raise CheckpointError(f"{no_genre_file}: an ablation ({other['ablation']}) cannot dance the default")
+    shared = main["state_dict"]
+    state = {name: shared[name] if name in shared and shared[name].shape == w.shape
+             and torch.equal(shared[name], w) else w for name, w in other["state_dict"].items()}
+    main[NO_GENRE_NETWORKS] = {"model_config": other["model_config"], "state_dict": state,
+                               "stages": other.get("stages")}
+    return save_checkpoint(out, main)
+
+
+def _model_payload(path: Path) -> dict[str, Any]:
+    """A model file's payload, checked to load and to be trained."""
+    read_model_file(path, torch.device("cpu"))
+    return load_checkpoint(path, require=("model_config", "state_dict"))
 
 
 def as_loaded(model: Any, device: torch.device) -> LoadedModel:

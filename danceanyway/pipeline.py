@@ -120,6 +120,7 @@ def dance_song(music: str | os.PathLike, loaded: LoadedModel, seed_src: SeedMoti
     calls this for each song.
     """
     clock = StageClock() if clock is None else clock
+    loaded = loaded.networks_for(genre)
     factor = upsample_factor(model_fps=loaded.audio_config.fps, fps=fps)
     song = song_features(music, loaded, start=start, end=end, clock=clock)
     with clock("windows"), one_cpu_thread(loaded.device):

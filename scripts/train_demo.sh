@@ -7,13 +7,18 @@
 #   2. BPS, RPS and the trajectory predictor on that RPS, one stage after the other (the ballroom model)
 #   3. the cache of both datasets, with every sequence's genre (prepare --dwm --motionmind)
 #   4. the three stages again from the ballroom model (--init), with the genre input (--genres):
-#      the 14-genre model (GENRES=0 stops after step 2: the ballroom model without genres)
-#   5. -> danceanyway/assets/demo.pt (refused if over 25 MB)
+#      the 14-genre model (GENRES=0 stops after step 2: the ballroom model without genres), and
+#      beside it, on the other core, the no-genre networks (--genres-at-inputs)
+#   5. one file: the genre networks, with the no-genre networks attached for songs danced
+#      without --genre (scripts/attach_no_genre.py) -> danceanyway/assets/demo.pt (refused if
+#      over 25 MB)
 #
 # Stage 4 (docs/design/genres.md): the genre vectors start at zero, so the fine-tuning starts from
 # the ballroom model itself; street genres' short clips are repeated (ClipDataset balance_genres);
 # a fifth of the clips hide their genre ("no genre asked"); RPS gets the genre before every block
-# (FiLM). Epochs 3 / 8 / 1.
+# (FiLM). Epochs 3 / 8 / 1. The no-genre networks get the genre at their inputs only, RPS 4
+# epochs (3 / 4 / 1): without --genre they dance the ballroom songs closer to the dancers than the
+# FiLM networks' "no genre" slot, which raises both hands (docs/findings/genre-fidelity.md).
 #
 # The dance recipe (docs/design/training.md) standardises the audio inputs and gives RPS song positions
 # (a random place per training clip), which is what stops every window from dancing the same
@@ -44,6 +49,7 @@ GENRES=${GENRES:-1}                                # 1: fine-tune with genres (d
 G_BPS_EPOCHS=${G_BPS_EPOCHS:-3}
 G_RPS_EPOCHS=${G_RPS_EPOCHS:-8}
 G_TRAJ_EPOCHS=${G_TRAJ_EPOCHS:-1}
+N_RPS_EPOCHS=${N_RPS_EPOCHS:-4}                    # the no-genre networks' RPS
 SEQUENCES=${SEQUENCES:-60}                         # synth only
 SECONDS_PER_SEQ=${SECONDS_PER_SEQ:-30}             # synth only
 PRESET=${PRESET:-paper}
@@ -96,10 +102,23 @@ if [ "$GENRES" = "1" ] && [ "$DATA" = "dwm" ]; then
     dance prepare --dwm "$DWM" --motionmind "$MOTIONMIND" --out "$WORK/cache_genres" --quiet
     tuned=(--data "$WORK/cache_genres" --out "$WORK/genres" --preset "$PRESET" --recipe "$RECIPE" --seed "$SEED"
            --device cpu --resume --genres --init "$MODEL")
+    inputs=(--data "$WORK/cache_genres" --out "$WORK/no_genre" --preset "$PRESET" --recipe "$RECIPE" --seed "$SEED"
+            --device cpu --resume --genres --genres-at-inputs --init "$MODEL")
+    no_genre() {
+        dance train "${inputs[@]}" --stage bps  --epochs "$G_BPS_EPOCHS"
+        dance train "${inputs[@]}" --stage rps  --epochs "$N_RPS_EPOCHS" --lr "$RPS_LR"
+        dance train "${inputs[@]}" --stage traj --epochs "$G_TRAJ_EPOCHS" --lr "$TRAJ_LR"
+    }
+    mkdir -p "$WORK/no_genre"
+    echo "train_demo: the no-genre networks train beside the genre networks; their log: $WORK/no_genre/train.log"
+    no_genre > "$WORK/no_genre/train.log" 2>&1 &
+    side=$!
     dance train "${tuned[@]}" --stage bps  --epochs "$G_BPS_EPOCHS"
     dance train "${tuned[@]}" --stage rps  --epochs "$G_RPS_EPOCHS" --lr "$RPS_LR"
     dance train "${tuned[@]}" --stage traj --epochs "$G_TRAJ_EPOCHS" --lr "$TRAJ_LR"
-    MODEL="$WORK/genres/model.pt"
+    wait "$side" || { echo "train_demo: the no-genre networks failed; see $WORK/no_genre/train.log" >&2; exit 1; }
+    "$PY" scripts/attach_no_genre.py "$WORK/genres/model.pt" "$WORK/no_genre/model.pt" "$WORK/demo.pt"
+    MODEL="$WORK/demo.pt"
 fi
 
 size=$(stat -c %s "$MODEL")
@@ -107,7 +126,8 @@ if [ "$size" -gt $((MAX_MB * 1024 * 1024)) ]; then
     echo "train_demo: $MODEL is $((size / 1024 / 1024)) MB, over the ${MAX_MB} MB limit of the bundled model" >&2
     exit 1
 fi
-"$PY" scripts/plot_losses.py "$(dirname "$MODEL")" --out "$(dirname "$MODEL")/losses.png" >/dev/null
+RUN=$(dirname "$MODEL"); [ "$MODEL" = "$WORK/demo.pt" ] && RUN="$WORK/genres"
+"$PY" scripts/plot_losses.py "$RUN" --out "$RUN/losses.png" >/dev/null
 if [ "$INSTALL" = "1" ]; then
     tmp=$(mktemp danceanyway/assets/.demo.pt.XXXXXX)
     cp "$MODEL" "$tmp" && mv "$tmp" danceanyway/assets/demo.pt

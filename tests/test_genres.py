@@ -162,6 +162,32 @@ def test_a_dance_without_genre_starts_from_the_no_genre_slots_own_clips():
     assert genre_bank(older, None) is older
 
 
+def test_a_file_with_no_genre_networks_dances_them_without_a_genre(genre_model, songs, tmp_path):
+    from danceanyway.errors import CheckpointError
+    from danceanyway.model_file import attach_no_genre_networks, load_model
+    from danceanyway.pipeline import generate
+
+    plain = make_model_file(tmp_path / "plain.pt", seed_bank_size=4)  # no genre input at all
+    joined = attach_no_genre_networks(genre_model, plain, tmp_path / "joined.pt")
+
+    def dance(path, genre=None):
+        return generate(songs[0], checkpoint=path, end=4.0, fps=30, seed=0, seed_motion="idle", genre=genre)
+
+    # without --genre the attached networks dance; with one, the file's own (genre) networks
+    assert np.array_equal(dance(joined).joints, dance(plain).joints)
+    assert np.array_equal(dance(joined, "krump").joints, dance(genre_model, "krump").joints)
+    assert not np.allclose(dance(joined).joints, dance(genre_model).joints)
+    no_genre = dance(joined)
+    assert no_genre.metadata["genre"] == "auto" and no_genre.metadata["checkpoint"] == str(joined)
+    # weights equal in both files are stored once: a file joined with itself barely grows
+    itself = attach_no_genre_networks(genre_model, genre_model, tmp_path / "itself.pt")
+    assert itself.stat().st_size < 1.1 * genre_model.stat().st_size
+    assert load_model(itself, device="cpu").no_genre_model is not None
+    with pytest.raises(CheckpointError, match="missing.pt"):
+        attach_no_genre_networks(genre_model, tmp_path / "missing.pt", tmp_path / "never.pt")
+    assert not (tmp_path / "never.pt").exists()
+
+
 def test_training_with_genres_from_a_model_without(tmp_path, tmp_path_factory, tiny_model, capsys):
     from fixtures.training import tiny_cache
 
@@ -176,11 +202,17 @@ def test_training_with_genres_from_a_model_without(tmp_path, tmp_path_factory, t
     assert payload["model_config"]["genres"] == len(GENRES) and "genre" in payload["seed_bank"]
     assert payload["seed_bank"]["own_music"].dtype == torch.bool
     assert payload["model_config"]["genre_film"]  # --genres gives RPS its per-block FiLM
+    inputs = tmp_path / "inputs"
+    code = main(["train", *common, "--out", str(inputs), "--genres", "--genres-at-inputs", "--init", str(plain)])
+    assert code == 0, capsys.readouterr().err
+    config = torch.load(inputs / "model.pt", weights_only=True)["model_config"]
+    assert config["genres"] == len(GENRES) and not config["genre_film"]  # the genre at the inputs only
     start = torch.load(plain, weights_only=True)["state_dict"]
     bps = torch.load(run / "bps" / "last.pt", weights_only=True)["nets"]["bps"]
     assert not torch.equal(bps["head.weight"], start["bps.head.weight"])  # trained from it...
     assert (bps["head.weight"] - start["bps.head.weight"]).abs().max() < 0.05  # ...one small step
     for argv, words in ((["--genres", "--recipe", "paper"], "paper"),
+                        (["--genres-at-inputs"], "needs --genres"),
                         (["--init", str(run / "bps" / "last.pt")], "model file"),
                         (["--init", str(tiny_model)], "same networks")):
         code = main(["train", *common, "--out", str(tmp_path / "other"), *argv])

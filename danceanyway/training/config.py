@@ -80,6 +80,7 @@ class TrainConfig(_Config):
     seed_bank_size: int = 64  # seed windows stored in the model file for `generate`
     recipe: str = "dance"
     genres: bool = False  # BPS, RPS and D take the sequences' genres (dance recipe only)
+    genre_film: bool = True  # with genres: RPS also gets the genre before every block (FiLM)
 
     def __post_init__(self) -> None:
         for name in ("bps_epochs", "rps_epochs", "traj_epochs", "bps_batch_size",
@@ -105,6 +106,8 @@ class TrainConfig(_Config):
             raise ConfigError(f"TrainConfig.recipe must be one of {list(RECIPES)}, got {self.recipe!r}")
         if not isinstance(self.genres, bool):
             raise ConfigError(f"TrainConfig.genres must be true or false, got {self.genres!r}")
+        if not isinstance(self.genre_film, bool):
+            raise ConfigError(f"TrainConfig.genre_film must be true or false, got {self.genre_film!r}")
         if self.genres and self.recipe != "dance":
             raise ConfigError("--genres is a deviation of the dance recipe; --recipe paper trains the "
                               "paper's networks, which take no genre")
@@ -137,12 +140,14 @@ class TrainConfig(_Config):
         """The networks the recipe trains: the ``"dance"`` recipe standardises the audio inputs
         (``ModelConfig.feature_norm``), gives RPS song positions
         (``ModelConfig.position_period``) and, with ``genres``, a genre input to BPS, RPS and D
-        (``ModelConfig.genres``) and RPS's per-block genre FiLM (``ModelConfig.genre_film``);
+        (``ModelConfig.genres``) and, unless ``genre_film`` is off, RPS's per-block genre FiLM
+        (``ModelConfig.genre_film``);
         ``"paper"`` keeps the config as given."""
         if self.recipe != "dance":
             return model_config
         return model_config.replace(feature_norm=True, position_period=DANCE_POSITION_PERIOD,
-                                    genres=len(GENRES) if self.genres else 0, genre_film=self.genres)
+                                    genres=len(GENRES) if self.genres else 0,
+                                    genre_film=self.genres and self.genre_film)
 
     @property
     def rps_gt_beats(self) -> float:
