@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from danceanyway.checkpoint import load_checkpoint
+from danceanyway.checkpoint import NO_GENRE_NETWORKS, load_checkpoint
 from danceanyway.genres import GENRES
 from danceanyway.model_file import BUNDLED_CHECKPOINT, BUNDLED_SONG
 from danceanyway.pipeline import generate
@@ -29,6 +29,11 @@ def test_bundled_model_is_a_complete_paper_preset_model_file():
     # (docs/design/training.md, docs/design/genres.md).
     assert ModelConfig.from_dict(payload["model_config"]) == \
         TrainConfig(recipe="dance", genres=True).recipe_model_config(ModelConfig.preset("paper"))
+    # ... and the networks that dance without --genre: the genre at their inputs only
+    no_genre = payload[NO_GENRE_NETWORKS]
+    assert ModelConfig.from_dict(no_genre["model_config"]) == TrainConfig(
+        recipe="dance", genres=True, genre_film=False).recipe_model_config(ModelConfig.preset("paper"))
+    assert list(no_genre["stages"]) == ["bps", "rps", "traj"]
     bank = payload["seed_bank"]
     assert bank["bones"].ndim == 4 and bank["bones"].shape[1:] == (20, 23, 3)
     # every genre has seed windows of its own
