@@ -40,7 +40,7 @@ def speed(bones: torch.Tensor) -> torch.Tensor:
 
 @torch.no_grad()
 def measure(model_path: str, data: str, split: str, max_clips: int, seed: int) -> dict[str, float]:
-    loaded = load_model(model_path, device="cpu")
+    loaded = load_model(model_path, device="cpu").networks_for(None)  # the networks of a dance without --genre
     model, clip = loaded.model, loaded.clip_config
     dataset = ClipDataset(data, split, clip=clip)
     rng = np.random.default_rng(seed)

@@ -89,7 +89,7 @@ def main() -> int:
     args = parser.parse_args()
     torch.set_num_threads(1)
     dataset = DwmDataset(args.dwm)
-    loaded = load_model(args.model, device="cpu")
+    loaded = load_model(args.model, device="cpu").networks_for(None)  # the networks of a dance without --genre
     model = loaded.model
     S = loaded.clip_config.seed_frames
     windows: list[dict[str, torch.Tensor]] = []
