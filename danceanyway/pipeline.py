@@ -41,6 +41,7 @@ from .errors import AudioError
 from .floor import dancer_path
 from .genres import AUTO_NAME, genre_index
 from .inputs import check_genre, check_genre_input, check_inputs
+from .io import file_sha256
 from .model_file import LoadedModel, as_loaded, read_model_file
 from .seeds import SeedMotion, load_seed
 from .skeleton import rigidify
@@ -74,7 +75,8 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     fps : int
         Output frame rate, a multiple of the model's 10 fps (10, 30, 60).
     seed : int
-        Seeds the noise and the seed-bank draw; the same seed gives the same dance.
+        Seeds the noise and, with the song, the seed-bank draw; the same song and seed give the
+        same dance.
     device : "auto", "cpu", "cuda[:N]" or torch.device
     model : LoadedModel or DanceAnyWayModel, optional
         An already loaded model (reused across songs); exclusive with ``checkpoint``.
@@ -106,7 +108,7 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
         loaded = as_loaded(model, dev) if model is not None else read_model_file(checkpoint, dev)
         check_genre_input(loaded, genre)
     with clock("windows"):
-        seed_src = first_seed(seed_motion, loaded, seed=int(seed), genre=genre)
+        seed_src = first_seed(seed_motion, loaded, seed=int(seed), genre=genre, music=music)
     return dance_song(music, loaded, seed_src, start=start, end=end, fps=int(fps), seed=int(seed),
                       travel=travel, genre=genre, progress=progress, clock=clock)
 
@@ -216,16 +218,23 @@ def _song_beats(feats: Any, n: int, *, fps: int, music: Any) -> tuple[np.ndarray
     return np.asarray(grid_beats(n, fps=fps, bpm=FALLBACK_BPM), dtype=np.int64), "grid"
 
 
-def first_seed(seed_motion: Any, loaded: LoadedModel, *, seed: int, genre: str | None = None) -> SeedMotion:
+def first_seed(seed_motion: Any, loaded: LoadedModel, *, seed: int, genre: str | None = None,
+               music: str | os.PathLike | None = None) -> SeedMotion:
     """The first 2 s of the dance (:func:`danceanyway.seeds.load_seed`), drawn from the seed
-    bank's windows of ``genre`` where the bank has some; a warning if a model without a seed bank
-    starts from the idle pose."""
+    bank's windows of ``genre`` where the bank has some, by the seed and, given ``music``, the
+    song (:func:`song_key`); a warning if a model without a seed bank starts from the idle pose."""
     seed_src = load_seed(seed_motion, seed_frames=loaded.clip_config.seed_frames,
                          model_fps=loaded.audio_config.fps, seed_bank=genre_bank(loaded.seed_bank, genre),
-                         seed=seed)
+                         seed=seed, song_key=None if music is None else song_key(music))
     if seed_motion is None and loaded.seed_bank is None:
         warnings.warn("the model has no seed bank; starting from the idle pose", UserWarning, stacklevel=3)
     return seed_src
+
+
+def song_key(music: str | os.PathLike) -> int:
+    """A song's part in the seed bank's draw: its file's sha256 as a number (the same file
+    always opens the same way with one seed; another song draws anew)."""
+    return int(file_sha256(music)[:15], 16)
 
 
 def genre_bank(bank: Any, genre: str | None) -> Any:

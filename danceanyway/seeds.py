@@ -7,7 +7,8 @@ directions plus a pelvis trajectory whose *first-frame* x and z are subtracted (
 height above the floor). Sources, in the order :func:`load_seed` tries them:
 
 - ``None``: one entry of the model file's ``seed_bank`` (motions from the training split),
-  picked from the generation seed so that a seed number reproduces a dance;
+  picked from the generation seed and the song (``song_key``), so that a seed number
+  reproduces a song's dance and different songs open differently;
 - ``"idle"``: a neutral standing pose (arms lowered), held still;
 - a path: an AIST++ motion ``.pkl`` (60 fps SMPL poses), this package's ``.npz`` dance, or a
   ``.bvh`` file (SMPL-24 joint names, as written by :mod:`danceanyway.motion.formats.bvh`).
@@ -73,8 +74,9 @@ def idle_seed(*, seed_frames: int) -> SeedMotion:
 
 
 def bank_seed(seed_bank: Mapping[str, Any], *, seed: int, seed_frames: int,
-              origin: str = "model file") -> SeedMotion:
-    """Pick one entry of a model file's ``seed_bank`` deterministically from ``seed``."""
+              origin: str = "model file", song_key: int | None = None) -> SeedMotion:
+    """Pick one entry of a model file's ``seed_bank`` deterministically from ``seed`` and, where
+    given, the song's ``song_key`` (so that two songs danced with one seed open differently)."""
     try:
         bones = _to_numpy(seed_bank["bones"])
         root = _to_numpy(seed_bank["root"])
@@ -86,12 +88,13 @@ def bank_seed(seed_bank: Mapping[str, Any], *, seed: int, seed_frames: int,
             f"{origin}: seed_bank has bones {tuple(bones.shape)} and root {tuple(root.shape)}; "
             f"expected (S, {seed_frames}, 23, 3) and (S, {seed_frames}, 3) with S >= 1"
         )
-    index = int(np.random.default_rng(seed).integers(n))
+    index = int(np.random.default_rng(seed if song_key is None else [seed, song_key]).integers(n))
     return _finish(bones[index], root[index], source=f"seed_bank[{index}]", where=origin)
 
 
 def load_seed(source: str | os.PathLike | None, *, seed_frames: int, model_fps: int,
-              seed_bank: Mapping[str, Any] | None = None, seed: int = 0) -> SeedMotion:
+              seed_bank: Mapping[str, Any] | None = None, seed: int = 0,
+              song_key: int | None = None) -> SeedMotion:
     """Resolve any seed source (see the module docstring) to a window-local :class:`SeedMotion`.
 
     Parameters
@@ -105,7 +108,9 @@ def load_seed(source: str | os.PathLike | None, *, seed_frames: int, model_fps: 
     seed_bank : mapping, optional
         ``{"bones": (S, s, 23, 3), "root": (S, s, 3)}`` from the model file.
     seed : int
-        Picks the seed-bank entry.
+        Picks the seed-bank entry ...
+    song_key : int, optional
+        ... with the song's key where given (:func:`bank_seed`).
 
     Raises
     ------
@@ -115,7 +120,7 @@ def load_seed(source: str | os.PathLike | None, *, seed_frames: int, model_fps: 
     if source is None:
         if seed_bank is None:
             return idle_seed(seed_frames=seed_frames)
-        return bank_seed(seed_bank, seed=seed, seed_frames=seed_frames)
+        return bank_seed(seed_bank, seed=seed, seed_frames=seed_frames, song_key=song_key)
     if isinstance(source, str) and source == IDLE:
         return idle_seed(seed_frames=seed_frames)
     path = Path(source)

@@ -111,3 +111,31 @@ def test_bad_seed_files_name_the_file(tmp_path):
 
     with pytest.raises(MotionFormatError, match="x: joint positions contain NaN"):
         seed_from_joints(np.full((3, 24, 3), np.nan), fps=10, seed_frames=20, model_fps=10, source="x")
+
+
+def test_each_song_draws_its_own_seed_bank_window_and_keeps_it(tmp_path, capsys):
+    """With one seed, two songs open with different windows of the bank (before, every song
+    danced with seed 0 opened with the same 2 s); the same song always opens the same way, and
+    a batch of songs gives each the window it gets alone."""
+    import json
+
+    from danceanyway import generate
+    from danceanyway.cli import main
+    from fixtures.audio import click_track
+    from fixtures.models import make_model_file
+
+    model = make_model_file(tmp_path / "bank8.pt", seed_bank_size=8)
+    songs = [click_track(tmp_path / f"song{i}.wav", seconds=3.0, bpm=96 + 8 * i) for i in range(4)]
+    alone = {s.stem: generate(s, checkpoint=model, seed=0).metadata["seed_motion"] for s in songs}
+    assert len(set(alone.values())) > 1, alone
+    assert generate(songs[0], checkpoint=model, seed=0).metadata["seed_motion"] == alone["song0"]
+    # a copy of a song is the same song
+    twin = tmp_path / "twin.wav"
+    twin.write_bytes(songs[0].read_bytes())
+    assert generate(twin, checkpoint=model, seed=0).metadata["seed_motion"] == alone["song0"]
+    out = tmp_path / "out"
+    code = main(["generate", *map(str, songs), "--checkpoint", str(model), "--format", "npz", "-o", str(out), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    for song in songs:
+        with np.load(out / f"{song.stem}.npz") as npz:
+            assert json.loads(str(npz["metadata"]))["seed_motion"] == alone[song.stem]

@@ -41,7 +41,7 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
                         help="what an html page draws: joints and bones (sticks, the default) or the "
                              "skinned mannequin of the glb export")
     parser.add_argument("--seed", type=int, default=0, metavar="K",
-                        help="random seed; the same seed gives the same dance (default: 0)")
+                        help="random seed; the same song and seed give the same dance (default: 0)")
     parser.add_argument("--genre", default=None, metavar="NAME",
                         help=f"the genre to dance: {' '.join(GENRES)} (or a code: {' '.join(CODES)}; "
                              f"any case). Default: the music decides (metadata genre 'auto')")
@@ -110,10 +110,12 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
     check_genre_input(loaded, genre)
     with _warnings_as_lines(prog):  # a bad seed fails every song: loaded once, before any song
         seed_src = first_seed(seed_motion, loaded, seed=seed, genre=genre)
+    per_song = seed_motion is None and loaded.seed_bank is not None  # the bank's draw knows the song
 
     def make(path: Path) -> Any:
         with _warnings_as_lines(prog):
-            return dance_song(path, loaded, seed_src, start=start, end=end, fps=fps, seed=seed,
+            song_seed = first_seed(None, loaded, seed=seed, genre=genre, music=path) if per_song else seed_src
+            return dance_song(path, loaded, song_seed, start=start, end=end, fps=fps, seed=seed,
                               travel=travel, genre=genre, progress=not quiet)
 
     result = run_batch(music, out_dir=out, formats=formats, overwrite=overwrite, name_of=lambda p: p.stem,
