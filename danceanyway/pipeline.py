@@ -43,7 +43,7 @@ from .genres import AUTO_NAME, genre_index
 from .inputs import check_genre, check_genre_input, check_inputs
 from .io import file_sha256
 from .model_file import LoadedModel, as_loaded, read_model_file
-from .seeds import SeedMotion, load_seed
+from .seeds import SeedMotion, bank_seed, load_seed
 from .skeleton import rigidify
 from .upsample import lift_above_floor, output_motion, upsample_factor
 from .windows import blend_onto_seed, chain_trajectories, seed_phase, song_noise, standing_height, window_starts
@@ -229,6 +229,14 @@ def first_seed(seed_motion: Any, loaded: LoadedModel, *, seed: int, genre: str |
     if seed_motion is None and loaded.seed_bank is None:
         warnings.warn("the model has no seed bank; starting from the idle pose", UserWarning, stacklevel=3)
     return seed_src
+
+
+def song_bank_seed(loaded: LoadedModel, *, seed: int, genre: str | None,
+                   music: str | os.PathLike) -> SeedMotion:
+    """The seed bank's window for ``music``: a batch's per-song draw, after :func:`first_seed`
+    has read the bank once at the door (the same window ``generate`` draws for the song alone)."""
+    return bank_seed(genre_bank(loaded.seed_bank, genre), seed=seed,
+                     seed_frames=loaded.clip_config.seed_frames, song_key=song_key(music))
 
 
 def song_key(music: str | os.PathLike) -> int:

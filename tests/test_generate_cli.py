@@ -174,10 +174,12 @@ def test_many_songs_are_checked_once_each_and_the_options_once(env, tmp_path, ca
     _counting(monkeypatch, model_file, "resolve_device", calls)
     _counting(monkeypatch, pipeline, "load_seed", calls)
     _counting(monkeypatch, pipeline, "check_inputs", calls)
+    _counting(monkeypatch, pipeline, "song_bank_seed", calls)
     rc, _, err = run_cli(capsys, "generate", env["a"], env["b"], "-o", tmp_path, "--checkpoint",
                          env["model"], "--format", "npz", "--quiet", "--device", "cpu")
     assert rc == 0, err
-    assert calls == {"check_options": 1, "resolve_device": 1, "load_seed": 1}
+    # the seed is read once; the bank's window is then drawn for each song (seeds.bank_seed)
+    assert calls == {"check_options": 1, "resolve_device": 1, "load_seed": 1, "song_bank_seed": 2}
 
 
 def test_the_library_door_checks_once(env, capsys, monkeypatch):

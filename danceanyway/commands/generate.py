@@ -100,7 +100,7 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
     """
     from ..inputs import check_genre, check_genre_input, check_options
     from ..model_file import read_model_file
-    from ..pipeline import dance_song, first_seed
+    from ..pipeline import dance_song, first_seed, song_bank_seed
 
     out = check_out_folder(out_dir, flag="-o")
     dev = check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
@@ -114,7 +114,7 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
 
     def make(path: Path) -> Any:
         with _warnings_as_lines(prog):
-            song_seed = first_seed(None, loaded, seed=seed, genre=genre, music=path) if per_song else seed_src
+            song_seed = song_bank_seed(loaded, seed=seed, genre=genre, music=path) if per_song else seed_src
             return dance_song(path, loaded, song_seed, start=start, end=end, fps=fps, seed=seed,
                               travel=travel, genre=genre, progress=not quiet)
 
