@@ -225,7 +225,7 @@ def first_seed(seed_motion: Any, loaded: LoadedModel, *, seed: int, genre: str |
     song (:func:`song_key`); a warning if a model without a seed bank starts from the idle pose."""
     seed_src = load_seed(seed_motion, seed_frames=loaded.clip_config.seed_frames,
                          model_fps=loaded.audio_config.fps, seed_bank=genre_bank(loaded.seed_bank, genre),
-                         seed=seed, song_key=None if music is None else song_key(music))
+                         seed=seed, song_key=None if music is None or seed_motion is not None else song_key(music))
     if seed_motion is None and loaded.seed_bank is None:
         warnings.warn("the model has no seed bank; starting from the idle pose", UserWarning, stacklevel=3)
     return seed_src

@@ -74,10 +74,12 @@ def test_dance_shapes_at_every_fps(assets, loaded, short30):
     np.testing.assert_allclose(forward_kinematics(d60.rotations, d60.joints[:, 0]), d60.joints, atol=1e-5)
 
 
-def test_short_song_starts_with_the_seed_and_beats_are_saved(short30, loaded):
+def test_short_song_starts_with_the_seed_and_beats_are_saved(assets, short30, loaded):
+    from danceanyway.pipeline import song_key
     from danceanyway.seeds import bank_seed
 
-    seed = bank_seed(loaded.seed_bank, seed=1, seed_frames=20)
+    # the bank's window for this song and seed
+    seed = bank_seed(loaded.seed_bank, seed=1, seed_frames=20, song_key=song_key(assets["short"]))
     assert short30.metadata["windows"] == 1 and short30.metadata["seed_motion"] == seed.source
     np.testing.assert_allclose(short30.bones[:20], seed.bones, atol=1e-4)
     # Click track at 120 BPM from 0.25 s: beats every 0.5 s.
