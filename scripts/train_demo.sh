@@ -87,6 +87,7 @@ dance train "${common[@]}" --stage bps  --epochs "$BPS_EPOCHS"
 dance train "${common[@]}" --stage rps  --epochs "$RPS_EPOCHS" --lr "$RPS_LR"
 dance train "${common[@]}" --stage traj --epochs "$TRAJ_EPOCHS" --lr "$TRAJ_LR"
 MODEL="$WORK/run/model.pt"
+LOSSES="$WORK/run"  # the run whose losses.png is drawn
 if [ "$RPS_SEED" != "$SEED" ]; then
     mkdir -p "$WORK/run2"
     [ -d "$WORK/run2/bps" ] || cp -r "$WORK/run/bps" "$WORK/run2/"
@@ -96,6 +97,7 @@ if [ "$RPS_SEED" != "$SEED" ]; then
     "$PY" scripts/assemble_model.py --data "$WORK/cache" --out "$WORK/final" --preset "$PRESET" --recipe "$RECIPE" \
         bps="$WORK/run" rps="$WORK/run2" traj="$WORK/run"
     MODEL="$WORK/final/model.pt"
+    LOSSES="$WORK/final"
 fi
 
 if [ "$GENRES" = "1" ] && [ "$DATA" = "dwm" ]; then
@@ -119,6 +121,7 @@ if [ "$GENRES" = "1" ] && [ "$DATA" = "dwm" ]; then
     wait "$side" || { echo "train_demo: the no-genre networks failed; see $WORK/no_genre/train.log" >&2; exit 1; }
     "$PY" scripts/attach_no_genre.py "$WORK/genres/model.pt" "$WORK/no_genre/model.pt" "$WORK/demo.pt"
     MODEL="$WORK/demo.pt"
+    LOSSES="$WORK/genres"
 fi
 
 size=$(stat -c %s "$MODEL")
@@ -126,8 +129,7 @@ if [ "$size" -gt $((MAX_MB * 1024 * 1024)) ]; then
     echo "train_demo: $MODEL is $((size / 1024 / 1024)) MB, over the ${MAX_MB} MB limit of the bundled model" >&2
     exit 1
 fi
-RUN=$(dirname "$MODEL"); [ "$MODEL" = "$WORK/demo.pt" ] && RUN="$WORK/genres"
-"$PY" scripts/plot_losses.py "$RUN" --out "$RUN/losses.png" >/dev/null
+"$PY" scripts/plot_losses.py "$LOSSES" --out "$LOSSES/losses.png" >/dev/null
 if [ "$INSTALL" = "1" ]; then
     tmp=$(mktemp danceanyway/assets/.demo.pt.XXXXXX)
     cp "$MODEL" "$tmp" && mv "$tmp" danceanyway/assets/demo.pt
