@@ -108,25 +108,30 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
         loaded = as_loaded(model, dev) if model is not None else read_model_file(checkpoint, dev)
         check_genre_input(loaded, genre)
     with clock("windows"):
-        seed_src = first_seed(seed_motion, loaded, seed=int(seed), genre=genre, music=music)
+        key = song_key(music)
+        seed_src = first_seed(seed_motion, loaded, seed=int(seed), genre=genre, key=key)
     return dance_song(music, loaded, seed_src, start=start, end=end, fps=int(fps), seed=int(seed),
-                      travel=travel, genre=genre, progress=progress, clock=clock)
+                      travel=travel, genre=genre, progress=progress, clock=clock, key=key)
 
 
 def dance_song(music: str | os.PathLike, loaded: LoadedModel, seed_src: SeedMotion, *,
                start: float | None, end: float | None, fps: int, seed: int, travel: str,
-               genre: str | None = None, progress: bool = False, clock: StageClock | None = None) -> Dance:
+               genre: str | None = None, progress: bool = False, clock: StageClock | None = None,
+               key: int | None = None) -> Dance:
     """The steps of :func:`generate` after its door, for inputs already checked.
 
     A command with many songs checks its options, loads the model and the first seed once, and
-    calls this for each song.
+    calls this for each song. ``key`` is the song's :func:`song_key`: the take's noise and clock
+    phase are drawn from the seed and the song (``None``, as the protocol passes, whose seeds
+    differ per sequence already: from the seed alone).
     """
     clock = StageClock() if clock is None else clock
     loaded = loaded.networks_for(genre)
     factor = upsample_factor(model_fps=loaded.audio_config.fps, fps=fps)
     song = song_features(music, loaded, start=start, end=end, clock=clock)
     with clock("windows"), one_cpu_thread(loaded.device):
-        bones = dance_windows(loaded, song, seed_src, seed=seed, genre=genre, progress=progress, clock=clock)
+        bones = dance_windows(loaded, song, seed_src, seed=seed, genre=genre, progress=progress, clock=clock,
+                              key=key)
     with clock("trajectory"), one_cpu_thread(loaded.device):
         root = window_trajectory(loaded, bones, song.starts, seed_root=seed_src.root, total=song.total)
     with clock("upsample"):
@@ -219,29 +224,30 @@ def _song_beats(feats: Any, n: int, *, fps: int, music: Any) -> tuple[np.ndarray
 
 
 def first_seed(seed_motion: Any, loaded: LoadedModel, *, seed: int, genre: str | None = None,
-               music: str | os.PathLike | None = None) -> SeedMotion:
+               key: int | None = None) -> SeedMotion:
     """The first 2 s of the dance (:func:`danceanyway.seeds.load_seed`), drawn from the seed
-    bank's windows of ``genre`` where the bank has some, by the seed and, given ``music``, the
+    bank's windows of ``genre`` where the bank has some, by the seed and, given ``key``, the
     song (:func:`song_key`); a warning if a model without a seed bank starts from the idle pose."""
     seed_src = load_seed(seed_motion, seed_frames=loaded.clip_config.seed_frames,
                          model_fps=loaded.audio_config.fps, seed_bank=genre_bank(loaded.seed_bank, genre),
-                         seed=seed, song_key=None if music is None or seed_motion is not None else song_key(music))
+                         seed=seed, song_key=None if seed_motion is not None else key)
     if seed_motion is None and loaded.seed_bank is None:
         warnings.warn("the model has no seed bank; starting from the idle pose", UserWarning, stacklevel=3)
     return seed_src
 
 
-def song_bank_seed(loaded: LoadedModel, *, seed: int, genre: str | None,
-                   music: str | os.PathLike) -> SeedMotion:
-    """The seed bank's window for ``music``: a batch's per-song draw, after :func:`first_seed`
-    has read the bank once at the door (the same window ``generate`` draws for the song alone)."""
+def song_bank_seed(loaded: LoadedModel, *, seed: int, genre: str | None, key: int) -> SeedMotion:
+    """The seed bank's window for the song of ``key`` (:func:`song_key`): a batch's per-song
+    draw, after :func:`first_seed` has read the bank once at the door (the same window
+    ``generate`` draws for the song alone)."""
     return bank_seed(genre_bank(loaded.seed_bank, genre), seed=seed,
-                     seed_frames=loaded.clip_config.seed_frames, song_key=song_key(music))
+                     seed_frames=loaded.clip_config.seed_frames, song_key=key)
 
 
 def song_key(music: str | os.PathLike) -> int:
-    """A song's part in the seed bank's draw: its file's sha256 as a number (the same file
-    always opens the same way with one seed; another song draws anew)."""
+    """A song's part in a take's draws (the seed bank's window, the noise, the clock phase): its
+    file's sha256 as a number (the same file always dances the same way with one seed; another
+    song draws anew)."""
     return int(file_sha256(music)[:15], 16)
 
 
@@ -261,8 +267,10 @@ def genre_bank(bank: Any, genre: str | None) -> Any:
 
 
 def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion, *, seed: int,
-                  progress: bool, clock: StageClock, genre: str | None = None) -> np.ndarray:
-    """Every window's poses, each seeded with the last 2 s of the dance so far.
+                  progress: bool, clock: StageClock, genre: str | None = None,
+                  key: int | None = None) -> np.ndarray:
+    """Every window's poses, each seeded with the last 2 s of the dance so far; the noise and
+    the clock phase are the take of ``seed`` and the song's ``key`` (:func:`song_key`).
 
     Returns
     -------
@@ -270,8 +278,8 @@ def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion,
     """
     ccfg, dev = loaded.clip_config, loaded.device
     T, S = ccfg.clip_frames, ccfg.seed_frames
-    noise = song_noise(seed, first=song.first, frames=song.total, dim=loaded.model.cfg.rps_noise_dim)
-    phase = seed_phase(seed, period=loaded.model.cfg.position_period)
+    noise = song_noise(seed, first=song.first, frames=song.total, dim=loaded.model.cfg.rps_noise_dim, song_key=key)
+    phase = seed_phase(seed, period=loaded.model.cfg.position_period, song_key=key)
     mfcc = torch.as_tensor(np.asarray(song.feats.mfcc, dtype=np.float32), device=dev)
     chroma = torch.as_tensor(np.asarray(song.feats.chroma, dtype=np.float32), device=dev)
     genres = None if loaded.model.cfg.genres == 0 else torch.tensor([genre_index(genre)], device=dev)

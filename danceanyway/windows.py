@@ -122,21 +122,30 @@ def chain_trajectories(local: np.ndarray, *, starts: np.ndarray, clip: ClipConfi
 NOISE_BLOCK = 100
 
 
-def song_noise(seed: int, *, first: int, frames: int, dim: int) -> np.ndarray:
+def take_key(seed: int, song_key: int | None) -> list[int]:
+    """The random stream of one take: ``seed`` alone, or ``seed`` and the song
+    (``pipeline.song_key``), so that two songs danced with one seed are two unrelated takes
+    (the same noise and clock phase for every song made their dances alike)."""
+    return [seed] if song_key is None else [seed, song_key]
+
+
+def song_noise(seed: int, *, first: int, frames: int, dim: int, song_key: int | None = None) -> np.ndarray:
     """RPS's noise for song frames ``first .. first + frames``: a fixed field over the song's time.
 
-    Frame ``t`` of the song always gets the same standard-normal vector for a given ``seed``,
-    whatever the window it falls in and wherever the excerpt starts (``--start``): the seed
-    picks a take of the whole song, and a window's noise is set by the music's time, not by
-    the window's place. Drawn in blocks of :data:`NOISE_BLOCK` frames, each from its own
-    ``numpy`` generator seeded with ``(seed, block)``.
+    Frame ``t`` of the song always gets the same standard-normal vector for a given ``seed``
+    (and ``song_key``, :func:`take_key`), whatever the window it falls in and wherever the
+    excerpt starts (``--start``): the seed picks a take of the whole song, and a window's noise
+    is set by the music's time, not by the window's place. Drawn in blocks of
+    :data:`NOISE_BLOCK` frames, each from its own ``numpy`` generator seeded with
+    ``(*take_key, block)``.
 
     Returns
     -------
     np.ndarray [shape=(frames, dim)] float32
     """
     lo, hi = first // NOISE_BLOCK, (first + frames - 1) // NOISE_BLOCK
-    blocks = [np.random.default_rng([seed, block]).standard_normal((NOISE_BLOCK, dim), dtype=np.float32)
+    key = take_key(seed, song_key)
+    blocks = [np.random.default_rng([*key, block]).standard_normal((NOISE_BLOCK, dim), dtype=np.float32)
               for block in range(lo, hi + 1)]
     field = np.concatenate(blocks)
     offset = first - lo * NOISE_BLOCK
@@ -147,14 +156,15 @@ def song_noise(seed: int, *, first: int, frames: int, dim: int) -> np.ndarray:
 PHASE_KEY = 2**40
 
 
-def seed_phase(seed: int, *, period: int) -> int:
+def seed_phase(seed: int, *, period: int, song_key: int | None = None) -> int:
     """Where a take starts on RPS's song-position clock (``ModelConfig.position_period``).
 
     A model trained with song positions saw every clip at a uniformly random place on a clock of
     ``period`` frames, so it treats the clock's phase as a free choice, like its noise. The seed
-    picks that phase: each seed is its own take of the song, and within a take the clock follows
-    the song's time. 0 for a model with window positions (``period`` 0, the paper's).
+    picks that phase (with the song, where ``song_key`` is given: :func:`take_key`): each seed is
+    its own take of the song, and within a take the clock follows the song's time. 0 for a model
+    with window positions (``period`` 0, the paper's).
     """
     if period <= 0:
         return 0
-    return int(np.random.default_rng([seed, PHASE_KEY]).integers(period))
+    return int(np.random.default_rng([*take_key(seed, song_key), PHASE_KEY]).integers(period))

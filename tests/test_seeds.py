@@ -139,3 +139,37 @@ def test_each_song_draws_its_own_seed_bank_window_and_keeps_it(tmp_path, capsys)
     for song in songs:
         with np.load(out / f"{song.stem}.npz") as npz:
             assert json.loads(str(npz["metadata"]))["seed_motion"] == alone[song.stem]
+
+
+def test_two_songs_with_one_seed_are_two_takes_not_one(tmp_path, capsys):
+    """A take's noise and clock phase are drawn from the seed and the song: the same music in
+    two files (bytes differ, samples do not) and the same seed pose dance differently, and
+    only the song's draws can make them differ; a batch dances each song as it does alone."""
+    import soundfile as sf
+
+    from danceanyway import generate
+    from danceanyway.cli import main
+    from danceanyway.windows import seed_phase, song_noise
+    from fixtures.audio import click_track
+    from fixtures.models import make_model_file
+
+    model = make_model_file(tmp_path / "m.pt")
+    song = click_track(tmp_path / "song.wav", seconds=8.0, bpm=110)
+    y, sr = sf.read(song, dtype="float32")
+    other = tmp_path / "other.wav"
+    sf.write(other, y.astype(np.float64), sr, subtype="DOUBLE")  # the same samples, other bytes
+    a, b = (generate(p, checkpoint=model, seed=0, seed_motion="idle") for p in (song, other))
+    np.testing.assert_array_equal(a.beat_times, b.beat_times)  # the same music to the networks
+    assert not np.allclose(a.bones, b.bones, atol=1e-3)
+    assert not np.allclose(song_noise(0, first=0, frames=50, dim=4, song_key=1),
+                           song_noise(0, first=0, frames=50, dim=4, song_key=2))
+    assert len({seed_phase(0, period=3000, song_key=k) for k in range(20)}) > 15
+    # the same file and seed are the same take, alone or in a batch
+    np.testing.assert_array_equal(generate(song, checkpoint=model, seed=0, seed_motion="idle").bones, a.bones)
+    out = tmp_path / "out"
+    code = main(["generate", str(song), str(other), "--checkpoint", str(model), "--seed-pose", "idle",
+                 "--format", "npz", "-o", str(out), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    for path, alone in ((song, a), (other, b)):
+        with np.load(out / f"{path.stem}.npz") as npz:
+            np.testing.assert_allclose(npz["bones"], alone.bones, atol=1e-6)

@@ -100,7 +100,7 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
     """
     from ..inputs import check_genre, check_genre_input, check_options
     from ..model_file import read_model_file
-    from ..pipeline import dance_song, first_seed, song_bank_seed
+    from ..pipeline import dance_song, first_seed, song_bank_seed, song_key
 
     out = check_out_folder(out_dir, flag="-o")
     dev = check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
@@ -114,9 +114,10 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
 
     def make(path: Path) -> Any:
         with _warnings_as_lines(prog):
-            song_seed = song_bank_seed(loaded, seed=seed, genre=genre, music=path) if per_song else seed_src
+            key = song_key(path)
+            song_seed = song_bank_seed(loaded, seed=seed, genre=genre, key=key) if per_song else seed_src
             return dance_song(path, loaded, song_seed, start=start, end=end, fps=fps, seed=seed,
-                              travel=travel, genre=genre, progress=not quiet)
+                              travel=travel, genre=genre, progress=not quiet, key=key)
 
     result = run_batch(music, out_dir=out, formats=formats, overwrite=overwrite, name_of=lambda p: p.stem,
                        check=_check_song, make=make, on_error=_print_error(prog, len(music)),
