@@ -326,6 +326,25 @@ def _score_generated(dataset: Any, sequences: list[str], loaded: Any, *, out_dir
     return scores, figure
 
 
+def dwm_window_dances(dataset: Any, seqs: Sequence[str], loaded: Any, *, seconds: float, seed: int,
+                      shift: float = 0.0, genre: Any = None) -> dict[str, np.ndarray]:
+    """Joints (60 fps) of each sequence's dance of the ``seconds`` its real dancer danced, from
+    ``shift`` seconds after the capture's start in the song, seeded as ``generate`` seeds (the
+    model's bank, drawn for the take): the dances the choreography scripts score. ``genre`` is
+    one name for every song, or a function of the sequence (``None``: the music decides)."""
+    from .pipeline import generate
+
+    out = {}
+    for seq in seqs:
+        start = dataset.music_start(seq) + shift
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # beatless-audio fallback: in the metadata
+            out[seq] = generate(dataset.music_path(seq), model=loaded, start=start, end=start + seconds,
+                                fps=PROTOCOL_FPS, seed=seed,
+                                genre=genre(seq) if callable(genre) else genre).joints
+    return out
+
+
 def dance_genre(dataset: Any, seq: str, loaded: Any) -> str | None:
     """The genre a sequence's song is danced in: its dataset's, for a model with a genre input
     (None otherwise: the music decides). Either way the dance is scored against that genre."""

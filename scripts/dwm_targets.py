@@ -47,7 +47,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.metrics import PROTOCOL_FPS, BeatCache, aggregate_scores, motion_scores  # noqa: E402
 from danceanyway.metrics.choreography import body_speed, floor_speed, lag_repetition, max_travel, take_distance  # noqa: E402
-from danceanyway.protocol import gt_joints  # noqa: E402
+from danceanyway.protocol import dwm_window_dances, gt_joints  # noqa: E402
 
 FPS = PROTOCOL_FPS
 
@@ -93,8 +93,6 @@ def generate_rows(models: list[tuple[str, str, str | None]], dataset: DwmDataset
 
     from danceanyway.model_file import load_model
 
-    from danceanyway.pipeline import generate
-
     torch.set_num_threads(1)
     out: dict[str, dict[str, dict[str, np.ndarray]]] = {}
     for name, path, genre in models:
@@ -107,14 +105,8 @@ def generate_rows(models: list[tuple[str, str, str | None]], dataset: DwmDataset
                     out[name][variant] = {seq: npz[seq] for seq in tests}
                 continue
             loaded = loaded or load_model(path, device="cpu")
-            dances = {}
-            for seq in tests:
-                start = dataset.music_start(seq) + shift
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", UserWarning)
-                    dances[seq] = generate(dataset.music_path(seq), model=loaded, start=start,
-                                           end=start + seconds, fps=FPS, seed=seed,
-                                           genre=row_genre(genre, dataset, seq)).joints
+            dances = dwm_window_dances(dataset, tests, loaded, seconds=seconds, seed=seed, shift=shift,
+                                       genre=lambda seq: row_genre(genre, dataset, seq))
             print(f"  {name}: {variant} done", file=sys.stderr)
             cache.mkdir(parents=True, exist_ok=True)
             np.savez(kept, **dances)

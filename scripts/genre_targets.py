@@ -32,7 +32,6 @@ import hashlib
 import json
 import sys
 import tempfile
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +44,7 @@ from danceanyway.genres import GENRES  # noqa: E402
 from danceanyway.metrics import PROTOCOL_FPS, BeatCache, motion_scores  # noqa: E402
 from danceanyway.metrics.choreography import body_speed, floor_speed  # noqa: E402
 from danceanyway.metrics.genre import GenreClassifier, genre_accuracy, plot_confusion  # noqa: E402
-from danceanyway.protocol import gt_joints  # noqa: E402
+from danceanyway.protocol import dwm_window_dances, gt_joints  # noqa: E402
 
 FPS = PROTOCOL_FPS
 #: The filmstrip's genres: two street, two ballroom, as different as they come.
@@ -58,7 +57,6 @@ def generated(model: Path, dataset: DwmDataset, tests: list[str], seconds: float
     import torch
 
     from danceanyway.model_file import load_model
-    from danceanyway.pipeline import generate
 
     torch.set_num_threads(1)
     sha = hashlib.sha256(model.read_bytes()).hexdigest()[:16]
@@ -70,13 +68,7 @@ def generated(model: Path, dataset: DwmDataset, tests: list[str], seconds: float
                 out[genre] = {seq: npz[seq] for seq in tests}
             continue
         loaded = loaded or load_model(model, device="cpu")
-        dances = {}
-        for seq in tests:
-            start = dataset.music_start(seq)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)
-                dances[seq] = generate(dataset.music_path(seq), model=loaded, start=start, end=start + seconds,
-                                       fps=FPS, seed=0, genre=genre).joints
+        dances = dwm_window_dances(dataset, tests, loaded, seconds=seconds, seed=0, genre=genre)
         cache.mkdir(parents=True, exist_ok=True)
         np.savez(kept, **dances)
         out[genre] = dances

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from danceanyway.metrics.choreography import (floor_speed, lag_repetition, max_travel, random_pair_distance,
+from danceanyway.metrics.choreography import (floor_speed, lag_repetition, max_travel, random_pair_distance, roam,
                                               take_distance)
 from danceanyway.floor import FLOOR_RADIUS, FLOOR_SOFT_RADIUS, feet_travel, stay_on_floor
 
@@ -44,6 +44,11 @@ def test_floor_speed_and_travel():
     joints[:, :, 0] = np.arange(101)[:, None] * 0.05  # 0.5 m/s along x at 10 fps
     assert floor_speed(joints, fps=FPS) == pytest.approx(0.5)
     assert max_travel(joints) == pytest.approx(5.0)
+    assert roam(joints) == pytest.approx(2.5)  # the mean of 0 .. 5 m
+    # a dancer stepping back and forth on the spot roams little, whatever its speed
+    rocking = np.zeros((101, 24, 3))
+    rocking[:, :, 2] = 0.3 * np.sin(np.arange(101) / 2.0)[:, None]
+    assert roam(rocking) < 0.25 and floor_speed(rocking, fps=FPS) > 0.5
 
 
 def test_stay_on_floor_bounds_a_straight_walk_at_its_own_speed():

@@ -53,3 +53,30 @@ def test_read_report_errors(tmp_path):
     (tmp_path / "report.json").write_text('{"pred": {}}')
     with pytest.raises(DatasetError, match="keys pred, gt and protocol"):
         read_report(tmp_path / "report.json")
+
+
+def test_dwm_window_dances_are_the_dances_generate_makes_of_the_dancers_windows(tmp_path):
+    """The choreography scripts' dances: each song from its capture's start (plus a shift), for
+    ``seconds``, at 60 fps, exactly what ``generate`` makes of that span with the seed and genre."""
+    import numpy as np
+
+    from danceanyway import generate
+    from danceanyway.data.dwm import DwmDataset
+    from danceanyway.model_file import load_model
+    from danceanyway.protocol import dwm_window_dances
+    from fixtures.dwm import write_dataset
+    from fixtures.models import make_model_file
+
+    write_dataset(tmp_path / "dwm", names=("DANCE_C_1", "DANCE_W_1"), seconds=4.0)
+    dataset = DwmDataset(tmp_path / "dwm")
+    loaded = load_model(make_model_file(tmp_path / "m.pt"), device="cpu")
+    seqs = ["DANCE_C_1", "DANCE_W_1"]
+    asked = []
+    dances = dwm_window_dances(dataset, seqs, loaded, seconds=2.0, seed=3, shift=0.5,
+                               genre=lambda seq: asked.append(seq))
+    assert list(dances) == seqs and asked == seqs
+    for seq in seqs:
+        start = dataset.music_start(seq) + 0.5
+        alone = generate(dataset.music_path(seq), model=loaded, start=start, end=start + 2.0, fps=60, seed=3)
+        assert dances[seq].shape == (120, 24, 3)
+        np.testing.assert_array_equal(dances[seq], alone.joints)

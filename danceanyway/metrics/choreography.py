@@ -10,7 +10,7 @@ between frames drawn at random, so 1.0 means "as different as any two frames" an
   scores near 0; real dancers score about 1).
 - :func:`take_distance`: two dances at the same frame index (two seeds of one song; or a song
   and the same song started later, compared at the same position in the window).
-- :func:`floor_speed`, :func:`max_travel`: the pelvis over the floor (x, z).
+- :func:`floor_speed`, :func:`max_travel`, :func:`roam`: the pelvis over the floor (x, z).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["body_speed", "floor_speed", "lag_repetition", "max_travel", "pose_distance", "random_pair_distance",
-           "take_distance"]
+           "roam", "take_distance"]
 
 _PAIRS = 4000
 
@@ -75,3 +75,11 @@ def max_travel(joints: np.ndarray) -> float:
     """Largest horizontal distance of the pelvis from where it started, metres."""
     root = np.asarray(joints, dtype=np.float64)[:, 0, [0, 2]]
     return float(np.linalg.norm(root - root[:1], axis=-1).max())
+
+
+def roam(joints: np.ndarray) -> float:
+    """Mean horizontal distance of the pelvis from where it started, metres: how much of the
+    floor a dance uses (a dancer on the spot scores near 0, one who travels away grows). The
+    protocol's kinetic "energy expenditure" entries follow it (docs/findings/motion-diversity.md)."""
+    root = np.asarray(joints, dtype=np.float64)[:, 0, [0, 2]]
+    return float(np.linalg.norm(root - root[:1], axis=-1).mean())

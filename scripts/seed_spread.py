@@ -1,0 +1,125 @@
+"""The protocol's set measures of the dances without ``--genre`` over many seeds, not one.
+
+``dwm_targets.py`` scores the seed-0 dances: one set of 6 test songs (3 validation songs).
+MD_k and FID of so few dances move with the seed's draws alone (which bank window opens each
+dance, the noise, the clock phase), so this script dances the same 30 s windows with seeds
+``0 .. N-1`` and gives, per seed, FID_k, FID_g, MD_k and MD_g (the protocol's
+``motion_scores`` / ``aggregate_scores``, against the same reference set as ``dwm_targets.py``:
+the first 30 s of all 36 real dances; no BAS) and the dances' **roam**: the pelvis' mean
+distance from where it started (``metrics.choreography.roam``; the kinetic features' 24
+"energy expenditure" entries follow it: the script prints their correlation over the 36 real
+dances, docs/findings/motion-diversity.md), and MD_k of each block of the kinetic features
+alone (horizontal energy / vertical energy / expenditure). Then the mean, median and range
+over the seeds, and how many seeds meet MD_k >= 0.6x the dancers'.
+
+Usage::
+
+    .venv/bin/python scripts/seed_spread.py --dwm ../shared/datasets/dance-with-melody \\
+        --seeds 10 NEW=danceanyway/assets/demo.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from danceanyway.data.dwm import DwmDataset  # noqa: E402
+from danceanyway.metrics import PROTOCOL_FPS, aggregate_scores, motion_scores  # noqa: E402
+from danceanyway.metrics.choreography import roam  # noqa: E402
+from danceanyway.metrics.stats import diversity, normalize  # noqa: E402
+from danceanyway.protocol import dwm_window_dances, gt_joints  # noqa: E402
+
+FPS = PROTOCOL_FPS
+MD_TARGET = 0.6
+
+
+def scored(motions: dict[str, np.ndarray], seconds: float) -> list:
+    return [motion_scores(seq, j, music_beats=None, max_seconds=seconds) for seq, j in motions.items()]
+
+
+def roams(motions: dict[str, np.ndarray], seconds: float) -> np.ndarray:
+    return np.array([roam(j[: int(seconds * FPS)]) for j in motions.values()])
+
+
+def own_travel(joints: np.ndarray, seconds: float) -> float:
+    """The roam of the travel ``generate`` draws (``floor.dancer_path``) from a real dancer's own
+    poses, at the model's 10 fps: does the travel model, or the poses, set the roam?"""
+    from danceanyway.config import AudioConfig
+    from danceanyway.floor import dancer_path
+    from danceanyway.skeleton import joints_to_bones
+
+    step = FPS // AudioConfig().fps
+    j = np.asarray(joints[: int(seconds * FPS)], dtype=np.float64)[::step]
+    bones, root = joints_to_bones(j)
+    path = dancer_path(bones, root)
+    return float(np.linalg.norm(path[:, [0, 2]] - path[0, [0, 2]], axis=-1).mean())
+
+
+def blocks(reference: list, motions: list) -> str:
+    """MD_k of each block of the kinetic features alone: horizontal energy / vertical / expenditure."""
+    _, pred = normalize(np.stack([s.kinetic for s in reference]), np.stack([s.kinetic for s in motions]))
+    return " / ".join(f"{diversity(pred[:, b::3]):.2f}" for b in range(3))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--dwm", required=True, help="Dance-with-Melody folder")
+    parser.add_argument("--seeds", type=int, default=10, help="seeds 0 .. N-1 (default 10)")
+    parser.add_argument("--seconds", type=float, default=30.0)
+    parser.add_argument("--split", nargs="+", default=["val", "test"], choices=("val", "test"))
+    parser.add_argument("models", nargs="+", metavar="NAME=MODEL", help="model files (dancing without --genre)")
+    args = parser.parse_args()
+    import torch
+
+    from danceanyway.model_file import load_model
+
+    torch.set_num_threads(1)
+    dataset = DwmDataset(args.dwm)
+    reference = scored({seq: gt_joints(dataset, seq) for seq in dataset.names}, args.seconds)
+    ref_kin, _ = normalize(*(np.stack([s.kinetic for s in reference]),) * 2)
+    ref_roam = roams({seq: gt_joints(dataset, seq) for seq in dataset.names}, args.seconds)
+    print("the 36 real dances: correlation of the mean of each kinetic block with the roam "
+          "(horizontal / vertical / expenditure): "
+          + " / ".join(f"{np.corrcoef(ref_kin[:, b::3].mean(axis=1), ref_roam)[0, 1]:.2f}" for b in range(3)))
+    for split in args.split:
+        seqs = dataset.sequences(split)
+        gt = {seq: gt_joints(dataset, seq) for seq in seqs}
+        gt_scores = scored(gt, args.seconds)
+        real = aggregate_scores(reference, gt_scores)["pred"]  # scored as dwm_targets scores them
+        gt_roam = roams(gt, args.seconds)
+        print(f"\nDWM {split} split ({len(seqs)} songs x {args.seconds:g} s, seeds 0-{args.seeds - 1}, "
+              f"without --genre); the dancers: MD_k {real['div_k']:.2f} (by block {blocks(reference, gt_scores)}), "
+              f"MD_g {real['div_g']:.2f}, roam {gt_roam.mean():.1f} ± {gt_roam.std():.1f} m "
+              f"({', '.join(f'{r:.1f}' for r in gt_roam)}); generate's travel from their own poses: "
+              f"{', '.join(f'{own_travel(j, args.seconds):.1f}' for j in gt.values())} m\n")
+        for name, path in (m.split("=", 1) for m in args.models):
+            loaded = load_model(path, device="cpu")
+            print(f"| {name}: seed | FID_k | FID_g | MD_k × GT | MD_k by block | MD_g × GT | roam m (songs) |")
+            print("|---|---:|---:|---:|---:|---:|---|")
+            rows = []
+            for seed in range(args.seeds):
+                motions = dwm_window_dances(dataset, seqs, loaded, seconds=args.seconds, seed=seed)
+                scores = scored(motions, args.seconds)
+                pred = aggregate_scores(reference, scores)["pred"]
+                r = roams(motions, args.seconds)
+                rows.append((pred["fid_k"], pred["fid_g"],
+                             pred["div_k"] / real["div_k"], pred["div_g"] / real["div_g"]))
+                print(f"| {seed} | {rows[-1][0]:.0f} | {rows[-1][1]:.0f} | {rows[-1][2]:.2f} | "
+                      f"{blocks(reference, scores)} | {rows[-1][3]:.2f} | "
+                      f"{r.mean():.1f} ± {r.std():.1f} ({', '.join(f'{x:.1f}' for x in r)}) |", flush=True)
+            table = np.array(rows)
+            for label, fn in (("mean", np.mean), ("median", np.median), ("min", np.min), ("max", np.max)):
+                v = fn(table, axis=0)
+                print(f"| {label} | {v[0]:.0f} | {v[1]:.0f} | {v[2]:.2f} | | {v[3]:.2f} | |")
+            met = int((table[:, 2] >= MD_TARGET).sum())
+            print(f"\n{name}: MD_k >= {MD_TARGET}x the dancers' with {met} of {args.seeds} seeds\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
