@@ -1,10 +1,11 @@
 """docs/viewer.png: a real dancer and the bundled model side by side in the browser viewer
-(``--figure mannequin``: on the glb export's mannequin, docs/viewer_mannequin.png).
+(``--figure mannequin``: on the glb export's mannequin, docs/viewer_mannequin.png; ``--seeds 0,1``:
+one dance per seed, docs/dwm_viewer_seeds.png).
 
 Needs Debian's chromium + chromium-driver and selenium. Usage::
 
     .venv/bin/python scripts/viewer_screenshot.py --dwm ../shared/datasets/dance-with-melody \\
-        [--sequence DANCE_C_7] [--at 8] [--out docs/viewer.png] [--figure mannequin]
+        [--sequence DANCE_C_7] [--at 8] [--out docs/viewer.png] [--figure mannequin] [--seeds 0,1]
 """
 
 from __future__ import annotations
@@ -33,21 +34,26 @@ def main() -> int:
     parser.add_argument("--at", type=float, default=8.0, help="time of the screenshot, seconds")
     parser.add_argument("--out", default="docs/viewer.png")
     parser.add_argument("--figure", choices=("sticks", "mannequin"), default="sticks")
+    parser.add_argument("--seeds", default="0", help="comma-separated seeds, one dance each (default 0)")
     args = parser.parse_args()
+    seeds = [int(k) for k in args.seeds.split(",")]
     folder = Path(args.dwm) / args.sequence
     real = read_motion(folder)
     n = int(args.seconds * real.fps)
     real_view = dance_for_viewer(real, label=f"{args.sequence}: real dancer")
     real_view = real_view.__class__(**{**real_view.__dict__, "joints": real_view.joints[:n]})
-    dance = generate(real.music, start=real.music_start, end=real.music_start + args.seconds, fps=30, seed=0)
-    shown = [real_view, dance_for_viewer(dance, label="bundled model")]
+    dances = [generate(real.music, start=real.music_start, end=real.music_start + args.seconds, fps=30, seed=k)
+              for k in seeds]
+    labels = ["bundled model"] if len(seeds) == 1 else [f"bundled model, seed {k}" for k in seeds]
+    shown = [real_view, *(dance_for_viewer(d, label=label) for d, label in zip(dances, labels))]
     if args.figure == "mannequin":
         real_cut = dataclasses.replace(real, positions=real.joints[:n])
         shown = [dataclasses.replace(shown[0], figure=figure_glb(real_cut)),
-                 dataclasses.replace(shown[1], figure=glb_bytes(dance))]
+                 *(dataclasses.replace(v, figure=glb_bytes(d)) for v, d in zip(shown[1:], dances))]
     with tempfile.TemporaryDirectory() as tmp:
         page = write_page(Path(tmp) / "viewer.html", shown, figure=args.figure,
-                          title=f"{args.sequence}: real dancer vs the bundled model")
+                          title=f"{args.sequence}: real dancer vs the bundled model" if len(seeds) == 1
+                          else f"{args.sequence}: the real dancer and {len(seeds)} seeds")
         shot = _screenshot(page, at=args.at)
         shutil.copy(shot, args.out)
     print(args.out)
