@@ -75,8 +75,9 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     fps : int
         Output frame rate, a multiple of the model's 10 fps (10, 30, 60).
     seed : int
-        Seeds the noise and, with the song, the seed-bank draw; the same song and seed give the
-        same dance.
+        With the song (its file's bytes), draws the take: the seed-bank window, the noise and
+        the clock phase. The same song and seed give the same dance; a re-encoded copy of a
+        song is another song.
     device : "auto", "cpu", "cuda[:N]" or torch.device
     model : LoadedModel or DanceAnyWayModel, optional
         An already loaded model (reused across songs); exclusive with ``checkpoint``.
@@ -116,14 +117,15 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
 
 def dance_song(music: str | os.PathLike, loaded: LoadedModel, seed_src: SeedMotion, *,
                start: float | None, end: float | None, fps: int, seed: int, travel: str,
-               genre: str | None = None, progress: bool = False, clock: StageClock | None = None,
-               key: int | None = None) -> Dance:
+               key: int | None, genre: str | None = None, progress: bool = False,
+               clock: StageClock | None = None) -> Dance:
     """The steps of :func:`generate` after its door, for inputs already checked.
 
     A command with many songs checks its options, loads the model and the first seed once, and
-    calls this for each song. ``key`` is the song's :func:`song_key`: the take's noise and clock
-    phase are drawn from the seed and the song (``None``, as the protocol passes, whose seeds
-    differ per sequence already: from the seed alone).
+    calls this for each song. ``key`` is the song's :func:`song_key`, as :func:`generate` passes:
+    the take's noise and clock phase are drawn from the seed and the song. ``None`` draws them
+    from the seed alone (the protocol's take, whose seeds differ per sequence already); it is
+    not ``generate``'s dance of the song.
     """
     clock = StageClock() if clock is None else clock
     loaded = loaded.networks_for(genre)
@@ -267,8 +269,7 @@ def genre_bank(bank: Any, genre: str | None) -> Any:
 
 
 def dance_windows(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion, *, seed: int,
-                  progress: bool, clock: StageClock, genre: str | None = None,
-                  key: int | None = None) -> np.ndarray:
+                  key: int | None, progress: bool, clock: StageClock, genre: str | None = None) -> np.ndarray:
     """Every window's poses, each seeded with the last 2 s of the dance so far; the noise and
     the clock phase are the take of ``seed`` and the song's ``key`` (:func:`song_key`).
 

@@ -198,7 +198,7 @@ def _generate_one(*, dataset: Any, seq: str, loaded: Any, seconds: float, seed: 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # beatless-audio fallback is in the metadata
         seed_src = first_seed(dataset.seed_source(seq), loaded, seed=seed)
-        dance = dance_song(music, loaded, seed_src, start=start or None, end=end, fps=PROTOCOL_FPS,
+        dance = dance_song(music, loaded, seed_src, key=None, start=start or None, end=end, fps=PROTOCOL_FPS,
                            seed=seed, travel="feet", genre=dance_genre(dataset, seq, loaded))
     dance.metadata["evaluate"] = tag
     dance.save(path, overwrite=True)

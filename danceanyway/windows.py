@@ -1,5 +1,6 @@
 """Window maths of the long form: where windows start, how a window joins the one before
-(poses and trajectory), and the per-song inputs that a seed sets (RPS's noise, the take's phase).
+(poses and trajectory), and the per-song inputs that a take (a seed and the song) sets: RPS's
+noise and the take's phase.
 
 Shape legend: W windows, T = 70 window frames, s = T_S = 20 seed frames, k = 23 bones.
 Window ``w`` starts at frame ``w * (T - s)`` and is seeded with the last ``s`` frames of the
@@ -125,8 +126,17 @@ NOISE_BLOCK = 100
 def take_key(seed: int, song_key: int | None) -> list[int]:
     """The random stream of one take: ``seed`` alone, or ``seed`` and the song
     (``pipeline.song_key``), so that two songs danced with one seed are two unrelated takes
-    (the same noise and clock phase for every song made their dances alike)."""
+    (the same noise and clock phase for every song made their dances alike). The seed-bank
+    window is drawn from it as it is; every other draw of the take appends a label of its own
+    (:data:`NOISE_KEY` + block, :data:`PHASE_KEY`)."""
     return [seed] if song_key is None else [seed, song_key]
+
+
+#: Label of a song's noise blocks after its take key (``NOISE_KEY + block``). It must not be
+#: 0: numpy's ``SeedSequence`` ignores trailing zeros, so ``[seed, song_key, 0]`` would be the
+#: seed-bank draw's own stream ``[seed, song_key]``. (The seed-alone take keeps its blocks at
+#: ``[seed, block]``, as it always drew them.)
+NOISE_KEY = 2**41
 
 
 def song_noise(seed: int, *, first: int, frames: int, dim: int, song_key: int | None = None) -> np.ndarray:
@@ -137,15 +147,15 @@ def song_noise(seed: int, *, first: int, frames: int, dim: int, song_key: int | 
     excerpt starts (``--start``): the seed picks a take of the whole song, and a window's noise
     is set by the music's time, not by the window's place. Drawn in blocks of
     :data:`NOISE_BLOCK` frames, each from its own ``numpy`` generator seeded with
-    ``(*take_key, block)``.
+    ``(seed, song_key, NOISE_KEY + block)``, or ``(seed, block)`` without a song.
 
     Returns
     -------
     np.ndarray [shape=(frames, dim)] float32
     """
     lo, hi = first // NOISE_BLOCK, (first + frames - 1) // NOISE_BLOCK
-    key = take_key(seed, song_key)
-    blocks = [np.random.default_rng([*key, block]).standard_normal((NOISE_BLOCK, dim), dtype=np.float32)
+    key, label = take_key(seed, song_key), (0 if song_key is None else NOISE_KEY)
+    blocks = [np.random.default_rng([*key, label + block]).standard_normal((NOISE_BLOCK, dim), dtype=np.float32)
               for block in range(lo, hi + 1)]
     field = np.concatenate(blocks)
     offset = first - lo * NOISE_BLOCK

@@ -1,6 +1,7 @@
 """Why does window w + 1 repeat window w? Perturb one input of a window at a time and measure.
 
-For every window after the first of the given songs (the dance generated as ``generate`` does),
+For every window after the first of the given songs (the dance generated as ``generate`` does,
+with the seed-alone take: no song key),
 the window's inputs are kept (seed motion, audio features, beat slots, BPS beat poses, noise)
 and RPS is rerun with **one** of them replaced by that of another window of another song. The
 change in the window's new frames, over the random-pair distance of the generated dances,
@@ -102,7 +103,7 @@ def main() -> int:
             song = song_features(dataset.music_path(seq), loaded, start=start, end=start + args.seconds,
                                  clock=StageClock())
             seed_src = first_seed(None, loaded, seed=k)
-            bones = dance_windows(loaded, song, seed_src, seed=k, progress=False, clock=StageClock())
+            bones = dance_windows(loaded, song, seed_src, seed=k, key=None, progress=False, clock=StageClock())
         dances.append(rel_joints(bones[:song.n]))
         ws = window_inputs(loaded, song, bones, seed=k)
         windows += ws

@@ -80,7 +80,8 @@ def row_genre(genre: str | None, dataset: DwmDataset, seq: str) -> str | None:
 
 
 def cached(cache: Path, path: str, genre: str | None, what: str) -> Path:
-    """Where a row's dances (``what``) are kept: keyed by the model file's sha256 and the row's genre."""
+    """Where a row's dances (``what``) are kept: keyed by the model file's sha256 and the row's genre,
+    not by the inference code: after a change to inference, use a new ``--out``."""
     return cache / f"{_sha(path)}{'' if genre is None else '_' + genre}_{what}"
 
 

@@ -53,7 +53,8 @@ STRIP_GENRES = ("krump", "ballet-jazz", "waltz", "cha-cha")
 
 def generated(model: Path, dataset: DwmDataset, tests: list[str], seconds: float,
               cache: Path) -> dict[str, dict[str, np.ndarray]]:
-    """``dances[genre][seq]``, kept in ``cache`` by the model file's sha256."""
+    """``dances[genre][seq]``, kept in ``cache`` by the model file's sha256 (not by the inference
+    code: after a change to inference, use a new ``--out``)."""
     import torch
 
     from danceanyway.model_file import load_model

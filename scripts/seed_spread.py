@@ -10,7 +10,10 @@ distance from where it started (``metrics.choreography.roam``; the kinetic featu
 "energy expenditure" entries follow it: the script prints their correlation over the 36 real
 dances, docs/findings/motion-diversity.md), and MD_k of each block of the kinetic features
 alone (horizontal energy / vertical energy / expenditure). Then the mean, median and range
-over the seeds, and how many seeds meet MD_k >= 0.6x the dancers'.
+over the seeds, how many seeds meet MD_k >= 0.6x the dancers', and how alike the takes are
+(two songs with one seed, with two seeds; one song with two seeds). For each split, the real
+dancers' roam, and the roam of the travel ``generate`` draws from their own poses
+(``--split train`` with no model: the training dancers only).
 
 Usage::
 
@@ -30,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.metrics import PROTOCOL_FPS, aggregate_scores, motion_scores  # noqa: E402
-from danceanyway.metrics.choreography import roam  # noqa: E402
+from danceanyway.metrics.choreography import roam, take_distance  # noqa: E402
 from danceanyway.metrics.stats import diversity, normalize  # noqa: E402
 from danceanyway.protocol import dwm_window_dances, gt_joints  # noqa: E402
 
@@ -66,13 +69,77 @@ def blocks(reference: list, motions: list) -> str:
     return " / ".join(f"{diversity(pred[:, b::3]):.2f}" for b in range(3))
 
 
+def takes_line(takes: list[dict[str, np.ndarray]]) -> str:
+    """How alike the takes are at the same time (``take_distance``, over the random-pair
+    distance): two songs with the same seed, two songs with consecutive seeds, one song with
+    consecutive seeds (1: as different as any two frames)."""
+    seqs = list(takes[0])
+    pairs = [(a, b) for i, a in enumerate(seqs) for b in seqs[i + 1:]]
+    same = np.mean([take_distance(t[a], t[b]) for t in takes for a, b in pairs])
+    other = [take_distance(t[a], u[b]) for t, u in zip(takes, takes[1:]) for a in seqs for b in seqs if a != b]
+    own = [take_distance(t[a], u[a]) for t, u in zip(takes, takes[1:]) for a in seqs]
+    if not other:
+        return f"two songs, same seed: {same:.2f} of the random-pair distance"
+    return (f"two songs, same seed: {same:.2f} of the random-pair distance; two songs, different seeds: "
+            f"{np.mean(other):.2f}; one song, two seeds: {np.mean(own):.2f}")
+
+
+def print_reference(reference: list, dataset: DwmDataset, seconds: float) -> None:
+    ref_kin, _ = normalize(*(np.stack([s.kinetic for s in reference]),) * 2)
+    ref_roam = roams({seq: gt_joints(dataset, seq) for seq in dataset.names}, seconds)
+    print("the 36 real dances: correlation of the mean of each kinetic block with the roam "
+          "(horizontal / vertical / expenditure): "
+          + " / ".join(f"{np.corrcoef(ref_kin[:, b::3].mean(axis=1), ref_roam)[0, 1]:.2f}" for b in range(3)))
+
+
+def print_dancers(reference: list, dataset: DwmDataset, split: str, seconds: float, seeds: int) -> dict:
+    """The split's real dancers: MD_k (by block), MD_g, roam, and the roam of the travel that
+    ``generate`` draws from their own poses; returns their set scores."""
+    gt = {seq: gt_joints(dataset, seq) for seq in dataset.sequences(split)}
+    gt_scores = scored(gt, seconds)
+    real = aggregate_scores(reference, gt_scores)["pred"]  # scored as dwm_targets scores them
+    gt_roam = roams(gt, seconds)
+    print(f"\nDWM {split} split ({len(gt)} songs x {seconds:g} s, seeds 0-{seeds - 1}, without --genre); "
+          f"the dancers: MD_k {real['div_k']:.2f} (by block {blocks(reference, gt_scores)}), "
+          f"MD_g {real['div_g']:.2f}, roam {gt_roam.mean():.1f} ± {gt_roam.std():.1f} m "
+          f"({', '.join(f'{seq[6:]} {r:.1f}' for seq, r in zip(gt, gt_roam))}); generate's travel from "
+          f"their own poses: {', '.join(f'{own_travel(j, seconds):.1f}' for j in gt.values())} m\n")
+    return real
+
+
+def print_model(name: str, loaded, reference: list, real: dict, dataset: DwmDataset, split: str,
+                seconds: float, seeds: int) -> None:
+    """One row per seed, then the mean, median and range, the seeds that meet MD_k, and how
+    alike the takes are."""
+    print(f"| {name}: seed | FID_k | FID_g | MD_k × GT | MD_k by block | MD_g × GT | roam m (songs) |")
+    print("|---|---:|---:|---:|---:|---:|---|")
+    rows, takes = [], []
+    for seed in range(seeds):
+        motions = dwm_window_dances(dataset, dataset.sequences(split), loaded, seconds=seconds, seed=seed)
+        takes.append({seq: j[: int(seconds * FPS)] for seq, j in motions.items()})
+        scores = scored(motions, seconds)
+        pred = aggregate_scores(reference, scores)["pred"]
+        r = roams(motions, seconds)
+        rows.append((pred["fid_k"], pred["fid_g"], pred["div_k"] / real["div_k"], pred["div_g"] / real["div_g"]))
+        print(f"| {seed} | {rows[-1][0]:.0f} | {rows[-1][1]:.0f} | {rows[-1][2]:.2f} | "
+              f"{blocks(reference, scores)} | {rows[-1][3]:.2f} | "
+              f"{r.mean():.1f} ± {r.std():.1f} ({', '.join(f'{x:.1f}' for x in r)}) |", flush=True)
+    table = np.array(rows)
+    for label, fn in (("mean", np.mean), ("median", np.median), ("min", np.min), ("max", np.max)):
+        v = fn(table, axis=0)
+        print(f"| {label} | {v[0]:.0f} | {v[1]:.0f} | {v[2]:.2f} | | {v[3]:.2f} | |")
+    met = int((table[:, 2] >= MD_TARGET).sum())
+    print(f"\n{name}: MD_k >= {MD_TARGET}x the dancers' with {met} of {seeds} seeds; {takes_line(takes)}\n")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--dwm", required=True, help="Dance-with-Melody folder")
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0 .. N-1 (default 10)")
     parser.add_argument("--seconds", type=float, default=30.0)
-    parser.add_argument("--split", nargs="+", default=["val", "test"], choices=("val", "test"))
-    parser.add_argument("models", nargs="+", metavar="NAME=MODEL", help="model files (dancing without --genre)")
+    parser.add_argument("--split", nargs="+", default=["val", "test"], choices=("train", "val", "test"))
+    parser.add_argument("models", nargs="*", metavar="NAME=MODEL",
+                        help="model files (dancing without --genre); none: the real dancers only")
     args = parser.parse_args()
     import torch
 
@@ -81,43 +148,12 @@ def main() -> int:
     torch.set_num_threads(1)
     dataset = DwmDataset(args.dwm)
     reference = scored({seq: gt_joints(dataset, seq) for seq in dataset.names}, args.seconds)
-    ref_kin, _ = normalize(*(np.stack([s.kinetic for s in reference]),) * 2)
-    ref_roam = roams({seq: gt_joints(dataset, seq) for seq in dataset.names}, args.seconds)
-    print("the 36 real dances: correlation of the mean of each kinetic block with the roam "
-          "(horizontal / vertical / expenditure): "
-          + " / ".join(f"{np.corrcoef(ref_kin[:, b::3].mean(axis=1), ref_roam)[0, 1]:.2f}" for b in range(3)))
+    print_reference(reference, dataset, args.seconds)
+    models = [(name, load_model(path, device="cpu")) for name, path in (m.split("=", 1) for m in args.models)]
     for split in args.split:
-        seqs = dataset.sequences(split)
-        gt = {seq: gt_joints(dataset, seq) for seq in seqs}
-        gt_scores = scored(gt, args.seconds)
-        real = aggregate_scores(reference, gt_scores)["pred"]  # scored as dwm_targets scores them
-        gt_roam = roams(gt, args.seconds)
-        print(f"\nDWM {split} split ({len(seqs)} songs x {args.seconds:g} s, seeds 0-{args.seeds - 1}, "
-              f"without --genre); the dancers: MD_k {real['div_k']:.2f} (by block {blocks(reference, gt_scores)}), "
-              f"MD_g {real['div_g']:.2f}, roam {gt_roam.mean():.1f} ± {gt_roam.std():.1f} m "
-              f"({', '.join(f'{r:.1f}' for r in gt_roam)}); generate's travel from their own poses: "
-              f"{', '.join(f'{own_travel(j, args.seconds):.1f}' for j in gt.values())} m\n")
-        for name, path in (m.split("=", 1) for m in args.models):
-            loaded = load_model(path, device="cpu")
-            print(f"| {name}: seed | FID_k | FID_g | MD_k × GT | MD_k by block | MD_g × GT | roam m (songs) |")
-            print("|---|---:|---:|---:|---:|---:|---|")
-            rows = []
-            for seed in range(args.seeds):
-                motions = dwm_window_dances(dataset, seqs, loaded, seconds=args.seconds, seed=seed)
-                scores = scored(motions, args.seconds)
-                pred = aggregate_scores(reference, scores)["pred"]
-                r = roams(motions, args.seconds)
-                rows.append((pred["fid_k"], pred["fid_g"],
-                             pred["div_k"] / real["div_k"], pred["div_g"] / real["div_g"]))
-                print(f"| {seed} | {rows[-1][0]:.0f} | {rows[-1][1]:.0f} | {rows[-1][2]:.2f} | "
-                      f"{blocks(reference, scores)} | {rows[-1][3]:.2f} | "
-                      f"{r.mean():.1f} ± {r.std():.1f} ({', '.join(f'{x:.1f}' for x in r)}) |", flush=True)
-            table = np.array(rows)
-            for label, fn in (("mean", np.mean), ("median", np.median), ("min", np.min), ("max", np.max)):
-                v = fn(table, axis=0)
-                print(f"| {label} | {v[0]:.0f} | {v[1]:.0f} | {v[2]:.2f} | | {v[3]:.2f} | |")
-            met = int((table[:, 2] >= MD_TARGET).sum())
-            print(f"\n{name}: MD_k >= {MD_TARGET}x the dancers' with {met} of {args.seeds} seeds\n")
+        real = print_dancers(reference, dataset, split, args.seconds, args.seeds)
+        for name, loaded in models:
+            print_model(name, loaded, reference, real, dataset, split, args.seconds, args.seeds)
     return 0
 
 

@@ -141,6 +141,14 @@ def test_song_noise_is_set_by_the_song_time_not_the_window():
     np.testing.assert_array_equal(song_noise(3, first=25, frames=250, dim=10), whole[25:275])
     assert not np.allclose(song_noise(4, first=0, frames=300, dim=10), whole)
     assert abs(float(whole.std()) - 1.0) < 0.1
+    # the seed-alone take draws as it always did (the protocol's cached dances stay valid)
+    np.testing.assert_array_equal(whole[:100],
+                                  np.random.default_rng([3, 0]).standard_normal((100, 10), dtype=np.float32))
+    # with the song: still set by the song time, and not the seed-bank draw's stream [seed, song]
+    keyed = song_noise(3, first=0, frames=300, dim=10, song_key=77)
+    np.testing.assert_array_equal(song_noise(3, first=130, frames=70, dim=10, song_key=77), keyed[130:200])
+    assert not np.allclose(keyed, whole)
+    assert not np.allclose(keyed[:100], np.random.default_rng([3, 77]).standard_normal((100, 10), dtype=np.float32))
 
 
 def test_seed_phase_picks_a_place_on_the_song_position_clock():
@@ -150,3 +158,4 @@ def test_seed_phase_picks_a_place_on_the_song_position_clock():
     phases = [seed_phase(s, period=3000) for s in range(50)]
     assert all(0 <= p < 3000 for p in phases) and len(set(phases)) > 45
     assert seed_phase(7, period=3000) == seed_phase(7, period=3000)
+    assert seed_phase(7, period=3000) == int(np.random.default_rng([7, 2**40]).integers(3000))  # as before
