@@ -29,6 +29,7 @@ import numpy as np
 from .errors import CheckpointError, MotionFormatError
 from .motion import check_fps, check_joints, motion_bones, read_motion, readable_suffixes
 from .skeleton import JOINT_INDEX, REST_OFFSETS, bones_to_joints, joints_to_bones
+from .windows import take_key
 
 IDLE = "idle"
 # Arms lowered from the T-pose of REST_OFFSETS by this much: a relaxed A-pose, not a scarecrow.
@@ -75,8 +76,9 @@ def idle_seed(*, seed_frames: int) -> SeedMotion:
 
 def bank_seed(seed_bank: Mapping[str, Any], *, seed: int, seed_frames: int,
               origin: str = "model file", song_key: int | None = None) -> SeedMotion:
-    """Pick one entry of a model file's ``seed_bank`` deterministically from ``seed`` and, where
-    given, the song's ``song_key`` (so that two songs danced with one seed open differently)."""
+    """Pick one entry of a model file's ``seed_bank`` deterministically from the take's stream
+    (``windows.take_key``): ``seed`` and, where given, the song's ``song_key`` (so that two songs
+    danced with one seed open differently)."""
     try:
         bones = _to_numpy(seed_bank["bones"])
         root = _to_numpy(seed_bank["root"])
@@ -88,7 +90,7 @@ def bank_seed(seed_bank: Mapping[str, Any], *, seed: int, seed_frames: int,
             f"{origin}: seed_bank has bones {tuple(bones.shape)} and root {tuple(root.shape)}; "
             f"expected (S, {seed_frames}, 23, 3) and (S, {seed_frames}, 3) with S >= 1"
         )
-    index = int(np.random.default_rng(seed if song_key is None else [seed, song_key]).integers(n))
+    index = int(np.random.default_rng(take_key(seed, song_key)).integers(n))
     return _finish(bones[index], root[index], source=f"seed_bank[{index}]", where=origin)
 
 

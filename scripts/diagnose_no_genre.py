@@ -30,7 +30,6 @@ import argparse
 import copy
 import dataclasses
 import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +38,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.genres import AUTO, GENRES, genre_index  # noqa: E402
-from danceanyway.metrics import PROTOCOL_FPS, BeatCache, aggregate_scores, motion_scores  # noqa: E402
-from danceanyway.protocol import gt_joints  # noqa: E402
+from danceanyway.metrics import BeatCache, aggregate_scores, motion_scores  # noqa: E402
+from danceanyway.protocol import dwm_window_dances, gt_joints  # noqa: E402
 
 STARTS = (0.0, 7.0, 14.0)
 SEEDS = (0, 1)
@@ -88,7 +87,6 @@ def main() -> int:
     import torch
 
     from danceanyway.model_file import load_model
-    from danceanyway.pipeline import generate
 
     torch.set_num_threads(1)
     dataset = DwmDataset(args.dwm)
@@ -110,15 +108,12 @@ def main() -> int:
     print("|---|---:|---:|---:|---:|---:|---:|")
     for name, loaded in rows:
         scores, up = [], []
-        for seq in dataset.sequences("val"):
-            for offset in STARTS:
-                start = dataset.music_start(seq) + offset
-                for seed in SEEDS:
-                    with warnings.catch_warnings():
-                        warnings.simplefilter("ignore", UserWarning)
-                        joints = generate(dataset.music_path(seq), model=loaded, start=start, end=start + SECONDS,
-                                          fps=PROTOCOL_FPS, seed=seed).joints
-                    scores.append(score(seq, joints, start))
+        for offset in STARTS:
+            for seed in SEEDS:
+                dances = dwm_window_dances(dataset, dataset.sequences("val"), loaded, seconds=SECONDS,
+                                           seed=seed, shift=offset)
+                for seq, joints in dances.items():
+                    scores.append(score(seq, joints, dataset.music_start(seq) + offset))
                     up.append(wrists_up(joints))
         agg = aggregate_scores(reference, scores)["pred"]
         right, left = np.mean(up, axis=0)

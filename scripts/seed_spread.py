@@ -59,8 +59,7 @@ def own_travel(joints: np.ndarray, seconds: float) -> float:
     step = FPS // AudioConfig().fps
     j = np.asarray(joints[: int(seconds * FPS)], dtype=np.float64)[::step]
     bones, root = joints_to_bones(j)
-    path = dancer_path(bones, root)
-    return float(np.linalg.norm(path[:, [0, 2]] - path[0, [0, 2]], axis=-1).mean())
+    return roam(dancer_path(bones, root)[:, None])  # the path as the pelvis of a one-joint motion
 
 
 def blocks(reference: list, motions: list) -> str:
