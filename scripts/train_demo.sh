@@ -16,11 +16,9 @@
 # Stage 4 (docs/design/genres.md): the genre vectors start at zero, so the fine-tuning starts from
 # the ballroom model itself; street genres' short clips are repeated (ClipDataset balance_genres);
 # a fifth of the clips hide their genre ("no genre asked"); RPS gets the genre before every block
-# (FiLM). Epochs 3 / 8 / 1. The no-genre networks get the genre at their inputs only (3 / 3 / 1):
-# without --genre they dance the ballroom songs closer to the dancers than the FiLM networks'
-# "no genre" slot, which raises both hands (docs/findings/genre-fidelity.md); their RPS and
-# trajectory stages hear each Dance-with-Melody genre about as often as the waltzes
-# (--balance-own-music: the latin songs' clips repeated, docs/findings/motion-diversity.md).
+# (FiLM). Epochs 3 / 8 / 1. The no-genre networks get the genre at their inputs only, RPS 4
+# epochs (3 / 4 / 1): without --genre they dance the ballroom songs closer to the dancers than the
+# FiLM networks' "no genre" slot, which raises both hands (docs/findings/genre-fidelity.md).
 #
 # The dance recipe (docs/design/training.md) standardises the audio inputs and gives RPS song positions
 # (a random place per training clip), which is what stops every window from dancing the same
@@ -51,7 +49,7 @@ GENRES=${GENRES:-1}                                # 1: fine-tune with genres (d
 G_BPS_EPOCHS=${G_BPS_EPOCHS:-3}
 G_RPS_EPOCHS=${G_RPS_EPOCHS:-8}
 G_TRAJ_EPOCHS=${G_TRAJ_EPOCHS:-1}
-N_RPS_EPOCHS=${N_RPS_EPOCHS:-3}                    # the no-genre networks' RPS (own-music genres balanced)
+N_RPS_EPOCHS=${N_RPS_EPOCHS:-4}                    # the no-genre networks' RPS
 SEQUENCES=${SEQUENCES:-60}                         # synth only
 SECONDS_PER_SEQ=${SECONDS_PER_SEQ:-30}             # synth only
 PRESET=${PRESET:-paper}
@@ -110,9 +108,8 @@ if [ "$GENRES" = "1" ] && [ "$DATA" = "dwm" ]; then
             --device cpu --resume --genres --genres-at-inputs --init "$MODEL")
     no_genre() {
         dance train "${inputs[@]}" --stage bps  --epochs "$G_BPS_EPOCHS"
-        # BPS as the genre networks' (one BPS in the file); RPS and the trajectory hear the latin songs as often as the waltzes
-        dance train "${inputs[@]}" --stage rps  --epochs "$N_RPS_EPOCHS" --lr "$RPS_LR" --balance-own-music
-        dance train "${inputs[@]}" --stage traj --epochs "$G_TRAJ_EPOCHS" --lr "$TRAJ_LR" --balance-own-music
+        dance train "${inputs[@]}" --stage rps  --epochs "$N_RPS_EPOCHS" --lr "$RPS_LR"
+        dance train "${inputs[@]}" --stage traj --epochs "$G_TRAJ_EPOCHS" --lr "$TRAJ_LR"
     }
     mkdir -p "$WORK/no_genre"
     echo "train_demo: the no-genre networks train beside the genre networks; their log: $WORK/no_genre/train.log"

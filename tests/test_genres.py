@@ -148,16 +148,6 @@ def test_the_cache_knows_genres_and_training_balances_them(tmp_path):
         assert after[g] == n * min(8, max(1, round(0.15 * largest / n)))
     item = plain[0]
     assert item["genre"].dtype == torch.int64 and int(item["genre"]) == genre_index(genres[item["seq"]])
-    # the no-genre networks' sampling: the genres danced to their own song are balanced among
-    # themselves (at most 4 times), the street genres as before
-    own_genres = {genre_index(genres[s]) for s in plain.sequences if own[s]}
-    assert len(own_genres) > 1
-    both = count(ClipDataset(cache, "train", balance_genres=True, balance_own_music=True))
-    largest_own = max(before[g] for g in own_genres)
-    for g, n in before.items():
-        assert both[g] == (n * min(4, max(1, round(largest_own / n))) if g in own_genres else after[g])
-    assert any(both[g] > after[g] for g in own_genres)
-    assert count(ClipDataset(cache, "train", balance_own_music=True)) == before  # only with balance_genres
 
 
 def test_a_dance_without_genre_starts_from_the_no_genre_slots_own_clips():
@@ -217,22 +207,12 @@ def test_training_with_genres_from_a_model_without(tmp_path, tmp_path_factory, t
     assert code == 0, capsys.readouterr().err
     config = torch.load(inputs / "model.pt", weights_only=True)["model_config"]
     assert config["genres"] == len(GENRES) and not config["genre_film"]  # the genre at the inputs only
-    balanced = tmp_path / "balanced"  # the bundled no-genre networks' RPS sampling
-    code = main(["train", *common, "--out", str(balanced), "--stage", "bps", "--genres", "--genres-at-inputs",
-                 "--balance-own-music", "--init", str(plain)])
-    assert code == 0, capsys.readouterr().err
-    assert torch.load(balanced / "bps" / "last.pt", weights_only=True)["train_config"]["balance_own_music"]
-    code = main(["train", *common, "--out", str(balanced), "--stage", "bps", "--genres", "--genres-at-inputs",
-                 "--init", str(plain), "--resume", "--epochs", "2"])
-    err = capsys.readouterr().err.strip()
-    assert code != 0 and "--balance-own-music" in err, err  # resumed only with the sampling it began with
     start = torch.load(plain, weights_only=True)["state_dict"]
     bps = torch.load(run / "bps" / "last.pt", weights_only=True)["nets"]["bps"]
     assert not torch.equal(bps["head.weight"], start["bps.head.weight"])  # trained from it...
     assert (bps["head.weight"] - start["bps.head.weight"]).abs().max() < 0.05  # ...one small step
     for argv, words in ((["--genres", "--recipe", "paper"], "paper"),
                         (["--genres-at-inputs"], "needs --genres"),
-                        (["--balance-own-music"], "needs --genres"),
                         (["--init", str(run / "bps" / "last.pt")], "model file"),
                         (["--init", str(tiny_model)], "same networks")):
         code = main(["train", *common, "--out", str(tmp_path / "other"), *argv])

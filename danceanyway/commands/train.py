@@ -46,10 +46,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--genres-at-inputs", action="store_true",
                         help="with --genres: the genre only at the networks' inputs, without RPS's "
                              "per-block genre FiLM (the bundled model's no-genre networks)")
-    parser.add_argument("--balance-own-music", action="store_true",
-                        help="with --genres: repeat the clips of each genre danced to its own song "
-                             "(Dance with Melody's) up to about the largest of them, at most 4 times; "
-                             "the no-genre slot learns from these clips only")
     parser.add_argument("--init", metavar="MODEL.pt", default=None,
                         help="start every stage from this model file's networks (fine-tuning, "
                              "e.g. a model without genres given --genres) instead of fresh weights")
@@ -71,14 +67,12 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None and value <= 0:
             raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value}")
-    for flag in ("genres_at_inputs", "balance_own_music"):
-        if getattr(args, flag) and not args.genres:
-            raise ConfigError(f"--{flag.replace('_', '-')} needs --genres")
+    if args.genres_at_inputs and not args.genres:
+        raise ConfigError("--genres-at-inputs needs --genres")
     if args.lr is not None and not args.lr > 0:
         raise ConfigError(f"--lr must be > 0, got {args.lr}")
     config = TrainConfig(seed=args.seed, num_workers=args.num_workers, ablation=args.ablation,
-                         recipe=args.recipe, genres=args.genres, genre_film=not args.genres_at_inputs,
-                         balance_own_music=args.balance_own_music)
+                         recipe=args.recipe, genres=args.genres, genre_film=not args.genres_at_inputs)
     config = config.with_overrides(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr)
     results = train(cache_dir=args.data, run_dir=args.out, stage=args.stage,
                     model_config=ModelConfig.preset(args.preset), train_config=config,

@@ -33,18 +33,12 @@ __all__ = ["ClipDataset", "count_clips", "read_cache_index", "split_sequences"]
 #: at most MAX_REPEAT times (a genre of a few short clips is not learnt by heart).
 GENRE_BALANCE = 0.15
 MAX_REPEAT = 8
-#: ``balance_own_music``: a genre danced to its own song is repeated at most this many times
-#: (Dance with Melody's tango is one training song).
-OWN_MUSIC_MAX_REPEAT = 4
 
 _ARRAYS = ("bones", "root", "mfcc", "chroma", "onset", "beats")
 
 
-def _balanced(items: list[tuple[int, int]], genres: list[int], own_music: list[bool] | None = None,
-              ) -> list[tuple[int, int]]:
-    """``items`` with every small genre's clips repeated (ClipDataset's ``balance_genres``); with
-    ``own_music`` (per slot), the genres danced to their own song are also repeated up to the
-    largest of them (``balance_own_music``)."""
+def _balanced(items: list[tuple[int, int]], genres: list[int]) -> list[tuple[int, int]]:
+    """``items`` with every small genre's clips repeated (ClipDataset's ``balance_genres``)."""
     per_genre: dict[int, int] = {}
     for slot, _ in items:
         per_genre[genres[slot]] = per_genre.get(genres[slot], 0) + 1
@@ -52,10 +46,6 @@ def _balanced(items: list[tuple[int, int]], genres: list[int], own_music: list[b
         return items
     largest = max(per_genre.values())
     repeat = {g: min(MAX_REPEAT, max(1, round(GENRE_BALANCE * largest / n))) for g, n in per_genre.items()}
-    if own_music is not None:
-        own = {genres[slot] for slot, _ in items if own_music[slot]}
-        largest_own = max((per_genre[g] for g in own), default=0)
-        repeat.update({g: min(OWN_MUSIC_MAX_REPEAT, max(1, round(largest_own / per_genre[g]))) for g in own})
     return [item for item in items for _ in range(repeat[genres[item[0]]])]
 
 
@@ -100,11 +90,6 @@ class ClipDataset(Dataset):
         Repeat the clips of a genre that has fewer than :data:`GENRE_BALANCE` times the clips of
         the largest genre, up to about that share and at most :data:`MAX_REPEAT` times (street
         genres' short clips beside ballroom's long sequences, docs/design/genres.md).
-    balance_own_music : bool
-        With ``balance_genres``: instead, repeat the clips of each genre danced to its own song up
-        to about the clips of the largest such genre, at most :data:`OWN_MUSIC_MAX_REPEAT` times (the "no
-        genre" slot learns from these clips only, and 19 of Dance with Melody's 27 training songs
-        are waltzes; docs/design/genres.md).
 
     Attributes
     ----------
@@ -117,8 +102,7 @@ class ClipDataset(Dataset):
     """
 
     def __init__(self, cache_dir: str | os.PathLike, split: str, *, clip: ClipConfig = ClipConfig(),
-                 sequences: Sequence[str] | None = None, balance_genres: bool = False,
-                 balance_own_music: bool = False) -> None:
+                 sequences: Sequence[str] | None = None, balance_genres: bool = False) -> None:
         self.cache_dir = Path(cache_dir)
         self.split = split
         self.clip = clip
@@ -159,7 +143,7 @@ class ClipDataset(Dataset):
             self._own_music.append(bool(index["sequences"][name].get("own_music", True)))
             self._items.extend((slot, i * clip.stride_frames) for i in range(n_clips))
         if balance_genres:
-            self._items = _balanced(self._items, self._genres, self._own_music if balance_own_music else None)
+            self._items = _balanced(self._items, self._genres)
 
     def __len__(self) -> int:
         return len(self._items)

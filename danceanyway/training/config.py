@@ -81,8 +81,6 @@ class TrainConfig(_Config):
     recipe: str = "dance"
     genres: bool = False  # BPS, RPS and D take the sequences' genres (dance recipe only)
     genre_film: bool = True  # with genres: RPS also gets the genre before every block (FiLM)
-    # with genres: the genres danced to their own song are balanced among themselves (ClipDataset)
-    balance_own_music: bool = False
 
     def __post_init__(self) -> None:
         for name in ("bps_epochs", "rps_epochs", "traj_epochs", "bps_batch_size",
@@ -108,9 +106,8 @@ class TrainConfig(_Config):
             raise ConfigError(f"TrainConfig.recipe must be one of {list(RECIPES)}, got {self.recipe!r}")
         if not isinstance(self.genres, bool):
             raise ConfigError(f"TrainConfig.genres must be true or false, got {self.genres!r}")
-        for name in ("genre_film", "balance_own_music"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"TrainConfig.{name} must be true or false, got {getattr(self, name)!r}")
+        if not isinstance(self.genre_film, bool):
+            raise ConfigError(f"TrainConfig.genre_film must be true or false, got {self.genre_film!r}")
         if self.genres and self.recipe != "dance":
             raise ConfigError("--genres is a deviation of the dance recipe; --recipe paper trains the "
                               "paper's networks, which take no genre")

@@ -224,8 +224,7 @@ class StageTrainer:
         self.audio_config = AudioConfig.from_dict(index["audio_config"])
 
         self.train_set = ClipDataset(self.cache_dir, "train", clip=self.clip_config,
-                                     balance_genres=model_config.genres > 0,
-                                     balance_own_music=train_config.balance_own_music)
+                                     balance_genres=model_config.genres > 0)
         if len(self.train_set) == 0:
             raise DatasetError(f"{self.cache_dir}: the train split has no clips of "
                                f"{self.clip_config.clip_frames} frames")
@@ -452,7 +451,6 @@ class StageTrainer:
         allowed: that is what resuming is for)."""
         now = self.train_config.to_dict()
         keys = [("ablation", "--ablation"), ("recipe", "--recipe"), ("seed", "--seed"),
-                ("balance_own_music", "--balance-own-music"),
                 (f"{self.stage}_lr", "--lr"), (f"{self.stage}_batch_size", "--batch-size"),
                 (f"{self.stage}_betas", f"{self.stage}_betas")]
         if self.stage == "rps":
