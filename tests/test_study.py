@@ -149,7 +149,9 @@ class Server:
                     return self
             except OSError:
                 time.sleep(0.2)
-        raise AssertionError(f"the server did not start: {self.proc.stderr.read().decode()}")
+        self.proc.kill()  # never leave a server behind a failed test
+        _, err = self.proc.communicate(timeout=10)
+        raise AssertionError(f"the server did not start in 60 s: {err.decode()}")
 
     def kill(self) -> None:
         self.proc.send_signal(signal.SIGKILL)
@@ -158,7 +160,11 @@ class Server:
     def stop(self) -> None:
         if self.proc and self.proc.poll() is None:
             self.proc.terminate()
-            self.proc.wait(timeout=10)
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=10)
 
     def call(self, path: str, body: object | None = None, raw: bytes | None = None) -> tuple[int, object]:
         data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
@@ -479,11 +485,20 @@ def test_serve_binds_to_this_machine_and_warns_for_any_other_host(study):
     port = _free_port()
     proc = subprocess.Popen([sys.executable, "-m", "danceanyway", "study", "serve", str(study), "--host", "0.0.0.0",
                              "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    import threading
+
+    stall = threading.Timer(60, proc.kill)  # a server that never prints is killed, not left running
+    stall.start()
     try:
         first = proc.stdout.readline()
     finally:
+        stall.cancel()
         proc.terminate()
-        _, err = proc.communicate(timeout=20)
+        try:
+            _, err = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate(timeout=10)
     assert "warning: listening on 0.0.0.0" in err
     assert "token=" in first or "participants open" in first
     import argparse
