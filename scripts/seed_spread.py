@@ -13,7 +13,8 @@ alone (horizontal energy / vertical energy / expenditure). Then the mean, median
 over the seeds, how many seeds meet MD_k >= 0.6x the dancers', and how alike the takes are
 (two songs with one seed, with two seeds; one song with two seeds). For each split, the real
 dancers' roam, and the roam of the travel ``generate`` draws from their own poses
-(``--split train`` with no model: the training dancers only).
+(``--split train`` with no model: the training dancers only). ``--own-genre`` dances each song in
+its own genre instead (a diagnostic: does the genre input change the floor use?).
 
 Usage::
 
@@ -107,14 +108,15 @@ def print_dancers(reference: list, dataset: DwmDataset, split: str, seconds: flo
 
 
 def print_model(name: str, loaded, reference: list, real: dict, dataset: DwmDataset, split: str,
-                seconds: float, seeds: int) -> None:
+                seconds: float, seeds: int, own_genre: bool = False) -> None:
     """One row per seed, then the mean, median and range, the seeds that meet MD_k, and how
-    alike the takes are."""
+    alike the takes are. ``own_genre``: each song danced in its dataset's genre."""
     print(f"| {name}: seed | FID_k | FID_g | MD_k × GT | MD_k by block | MD_g × GT | roam m (songs) |")
     print("|---|---:|---:|---:|---:|---:|---|")
     rows, takes = [], []
     for seed in range(seeds):
-        motions = dwm_window_dances(dataset, dataset.sequences(split), loaded, seconds=seconds, seed=seed)
+        motions = dwm_window_dances(dataset, dataset.sequences(split), loaded, seconds=seconds, seed=seed,
+                                    genre=dataset.genre if own_genre else None)
         takes.append({seq: j[: int(seconds * FPS)] for seq, j in motions.items()})
         scores = scored(motions, seconds)
         pred = aggregate_scores(reference, scores)["pred"]
@@ -137,6 +139,8 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0 .. N-1 (default 10)")
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--split", nargs="+", default=["val", "test"], choices=("train", "val", "test"))
+    parser.add_argument("--own-genre", action="store_true",
+                        help="dance each song in its own genre (the model's genre input) instead of without one")
     parser.add_argument("models", nargs="*", metavar="NAME=MODEL",
                         help="model files (dancing without --genre); none: the real dancers only")
     args = parser.parse_args()
@@ -152,7 +156,7 @@ def main() -> int:
     for split in args.split:
         real = print_dancers(reference, dataset, split, args.seconds, args.seeds)
         for name, loaded in models:
-            print_model(name, loaded, reference, real, dataset, split, args.seconds, args.seeds)
+            print_model(name, loaded, reference, real, dataset, split, args.seconds, args.seeds, args.own_genre)
     return 0
 
 
