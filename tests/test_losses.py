@@ -270,3 +270,57 @@ def test_rps_generator_rtc_covers_only_the_repletion_frames():
     assert not torch.equal(rtc(rep_changed), base)
     with pytest.raises(ConfigError, match="rtc_start=70 must lie in"):
         rps_generator_loss(pred, target, z=z, rtc_start=70)
+
+
+# ------------------------------------------------------------------------------- stance travel
+
+
+def stepping_bones(frames: int = 30, swing: float = 0.6) -> torch.Tensor:
+    """One step forwards: the left foot planted (the right knee raised, so the left is lower),
+    its thigh swinging back by up to ``swing`` radians relative to the pelvis (unit bones)."""
+    bones = rest_bones(1, frames)
+    a = torch.linspace(0.0, swing, frames)
+    bones[0, :, JOINT_INDEX["left_knee"] - 1] = torch.stack([0 * a, -torch.cos(a), -torch.sin(a)], dim=-1)
+    bones[0, :, JOINT_INDEX["right_knee"] - 1] = torch.nn.functional.normalize(torch.tensor([0.0, -0.5, 0.87]), dim=0)
+    return bones
+
+
+def test_stance_travel_is_the_floor_models_feet_travel_before_smoothing():
+    from danceanyway.floor import feet_travel
+    from danceanyway.losses import stance_travel
+
+    g = torch.Generator().manual_seed(1)
+    bones = torch.nn.functional.normalize(rest_bones(2, 25) + 0.2 * torch.randn(2, 25, 23, 3, generator=g), dim=-1)
+    path = stance_travel(bones.double())
+    for i in range(2):
+        expected = feet_travel(bones[i].double().numpy(), smoothing=0, glide=1.0)
+        np.testing.assert_allclose(path[i].numpy(), expected, atol=1e-9)
+    # the planted left foot swings back relative to the pelvis: the body moves forwards (+z)
+    walk = stance_travel(stepping_bones())[0]
+    assert walk[-1, 1] > 0.15 and abs(float(walk[-1, 0])) < 1e-6
+
+
+def test_stance_travel_loss_counts_from_start_and_reaches_the_generator():
+    from danceanyway.losses import stance_travel, stance_travel_loss
+
+    real = rest_bones(1, 30)  # on the spot
+    drift = stepping_bones().requires_grad_(True)
+    assert stance_travel_loss(real, real).item() == 0.0
+    loss = stance_travel_loss(drift, real, start=10)
+    loss.backward()
+    own = stance_travel(drift.detach()[:, 10:])  # the real clip stays on its spot
+    assert loss.item() == pytest.approx(float(own.abs().sum(dim=-1).mean())) and loss.item() > 0.05
+    assert drift.grad.abs().sum() > 0
+    # counted from ``start``: the frames before it do not move the loss
+    early = drift.detach().clone()
+    early[:, :10] = real[:, :10]
+    assert stance_travel_loss(early, real, start=10).item() == pytest.approx(loss.item())
+    g = torch.Generator().manual_seed(0)
+    z = torch.randn(1, 30, 8, generator=g)
+    total, parts = rps_generator_loss(drift.detach(), real, z=z, rtc_mode=None,
+                                      weights=LossWeights(travel=2.0), rtc_start=10)
+    assert parts["travel"].item() == pytest.approx(stance_travel_loss(drift.detach(), real, start=9).item())
+    bare, _ = rps_generator_loss(drift.detach(), real, z=z, rtc_mode=None, rtc_start=10)
+    assert total.item() == pytest.approx(bare.item() + 2.0 * parts["travel"].item(), rel=1e-6)
+    with pytest.raises(ConfigError, match="LossWeights.travel must be a number >= 0"):
+        LossWeights(travel=-1)
