@@ -14,8 +14,7 @@ import torch.nn.functional as F
 
 from .config import _Config
 from .errors import ConfigError
-from .floor import STANCE_SOFTNESS
-from .skeleton import JOINT_INDEX, PARENTS, REST_BONE_LENGTHS
+from .skeleton import JOINT_INDEX
 
 RTC_MODES: tuple[str, ...] = ("random", "fixed", "all")
 
@@ -41,11 +40,9 @@ class LossWeights(_Config):
     rtc_stride: int = 5  # d
     # Not in the paper (0 = the paper's losses): motion statistics, see motion_statistics_loss.
     ms: float = 0.0
-    # Not in the paper: the stance foot's travel over the clip, see stance_travel_loss.
-    travel: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("pm", "lm", "gen", "rtc", "ms", "travel"):
+        for name in ("pm", "lm", "gen", "rtc", "ms"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or value < 0:
                 raise ConfigError(f"LossWeights.{name} must be a number >= 0, got {value!r}")
@@ -348,49 +345,6 @@ def bps_loss(pred: torch.Tensor, target: torch.Tensor, *, mask: torch.Tensor | N
     return total, parts
 
 
-def _foot_chain(joint: str) -> list[int]:
-    """Bone indices from the pelvis down to ``joint`` (bone i ends at joint i + 1)."""
-    chain, j = [], JOINT_INDEX[joint]
-    while j > 0:
-        chain.append(j - 1)
-        j = PARENTS[j]
-    return chain
-
-
-def stance_travel(bones: torch.Tensor, *, softness: float = STANCE_SOFTNESS) -> torch.Tensor:
-    """The pelvis' horizontal path that keeps the stance foot where it stands: the torch twin
-    of ``floor.feet_travel`` before its smoothing and glide (each foot the mean of its ankle and
-    toe, the lower foot carrying the body through a logistic of ``softness`` metres). Twin, not
-    caller: training needs the gradient, and ``floor`` stays numpy; a test holds them equal.
-
-    ``bones`` [shape=(b, t, 23, 3)] -> [shape=(b, t, 2)], starting at 0.
-    """
-    vec = F.normalize(bones, dim=-1) * torch.tensor(REST_BONE_LENGTHS, dtype=bones.dtype,
-                                                     device=bones.device)[:, None]
-    feet = []
-    for side in ("left", "right"):
-        ankle = vec[..., _foot_chain(f"{side}_ankle"), :].sum(dim=-2)
-        toe = ankle + vec[..., JOINT_INDEX[f"{side}_foot"] - 1, :]
-        feet.append(0.5 * (ankle + toe))
-    left, right = feet
-    w = torch.sigmoid(((right[..., 1] - left[..., 1]) / softness).clamp(-50.0, 50.0))
-    w = 0.5 * (w[:, 1:] + w[:, :-1])[..., None]
-    steps = -(w * left[..., [0, 2]].diff(dim=1) + (1.0 - w) * right[..., [0, 2]].diff(dim=1))
-    return torch.cat([steps.new_zeros(steps.shape[0], 1, 2), steps.cumsum(dim=1)], dim=1)
-
-
-def stance_travel_loss(pred: torch.Tensor, target: torch.Tensor, *, start: int = 0) -> torch.Tensor:
-    """L1 distance (m) between the travel of the generated and the real clip's stance foot,
-    from frame ``start`` on, both paths counted from there: the generated feet should carry the
-    dancer as far as the real ones did, not drift (docs/findings/motion-diversity.md).
-
-    ``pred``, ``target`` [shape=(b, t, 23, 3)] -> scalar.
-    """
-    _check_pair(pred, target, None, "stance_travel_loss")
-    p, q = stance_travel(pred[:, start:]), stance_travel(target[:, start:])
-    return (p - q).abs().sum(dim=-1).mean()
-
-
 def rps_generator_loss(pred: torch.Tensor, target: torch.Tensor, *, z: torch.Tensor,
                        fake_logits: torch.Tensor | None = None, rtc_mode: str | None = "random",
                        generator: torch.Generator | None = None, rtc_start: int = 0,
@@ -427,10 +381,6 @@ def rps_generator_loss(pred: torch.Tensor, target: torch.Tensor, *, z: torch.Ten
         ms = motion_statistics_loss(pred[:, span], target[:, span])
         total = total + weights.ms * ms
         parts["ms"] = ms.detach()
-    if weights.travel > 0:
-        travel = stance_travel_loss(pred, target, start=max(rtc_start - 1, 0))
-        total = total + weights.travel * travel
-        parts["travel"] = travel.detach()
     if fake_logits is not None:
         gen = generator_loss(fake_logits)
         total = total + weights.gen * gen

@@ -58,8 +58,6 @@ def test_train_config_has_the_paper_defaults_and_round_trips():
     ({"ablation": "no-gan"}, r"ablation must be one of .*'no-gan'"),
     ({"num_workers": -1}, r"num_workers must be an integer >= 0, got -1"),
     ({"seed": -3}, r"seed must be an integer >= 0, got -3"),
-    ({"travel_loss": -1.0}, r"travel_loss must be a number >= 0, got -1.0"),
-    ({"travel_loss": 1.0, "recipe": "paper"}, r"--travel-loss is a deviation of the dance recipe"),
 ])
 def test_train_config_rejects_bad_values(changes, match):
     with pytest.raises(ConfigError, match=match):
@@ -188,21 +186,6 @@ def test_resumed_training_is_bit_identical_to_straight_training(cache, straight,
     assert epochs == [1, 2, 3, 4]
 
 
-def test_rps_resumes_only_with_the_travel_term_it_began_with(cache, straight, tmp_path):
-    import shutil
-
-    run = tmp_path / "run"
-    shutil.copytree(straight, run)
-    more = FULL.replace(rps_epochs=3, travel_loss=1.0)
-    with pytest.raises(CheckpointError, match=r"trained with travel loss 0.0, resuming with 1.0; pass the same --travel-loss"):
-        _run(cache, run, stage="rps", resume=True, train_config=more)
-    fresh = tmp_path / "fresh"  # and a new RPS stage with it trains the term
-    shutil.copytree(straight / "bps", fresh / "bps")
-    _run(cache, fresh, stage="rps", max_steps=1, train_config=FULL.replace(travel_loss=1.0))
-    first = json.loads((fresh / "rps" / "log.jsonl").read_text().splitlines()[0])
-    assert first["travel"] > 0
-
-
 def test_finished_stage_is_skipped_on_resume_and_protected_without_it(cache, tmp_path):
     _run(cache, tmp_path, max_steps=2)
     before = weights(tmp_path / "bps" / "last.pt")
@@ -223,8 +206,7 @@ def test_finished_stage_is_skipped_on_resume_and_protected_without_it(cache, tmp
         with pytest.raises(CheckpointError, match=message):
             _run(cache, tmp_path, max_steps=3, resume=True, train_config=quick(**change))
     # Another stage's settings, and more epochs, are not this stage's business.
-    (result,) = _run(cache, tmp_path, max_steps=2, resume=True,
-                     train_config=quick(rps_lr=1e-3, traj_batch_size=2, travel_loss=1.0))
+    (result,) = _run(cache, tmp_path, max_steps=2, resume=True, train_config=quick(rps_lr=1e-3, traj_batch_size=2))
     assert result.skipped
     (result,) = _run(cache, tmp_path, max_steps=1, overwrite=True)
     assert result.steps == 1 and not result.skipped
@@ -253,7 +235,6 @@ def test_corrupt_and_incompatible_checkpoints_are_refused(cache, tmp_path):
     (["--resume", "--overwrite"], r"--resume and --overwrite exclude each other"),
     (["--epochs", "0"], r"--epochs must be a positive integer, got 0"),
     (["--lr", "-1"], r"--lr must be > 0, got -1.0"),
-    (["--travel-loss", "1", "--recipe", "paper"], r"--travel-loss is a deviation of the dance recipe"),
 ])
 def test_cli_rejects_bad_arguments_in_one_line(cache, tmp_path, capsys, extra, match):
     from danceanyway.cli import main

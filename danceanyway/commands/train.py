@@ -46,9 +46,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--genres-at-inputs", action="store_true",
                         help="with --genres: the genre only at the networks' inputs, without RPS's "
                              "per-block genre FiLM (the bundled model's no-genre networks)")
-    parser.add_argument("--travel-loss", type=float, default=0.0, metavar="W",
-                        help="dance recipe: weigh RPS's stance-foot travel term by W (the generated "
-                             "feet carry the dancer as far as the real clip's did; default 0: off)")
     parser.add_argument("--init", metavar="MODEL.pt", default=None,
                         help="start every stage from this model file's networks (fine-tuning, "
                              "e.g. a model without genres given --genres) instead of fresh weights")
@@ -75,8 +72,7 @@ def run(args: argparse.Namespace) -> int:
     if args.lr is not None and not args.lr > 0:
         raise ConfigError(f"--lr must be > 0, got {args.lr}")
     config = TrainConfig(seed=args.seed, num_workers=args.num_workers, ablation=args.ablation,
-                         recipe=args.recipe, genres=args.genres, genre_film=not args.genres_at_inputs,
-                         travel_loss=args.travel_loss)
+                         recipe=args.recipe, genres=args.genres, genre_film=not args.genres_at_inputs)
     config = config.with_overrides(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr)
     results = train(cache_dir=args.data, run_dir=args.out, stage=args.stage,
                     model_config=ModelConfig.preset(args.preset), train_config=config,

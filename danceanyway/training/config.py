@@ -81,7 +81,6 @@ class TrainConfig(_Config):
     recipe: str = "dance"
     genres: bool = False  # BPS, RPS and D take the sequences' genres (dance recipe only)
     genre_film: bool = True  # with genres: RPS also gets the genre before every block (FiLM)
-    travel_loss: float = 0.0  # dance recipe: weight of RPS's stance-foot travel term (losses.stance_travel_loss)
 
     def __post_init__(self) -> None:
         for name in ("bps_epochs", "rps_epochs", "traj_epochs", "bps_batch_size",
@@ -109,12 +108,6 @@ class TrainConfig(_Config):
             raise ConfigError(f"TrainConfig.genres must be true or false, got {self.genres!r}")
         if not isinstance(self.genre_film, bool):
             raise ConfigError(f"TrainConfig.genre_film must be true or false, got {self.genre_film!r}")
-        if not (isinstance(self.travel_loss, (int, float)) and not isinstance(self.travel_loss, bool)
-                and self.travel_loss >= 0):
-            raise ConfigError(f"TrainConfig.travel_loss must be a number >= 0, got {self.travel_loss!r}")
-        if self.travel_loss > 0 and self.recipe != "dance":
-            raise ConfigError("--travel-loss is a deviation of the dance recipe; --recipe paper trains "
-                              "the paper's losses")
         if self.genres and self.recipe != "dance":
             raise ConfigError("--genres is a deviation of the dance recipe; --recipe paper trains the "
                               "paper's networks, which take no genre")
@@ -124,9 +117,9 @@ class TrainConfig(_Config):
     @property
     def loss_weights(self) -> "LossWeights":
         """The loss weights of the recipe: the paper's; for ``"dance"`` plus L_ms and the GAN
-        term at :data:`DANCE_GEN_WEIGHT` (and ``travel_loss``, 0 unless asked)."""
+        term at :data:`DANCE_GEN_WEIGHT`."""
         if self.recipe == "dance":
-            return LossWeights(ms=DANCE_MS_WEIGHT, gen=DANCE_GEN_WEIGHT, travel=float(self.travel_loss))
+            return LossWeights(ms=DANCE_MS_WEIGHT, gen=DANCE_GEN_WEIGHT)
         return LossWeights()
 
     @property

@@ -454,7 +454,7 @@ class StageTrainer:
                 (f"{self.stage}_lr", "--lr"), (f"{self.stage}_batch_size", "--batch-size"),
                 (f"{self.stage}_betas", f"{self.stage}_betas")]
         if self.stage == "rps":
-            keys += [("rps_disc_lr", "--lr"), ("travel_loss", "--travel-loss")]
+            keys.append(("rps_disc_lr", "--lr"))
         for key, flag in keys:
             if key not in previous:  # a checkpoint from before the setting existed
                 continue
