@@ -249,8 +249,11 @@ def song_bank_seed(loaded: LoadedModel, *, seed: int, genre: str | None, key: in
 def song_key(music: str | os.PathLike) -> int:
     """A song's part in a take's draws (the seed bank's window, the noise, the clock phase): its
     file's sha256 as a number (the same file always dances the same way with one seed; another
-    song draws anew)."""
-    return int(file_sha256(music)[:15], 16)
+    song draws anew). A file that cannot be read is an :class:`AudioError` naming it."""
+    try:
+        return int(file_sha256(music)[:15], 16)
+    except OSError as exc:
+        raise AudioError(f"{music}: cannot read the music file ({exc.strerror or exc})") from None
 
 
 def genre_bank(bank: Any, genre: str | None) -> Any:

@@ -182,6 +182,15 @@ def test_check_inputs_names_the_argument(assets, loaded, tmp_path):
     song = assets["short"]
     with pytest.raises(AudioError, match="missing.wav: music file not found"):
         generate(tmp_path / "missing.wav", model=loaded)
+    import danceanyway.pipeline as pipeline
+
+    def unreadable(path):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    with pytest.MonkeyPatch.context() as mp:  # a file that exists but cannot be read (root reads any)
+        mp.setattr(pipeline, "file_sha256", unreadable)
+        with pytest.raises(AudioError, match=r"short\.wav: cannot read the music file \(Permission denied\)"):
+            generate(song, model=loaded)
     for fps in (0, 25, 20, 10**6):  # the CLI's rates only: 10**6 fps would ask for gigabytes
         with pytest.raises(ConfigError, match=rf"fps={fps}: expected one of 10, 30, 60"):
             generate(song, model=loaded, fps=fps)
