@@ -84,19 +84,22 @@ def takes_line(takes: list[dict[str, np.ndarray]]) -> str:
             f"{np.mean(other):.2f}; one song, two seeds: {np.mean(own):.2f}")
 
 
-def print_reference(reference: list, dataset: DwmDataset, seconds: float) -> None:
+def print_reference(reference: list, dancers: dict[str, np.ndarray], seconds: float) -> None:
     ref_kin, _ = normalize(*(np.stack([s.kinetic for s in reference]),) * 2)
-    ref_roam = roams({seq: gt_joints(dataset, seq) for seq in dataset.names}, seconds)
+    ref_roam = roams(dancers, seconds)
     print("the 36 real dances: correlation of the mean of each kinetic block with the roam "
           "(horizontal / vertical / expenditure): "
           + " / ".join(f"{np.corrcoef(ref_kin[:, b::3].mean(axis=1), ref_roam)[0, 1]:.2f}" for b in range(3)))
 
 
-def print_dancers(reference: list, dataset: DwmDataset, split: str, seconds: float, seeds: int) -> dict:
-    """The split's real dancers: MD_k (by block), MD_g, roam, and the roam of the travel that
-    ``generate`` draws from their own poses; returns their set scores."""
-    gt = {seq: gt_joints(dataset, seq) for seq in dataset.sequences(split)}
-    gt_scores = scored(gt, seconds)
+def print_dancers(reference: list, dancers: dict[str, np.ndarray], dataset: DwmDataset, split: str,
+                  seconds: float, seeds: int) -> dict:
+    """The split's real dancers (of ``dancers``, the reference set's joints, scored as
+    ``reference`` in the same order): MD_k (by block), MD_g, roam, and the roam of the travel
+    that ``generate`` draws from their own poses; returns their set scores."""
+    gt = {seq: dancers[seq] for seq in dataset.sequences(split)}
+    by_name = dict(zip(dancers, reference))
+    gt_scores = [by_name[seq] for seq in gt]
     real = aggregate_scores(reference, gt_scores)["pred"]  # scored as dwm_targets scores them
     gt_roam = roams(gt, seconds)
     print(f"\nDWM {split} split ({len(gt)} songs x {seconds:g} s, seeds 0-{seeds - 1}, without --genre); "
@@ -150,11 +153,12 @@ def main() -> int:
 
     torch.set_num_threads(1)
     dataset = DwmDataset(args.dwm)
-    reference = scored({seq: gt_joints(dataset, seq) for seq in dataset.names}, args.seconds)
-    print_reference(reference, dataset, args.seconds)
+    dancers = {seq: gt_joints(dataset, seq) for seq in dataset.names}  # read once: the reference set
+    reference = scored(dancers, args.seconds)
+    print_reference(reference, dancers, args.seconds)
     models = [(name, load_model(path, device="cpu")) for name, path in (m.split("=", 1) for m in args.models)]
     for split in args.split:
-        real = print_dancers(reference, dataset, split, args.seconds, args.seeds)
+        real = print_dancers(reference, dancers, dataset, split, args.seconds, args.seeds)
         for name, loaded in models:
             print_model(name, loaded, reference, real, dataset, split, args.seconds, args.seeds, args.own_genre)
     return 0
