@@ -71,15 +71,19 @@ def floor_speed(joints: np.ndarray, *, fps: float) -> float:
     return float(np.linalg.norm(np.diff(root, axis=0), axis=-1).mean() * fps)
 
 
+def _from_start(joints: np.ndarray) -> np.ndarray:
+    """Horizontal distance of the pelvis from its first frame's position, per frame, metres."""
+    root = np.asarray(joints, dtype=np.float64)[:, 0, [0, 2]]
+    return np.linalg.norm(root - root[:1], axis=-1)
+
+
 def max_travel(joints: np.ndarray) -> float:
     """Largest horizontal distance of the pelvis from where it started, metres."""
-    root = np.asarray(joints, dtype=np.float64)[:, 0, [0, 2]]
-    return float(np.linalg.norm(root - root[:1], axis=-1).max())
+    return float(_from_start(joints).max())
 
 
 def roam(joints: np.ndarray) -> float:
     """Mean horizontal distance of the pelvis from where it started, metres: how much of the
     floor a dance uses (a dancer on the spot scores near 0, one who travels away grows). The
     protocol's kinetic "energy expenditure" entries follow it (docs/findings/motion-diversity.md)."""
-    root = np.asarray(joints, dtype=np.float64)[:, 0, [0, 2]]
-    return float(np.linalg.norm(root - root[:1], axis=-1).mean())
+    return float(_from_start(joints).mean())
