@@ -3,7 +3,9 @@
 
 A file may also hold a second set of networks under :data:`NO_GENRE_NETWORKS`, the ones that
 dance when no genre is asked (the bundled model's, docs/design/genres.md): the file's seed bank
-and configs serve both. :func:`attach_no_genre_networks` writes such a file.
+and configs serve both. :func:`attach_no_genre_networks` writes such a file, with the attached
+networks' "no genre" vectors set to the mean of their genres danced to their own song
+(:func:`no_genre_as_own_music_mean`).
 """
 
 from __future__ import annotations
@@ -19,8 +21,10 @@ from .checkpoint import NO_GENRE_NETWORKS, load_checkpoint, save_checkpoint
 from .config import NO_ABLATION, NO_BPS, STAGES, Ablation, AudioConfig, ClipConfig, ModelConfig
 from .devices import resolve_device
 from .errors import CheckpointError, DanceAnyWayError
+from .genres import GENRES, genre_index
 from .io import file_sha256
 from .models import DanceAnyWayModel
+from .models.encoders import GenreEmbedding
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 BUNDLED_CHECKPOINT = ASSETS / "demo.pt"
@@ -122,7 +126,9 @@ def _check_trained(payload: dict[str, Any], path: Path) -> None:
 def attach_no_genre_networks(model_file: str | os.PathLike, no_genre_file: str | os.PathLike,
                              out: str | os.PathLike) -> Path:
     """Write ``out``: ``model_file`` with ``no_genre_file``'s networks as the ones that dance
-    without a genre (:data:`NO_GENRE_NETWORKS`). Weights equal in both files are stored once.
+    without a genre (:data:`NO_GENRE_NETWORKS`), their "no genre" vectors replaced by the mean
+    of the genres that ``model_file``'s seed bank records as danced to their own song
+    (:func:`no_genre_as_own_music_mean`). Weights equal in both files are stored once.
 
     Raises
     ------
@@ -138,11 +144,43 @@ def attach_no_genre_networks(model_file: str | os.PathLike, no_genre_file: str |
     if other.get("ablation", NO_ABLATION) != NO_ABLATION:
         raise CheckpointError(f"{no_genre_file}: an ablation ({other['ablation']}) cannot dance the default")
     shared = main["state_dict"]
+    attached = no_genre_as_own_music_mean(other, own_music_genres(main.get("seed_bank")))
     state = {name: shared[name] if name in shared and shared[name].shape == w.shape
-             and torch.equal(shared[name], w) else w for name, w in other["state_dict"].items()}
+             and torch.equal(shared[name], w) else w for name, w in attached.items()}
     main[NO_GENRE_NETWORKS] = {"model_config": other["model_config"], "state_dict": state,
                                "stages": other.get("stages")}
     return save_checkpoint(out, main)
+
+
+def own_music_genres(bank: Mapping[str, Any] | None) -> list[str]:
+    """The genres of a seed bank's windows danced to their own song (the bundled model's: the
+    four ballroom genres), in :data:`GENRES` order; none for a bank that does not record them."""
+    if bank is None or "genre" not in bank or "own_music" not in bank:
+        return []
+    own = torch.as_tensor(bank["genre"])[torch.as_tensor(bank["own_music"]).bool()]
+    return [GENRES[i] for i in sorted(set(own.tolist())) if 0 <= i < len(GENRES)]
+
+
+def no_genre_as_own_music_mean(payload: dict[str, Any], genres: list[str]) -> dict[str, Any]:
+    """``payload``'s weights with the "no genre" vector of every genre table (the networks'
+    inputs, and the FiLM where there is one) set to the mean of ``genres``' vectors; unchanged
+    for networks without a genre input or for no ``genres``.
+
+    The "no genre" slot learns on the :data:`~danceanyway.training.config.GENRE_DROPOUT` fifth
+    of the clips danced to their own song, each genre's vector on the rest. Their mean is "a
+    dance of those genres, which one unsaid", learnt on five times the clips: on the validation
+    songs over seeds 0-9 it lifted MD_k from 0.61x to 0.72x the dancers' at the same FID
+    (docs/findings/motion-diversity.md).
+    """
+    model = DanceAnyWayModel.from_payload(payload)
+    tables = [m.table.weight for m in model.modules() if isinstance(m, GenreEmbedding)]
+    if not genres or not tables:
+        return dict(payload["state_dict"])
+    rows = [genre_index(g) for g in genres]
+    with torch.no_grad():
+        for weight in tables:
+            weight[-1] = weight[rows].mean(0)
+    return model.state_dict()
 
 
 def _model_payload(path: Path) -> dict[str, Any]:

@@ -2,7 +2,9 @@
 
 The bundled model's last step (``scripts/train_demo.sh``): ``generate`` without ``--genre``
 dances the second file's networks, with one the first file's; the seed bank and configs are the
-first file's, and weights equal in both (the shared BPS) are stored once
+first file's, and weights equal in both (the shared BPS) are stored once. The attached networks'
+"no genre" vector becomes the mean of the genres that the first file's seed bank records as
+danced to their own song (the bundled model's four ballroom genres)
 (``danceanyway.model_file.attach_no_genre_networks``, docs/design/genres.md).
 
 Usage::

@@ -10,8 +10,8 @@
 #      the 14-genre model (GENRES=0 stops after step 2: the ballroom model without genres), and
 #      beside it, on the other core, the no-genre networks (--genres-at-inputs)
 #   5. one file: the genre networks, with the no-genre networks attached for songs danced
-#      without --genre (scripts/attach_no_genre.py) -> danceanyway/assets/demo.pt (refused if
-#      over 25 MB)
+#      without --genre, their "no genre" vector set to the ballroom genres' mean
+#      (scripts/attach_no_genre.py) -> danceanyway/assets/demo.pt (refused if over 25 MB)
 #
 # Stage 4 (docs/design/genres.md): the genre vectors start at zero, so the fine-tuning starts from
 # the ballroom model itself; street genres' short clips are repeated (ClipDataset balance_genres);

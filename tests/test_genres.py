@@ -188,6 +188,37 @@ def test_a_file_with_no_genre_networks_dances_them_without_a_genre(genre_model, 
     assert not (tmp_path / "never.pt").exists()
 
 
+def test_the_attached_networks_no_genre_slot_is_the_mean_of_the_own_music_genres(genre_model, tmp_path):
+    """The "no genre" vector of the networks that dance without --genre is the mean of the
+    vectors of the genres that the file's seed bank records as danced to their own song."""
+    from danceanyway.checkpoint import NO_GENRE_NETWORKS, load_checkpoint, save_checkpoint
+    from danceanyway.model_file import attach_no_genre_networks, own_music_genres
+
+    payload = load_checkpoint(genre_model, require=("state_dict",))
+    bank = dict(payload["seed_bank"])  # windows of genres 0, 1, 2, 3; the first two their own song's
+    bank["own_music"] = torch.tensor([True, True, False, False])
+    payload["seed_bank"] = bank
+    recorded = save_checkpoint(tmp_path / "recorded.pt", payload)
+    assert own_music_genres(bank) == [GENRES[0], GENRES[1]]
+    assert own_music_genres({k: v for k, v in bank.items() if k != "own_music"}) == []
+    assert own_music_genres(None) == []
+
+    joined = load_checkpoint(attach_no_genre_networks(recorded, recorded, tmp_path / "joined.pt"),
+                             require=("state_dict",))
+    tables = [name for name in payload["state_dict"] if ".genre" in name and name.endswith("table.weight")]
+    assert any(name.startswith("rps.") for name in tables) and any(name.startswith("bps.") for name in tables)
+    for name in tables:
+        learnt, attached = joined["state_dict"][name], joined[NO_GENRE_NETWORKS]["state_dict"][name]
+        assert torch.equal(learnt, payload["state_dict"][name])  # the genre networks keep theirs
+        assert torch.allclose(attached[AUTO], learnt[:2].mean(0))
+        assert not torch.allclose(attached[AUTO], learnt[AUTO])
+        assert torch.equal(attached[:AUTO], learnt[:AUTO])
+    # a bank that does not record its own-music windows keeps the learnt slot (older files)
+    kept = load_checkpoint(attach_no_genre_networks(genre_model, genre_model, tmp_path / "kept.pt"),
+                           require=("state_dict",))
+    assert all(torch.equal(kept[NO_GENRE_NETWORKS]["state_dict"][n], kept["state_dict"][n]) for n in tables)
+
+
 def test_training_with_genres_from_a_model_without(tmp_path, tmp_path_factory, tiny_model, capsys):
     from fixtures.training import tiny_cache
 
