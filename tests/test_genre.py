@@ -40,6 +40,24 @@ def test_the_classifier_names_the_style_of_held_out_dances():
     assert accuracy == 0.0 and confusion[STYLES.index("wave"), STYLES.index("bounce")] == 1
 
 
+def test_the_regression_fits_feature_rows_of_any_kind():
+    """``fit`` is ``fit_features`` on the motions' window features; rows of another kind (a
+    diagnostic's music features) fit and score the same way."""
+    train = [(_dance(s, 12, seed), s) for s in STYLES for seed in range(2)]
+    rows = [(genre_features(w), g) for m, g in train for w in windows(m)]
+    by_rows = GenreClassifier.fit_features(np.asarray([x for x, _ in rows]), [g for _, g in rows])
+    by_motions = GenreClassifier.fit([m for m, _ in train], [g for _, g in train])
+    assert by_rows.classes == by_motions.classes and np.allclose(by_rows.weights, by_motions.weights)
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.normal(-2, 0.5, (20, 3)), rng.normal(2, 0.5, (20, 3))])
+    labels = ["low"] * 20 + ["high"] * 20
+    classifier = GenreClassifier.fit_features(x, labels)
+    picks = np.argmax(classifier.feature_log_probabilities(np.array([[-2.0] * 3, [2.0] * 3])), axis=1)
+    assert [classifier.classes[i] for i in picks] == ["low", "high"]
+    with pytest.raises(ConfigError, match="two genres"):
+        GenreClassifier.fit_features(x, ["low"] * 40)
+
+
 def test_features_do_not_depend_on_where_the_dancer_stands_or_faces():
     dance = _dance("wave", 5, 0)
     turn = np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])

@@ -74,19 +74,25 @@ class GenreClassifier:
     def fit(cls, motions: Sequence[np.ndarray], genres: Sequence[str], *, fps: float = SMPL_FPS,
             l2: float = L2) -> "GenreClassifier":
         """Fit on ``motions`` (each (T, 24, 3) at ``fps``) labelled ``genres``."""
-        from scipy.optimize import minimize
-
         if len(motions) != len(genres) or not motions:
             raise ConfigError(f"GenreClassifier.fit: {len(motions)} motions for {len(genres)} genres")
-        classes = tuple(sorted(set(genres)))
-        if len(classes) < 2:
-            raise ConfigError(f"GenreClassifier.fit: needs at least two genres, got {classes}")
-        x, y = [], []
+        x, labels = [], []
         for motion, genre in zip(motions, genres):
             for window in windows(motion, fps=fps):
                 x.append(genre_features(window, fps=fps))
-                y.append(classes.index(genre))
-        x, y = np.asarray(x), np.asarray(y)
+                labels.append(genre)
+        return cls.fit_features(np.asarray(x), labels, l2=l2)
+
+    @classmethod
+    def fit_features(cls, x: np.ndarray, labels: Sequence[str], *, l2: float = L2) -> "GenreClassifier":
+        """Fit on feature rows ``x`` (samples, features) labelled ``labels`` (the regression of
+        :meth:`fit`, for features of another kind: ``scripts/diagnose_ballroom_genre.py``'s music)."""
+        from scipy.optimize import minimize
+
+        classes = tuple(sorted(set(labels)))
+        if len(classes) < 2:
+            raise ConfigError(f"GenreClassifier.fit: needs at least two genres, got {classes}")
+        y = np.asarray([classes.index(label) for label in labels])
         mean, scale = x.mean(0), x.std(0)
         scale = np.where(scale > 1e-12, scale, 1.0)
         xs = np.hstack([(x - mean) / scale, np.ones((len(x), 1))])
@@ -109,7 +115,10 @@ class GenreClassifier:
 
     def window_log_probabilities(self, joints: np.ndarray, *, fps: float = SMPL_FPS) -> np.ndarray:
         """Log-probability of every class in each of the motion's windows, (windows, classes)."""
-        x = np.asarray([genre_features(w, fps=fps) for w in windows(joints, fps=fps)])
+        return self.feature_log_probabilities(np.asarray([genre_features(w, fps=fps) for w in windows(joints, fps=fps)]))
+
+    def feature_log_probabilities(self, x: np.ndarray) -> np.ndarray:
+        """Log-probability of every class for each feature row of ``x``, (samples, classes)."""
         logits = np.hstack([(x - self.mean) / self.scale, np.ones((len(x), 1))]) @ self.weights
         logits -= logits.max(1, keepdims=True)
         return logits - np.log(np.exp(logits).sum(1, keepdims=True))
