@@ -143,6 +143,10 @@ def attach_no_genre_networks(model_file: str | os.PathLike, no_genre_file: str |
             raise CheckpointError(f"{no_genre_file}: its {key} differs from {model_file}'s")
     if other.get("ablation", NO_ABLATION) != NO_ABLATION:
         raise CheckpointError(f"{no_genre_file}: an ablation ({other['ablation']}) cannot dance the default")
+    genres = int(dict(other["model_config"]).get("genres", 0))
+    if genres not in (0, len(GENRES)):
+        raise CheckpointError(f"{no_genre_file}: its networks know {genres} genres, not the {len(GENRES)} "
+                              f"of danceanyway.genres")
     shared = main["state_dict"]
     attached = no_genre_as_own_music_mean(other, own_music_genres(main.get("seed_bank")))
     state = {name: shared[name] if name in shared and shared[name].shape == w.shape
@@ -167,20 +171,21 @@ def no_genre_as_own_music_mean(payload: dict[str, Any], genres: list[str]) -> di
     for networks without a genre input or for no ``genres``.
 
     The "no genre" slot learns on the :data:`~danceanyway.training.config.GENRE_DROPOUT` fifth
-    of the clips danced to their own song, each genre's vector on the rest. Their mean is "a
-    dance of those genres, which one unsaid", learnt on five times the clips: on the validation
-    songs over seeds 0-9 it lifted MD_k from 0.61x to 0.72x the dancers' at the same FID
-    (docs/findings/motion-diversity.md).
+    of the clips danced to their own song, the genres' vectors on the other four fifths. Their
+    (unweighted) mean is "a dance of those genres, which one unsaid", learnt on four times the
+    clips: on the validation songs over seeds 0-9 it lifted MD_k from 0.61x to 0.72x the
+    dancers' at the same FID (docs/findings/motion-diversity.md). The weights keep their dtypes.
     """
+    original = payload["state_dict"]
+    if not genres:
+        return dict(original)
     model = DanceAnyWayModel.from_payload(payload)
     tables = [m.table.weight for m in model.modules() if isinstance(m, GenreEmbedding)]
-    if not genres or not tables:
-        return dict(payload["state_dict"])
     rows = [genre_index(g) for g in genres]
     with torch.no_grad():
         for weight in tables:
             weight[-1] = weight[rows].mean(0)
-    return model.state_dict()
+    return {name: w.to(original[name].dtype) if name in original else w for name, w in model.state_dict().items()}
 
 
 def _model_payload(path: Path) -> dict[str, Any]:

@@ -21,7 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from danceanyway.errors import DanceAnyWayError  # noqa: E402
-from danceanyway.model_file import attach_no_genre_networks  # noqa: E402
+from danceanyway.model_file import attach_no_genre_networks, load_model, own_music_genres  # noqa: E402
 
 
 def main() -> int:
@@ -35,7 +35,12 @@ def main() -> int:
     except DanceAnyWayError as exc:
         print(f"attach_no_genre: {exc}", file=sys.stderr)
         return 1
-    print(f"{path} ({path.stat().st_size // 1024} KB)")
+    joined = load_model(path, device="cpu")
+    genres = own_music_genres(joined.seed_bank)
+    slot = ("none (they have no genre input)" if joined.no_genre_model.cfg.genres == 0 else
+            f"the mean of {', '.join(genres)}" if genres else
+            "the learnt one (the seed bank does not record its windows danced to their own song)")
+    print(f"{path} ({path.stat().st_size // 1024} KB); the no-genre networks' \"no genre\" vector: {slot}")
     return 0
 
 

@@ -110,6 +110,9 @@ def music_genre(dataset: DwmDataset) -> None:
                                                         if truth[s] == "waltz" and loo[s] != "waltz") or "none"))
     held = {song: heard(train, song) for song in dict.fromkeys(songs[~train])}
     print("held-out songs (fitted on all training songs): " + ", ".join(f"{s[6:]} -> {g}" for s, g in held.items()))
+    first = {song: int(np.argmax(songs == song)) for song in truth}
+    print("tempo of each song's first excerpt, BPM: " + ", ".join(
+        f"{s[6:]} {120 * 2 ** x[i, 0]:.0f}" for s, i in first.items()))
 
 
 def main() -> int:

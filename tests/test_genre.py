@@ -56,6 +56,8 @@ def test_the_regression_fits_feature_rows_of_any_kind():
     assert [classifier.classes[i] for i in picks] == ["low", "high"]
     with pytest.raises(ConfigError, match="two genres"):
         GenreClassifier.fit_features(x, ["low"] * 40)
+    with pytest.raises(ConfigError, match="39 labels"):
+        GenreClassifier.fit_features(x, labels[:-1])
 
 
 def test_features_do_not_depend_on_where_the_dancer_stands_or_faces():

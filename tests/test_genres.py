@@ -203,20 +203,56 @@ def test_the_attached_networks_no_genre_slot_is_the_mean_of_the_own_music_genres
     assert own_music_genres({k: v for k, v in bank.items() if k != "own_music"}) == []
     assert own_music_genres(None) == []
 
-    joined = load_checkpoint(attach_no_genre_networks(recorded, recorded, tmp_path / "joined.pt"),
+    other = make_model_file(tmp_path / "other.pt", seed_bank_size=4, genres=True)  # its own random vectors
+    own = load_checkpoint(other, require=("state_dict",))["state_dict"]
+    joined = load_checkpoint(attach_no_genre_networks(recorded, other, tmp_path / "joined.pt"),
                              require=("state_dict",))
     tables = [name for name in payload["state_dict"] if ".genre" in name and name.endswith("table.weight")]
     assert any(name.startswith("rps.") for name in tables) and any(name.startswith("bps.") for name in tables)
     for name in tables:
-        learnt, attached = joined["state_dict"][name], joined[NO_GENRE_NETWORKS]["state_dict"][name]
-        assert torch.equal(learnt, payload["state_dict"][name])  # the genre networks keep theirs
-        assert torch.allclose(attached[AUTO], learnt[:2].mean(0))
-        assert not torch.allclose(attached[AUTO], learnt[AUTO])
-        assert torch.equal(attached[:AUTO], learnt[:AUTO])
+        attached = joined[NO_GENRE_NETWORKS]["state_dict"][name]
+        assert torch.equal(joined["state_dict"][name], payload["state_dict"][name])  # the genre networks keep theirs
+        assert torch.allclose(attached[AUTO], own[name][:2].mean(0))  # the attached networks' own genres
+        assert not torch.allclose(attached[AUTO], own[name][AUTO])
+        assert torch.equal(attached[:AUTO], own[name][:AUTO])
     # a bank that does not record its own-music windows keeps the learnt slot (older files)
     kept = load_checkpoint(attach_no_genre_networks(genre_model, genre_model, tmp_path / "kept.pt"),
                            require=("state_dict",))
     assert all(torch.equal(kept[NO_GENRE_NETWORKS]["state_dict"][n], kept["state_dict"][n]) for n in tables)
+
+
+def test_the_no_genre_mean_reaches_every_genre_table_film_included():
+    from danceanyway.model_file import no_genre_as_own_music_mean
+
+    model = DanceAnyWayModel(ModelConfig.preset("tiny").replace(genres=len(GENRES), genre_film=True))
+    with torch.no_grad():
+        for name, param in model.named_parameters():
+            if ".genre" in name:
+                param.normal_(0.0, 1.0)
+    payload = model.model_payload()
+    state = no_genre_as_own_music_mean(payload, ["rumba", "waltz"])
+    tables = [name for name in state if name.endswith("table.weight")]
+    assert any("film" in name for name in tables) and len(tables) > 4
+    rows = [genre_index("rumba"), genre_index("waltz")]
+    for name in tables:
+        assert torch.allclose(state[name][AUTO], payload["state_dict"][name][rows].mean(0)), name
+    assert all(torch.equal(state[n], payload["state_dict"][n]) for n in state if n not in tables)
+    assert no_genre_as_own_music_mean(payload, []) == payload["state_dict"]
+
+
+def test_attaching_networks_of_another_genre_count_is_one_line(genre_model, tmp_path):
+    from danceanyway.checkpoint import load_checkpoint, save_checkpoint
+    from danceanyway.errors import CheckpointError
+    from danceanyway.model_file import attach_no_genre_networks
+
+    model = DanceAnyWayModel(ModelConfig.preset("tiny").replace(genres=3))
+    payload = load_checkpoint(genre_model, require=("state_dict",))
+    payload.update(model_config=model.cfg.to_dict(), state_dict=model.state_dict())
+    fewer = save_checkpoint(tmp_path / "fewer.pt", payload)
+    with pytest.raises(CheckpointError, match="know 3 genres") as info:
+        attach_no_genre_networks(genre_model, fewer, tmp_path / "never.pt")
+    assert "fewer.pt" in str(info.value) and "\n" not in str(info.value)
+    assert not (tmp_path / "never.pt").exists()
 
 
 def test_training_with_genres_from_a_model_without(tmp_path, tmp_path_factory, tiny_model, capsys):

@@ -89,6 +89,9 @@ class GenreClassifier:
         :meth:`fit`, for features of another kind: ``scripts/diagnose_ballroom_genre.py``'s music)."""
         from scipy.optimize import minimize
 
+        x = np.asarray(x, dtype=np.float64)
+        if x.ndim != 2 or len(x) != len(labels):
+            raise ConfigError(f"GenreClassifier.fit_features: {x.shape} feature rows for {len(labels)} labels")
         classes = tuple(sorted(set(labels)))
         if len(classes) < 2:
             raise ConfigError(f"GenreClassifier.fit: needs at least two genres, got {classes}")
