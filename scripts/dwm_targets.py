@@ -26,6 +26,12 @@ The protocol's measures (speed, MD, FID, BAS) score the seed-0 dances.
 It prints a markdown table with a check of every target, writes the numbers as JSON, and
 writes a filmstrip PNG of ground truth vs the first model for two test songs.
 
+Every row is danced with this checkout's inference. The issue's TODAY row (main before issue
+16) must be danced by its own checkout: run that checkout's ``scripts/dwm_targets.py`` (commit
+fa43b49) with ``TODAY=<its demo.pt>`` and copy its ``dances/<sha>_*`` files into this run's
+``--out``/dances before this run reaches the row, or this script dances the old model with the
+new inference (the OLD row's numbers, not TODAY's; docs/results.md says how that once happened).
+
 Usage::
 
     .venv/bin/python scripts/dwm_targets.py --dwm ../shared/datasets/dance-with-melody \\
