@@ -185,7 +185,7 @@ def no_genre_as_own_music_mean(payload: dict[str, Any], genres: list[str]) -> di
     with torch.no_grad():
         for weight in tables:
             weight[-1] = weight[rows].mean(0)
-    return {name: w.to(original[name].dtype) if name in original else w for name, w in model.state_dict().items()}
+    return {name: w.to(original[name].dtype) for name, w in model.state_dict().items()}  # the same names (strict load)
 
 
 def _model_payload(path: Path) -> dict[str, Any]:

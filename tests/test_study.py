@@ -131,6 +131,17 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _end(proc: subprocess.Popen, *, timeout: float) -> tuple:
+    """Ask a server to stop (SIGTERM) and collect its output; one that does not stop within
+    ``timeout`` is killed, so no test leaves a server behind."""
+    proc.terminate()
+    try:
+        return proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.communicate(timeout=10)
+
+
 class Server:
     def __init__(self, folder: Path) -> None:
         self.folder, self.port = folder, _free_port()
@@ -159,12 +170,7 @@ class Server:
 
     def stop(self) -> None:
         if self.proc and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10)
+            _end(self.proc, timeout=10)
 
     def call(self, path: str, body: object | None = None, raw: bytes | None = None) -> tuple[int, object]:
         data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
@@ -493,12 +499,7 @@ def test_serve_binds_to_this_machine_and_warns_for_any_other_host(study):
         first = proc.stdout.readline()
     finally:
         stall.cancel()
-        proc.terminate()
-        try:
-            _, err = proc.communicate(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            _, err = proc.communicate(timeout=10)
+        _, err = _end(proc, timeout=20)
     assert "warning: listening on 0.0.0.0" in err
     assert "token=" in first or "participants open" in first
     import argparse
