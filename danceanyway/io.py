@@ -24,6 +24,7 @@ import hashlib
 import json
 import os
 import re
+import shutil
 import stat
 import tempfile
 from pathlib import Path
@@ -263,6 +264,22 @@ def remove_stale_temps(folder: str | os.PathLike, *, name: str | None = None) ->
         finally:
             os.close(fd)
     return removed
+
+
+@contextlib.contextmanager
+def removed_if_new_on_error(folder: str | os.PathLike) -> Iterator[Path]:
+    """The block's output folder: if it did not exist before the block and the block fails on
+    bad input (:class:`DanceAnyWayError`), it is removed again, so bad input leaves no partial
+    output. A folder that existed is left as it is (a cache resumes), and so is a new one after
+    an interruption (Ctrl-C): what was written stays, to be resumed."""
+    folder = Path(folder)
+    new = not os.path.lexists(folder)
+    try:
+        yield folder
+    except DanceAnyWayError:
+        if new and folder.is_dir() and not folder.is_symlink():
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
 
 
 @contextlib.contextmanager

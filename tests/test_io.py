@@ -89,3 +89,25 @@ def test_errors_while_writing_name_the_destination_not_its_temp_file(tmp_path, f
     assert str(finals[1] if failure == "package error" else finals[0]) in text
     if failure == "os error, second name":
         assert err.value.filename2 == str(finals[1])
+
+
+def test_a_new_folder_is_removed_on_bad_input_and_kept_on_an_interruption(tmp_path):
+    from danceanyway.errors import DatasetError
+    from danceanyway.io import removed_if_new_on_error
+
+    def fill(folder, error):
+        with removed_if_new_on_error(folder) as out:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "part.npz").write_bytes(b"x")
+            raise error
+
+    with pytest.raises(DatasetError):
+        fill(tmp_path / "new", DatasetError("bad input"))
+    assert not (tmp_path / "new").exists()
+    with pytest.raises(KeyboardInterrupt):
+        fill(tmp_path / "stopped", KeyboardInterrupt())
+    assert (tmp_path / "stopped" / "part.npz").exists()  # resumable, not thrown away
+    (tmp_path / "old").mkdir()
+    with pytest.raises(DatasetError):
+        fill(tmp_path / "old", DatasetError("bad input"))
+    assert (tmp_path / "old" / "part.npz").exists()

@@ -133,6 +133,24 @@ def test_prepare_caches_clips_with_their_own_music(tmp_path):
     assert sorted(again.skipped) == sorted(names) and not again.written
 
 
+def test_a_bad_clip_leaves_no_new_cache_behind(tmp_path):
+    """A bad clip after a good one leaves no cache behind (the good clip's track included)."""
+    from danceanyway.data.cache import prepare_cache
+    from danceanyway.errors import DatasetError
+
+    write_clip(tmp_path / "clips", "gLO_sBM_cAll_d13_mLO2_ch01", frames=240)  # a good clip, read first
+    bad = write_clip(tmp_path / "clips", "gLO_sBM_cAll_d13_mLO2_ch02", frames=240)
+    bad.write_text("{bad")
+    with pytest.raises(DatasetError) as err:
+        prepare_cache(None, None, tmp_path / "cache", motionmind_dir=tmp_path / "clips", progress=False)
+    assert str(bad) in str(err.value) and "\n" not in str(err.value)
+    assert not (tmp_path / "cache").exists()
+    (tmp_path / "kept").mkdir()  # a folder that was there (a cache being resumed) stays
+    with pytest.raises(DatasetError):
+        prepare_cache(None, None, tmp_path / "kept", motionmind_dir=tmp_path / "clips", progress=False)
+    assert (tmp_path / "kept").is_dir()
+
+
 def test_a_clip_with_a_foreign_name_is_refused(tmp_path):
     from danceanyway.data.cache import prepare_cache
     from danceanyway.errors import DatasetError

@@ -30,7 +30,7 @@ from tqdm.auto import tqdm
 from ..audio import load_features
 from ..config import AudioConfig
 from ..errors import DatasetError
-from ..io import atomic_path, atomic_write_text, check_out_folder, remove_stale_temps
+from ..io import atomic_path, atomic_write_text, check_out_folder, remove_stale_temps, removed_if_new_on_error
 from .aist import SPLITS, AistDataset
 from .dwm import DwmDataset
 from .motionmind import MotionMindDataset, carrier_songs
@@ -293,8 +293,19 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
         with another audio config.
     MotionFormatError, AudioError
         For an unreadable motion or music file (naming it).
+
+    A new ``out_dir`` is removed again if its input turns out bad (a MotionMind clip's track is
+    synthesised while the clips are read, so a bad clip after a good one would leave it behind).
     """
-    out_dir = Path(out_dir)
+    with removed_if_new_on_error(out_dir) as folder:
+        return _prepare(aist_dir, music_dir, folder, dwm_dir=dwm_dir, motionmind_dir=motionmind_dir,
+                        audio_config=audio_config, progress=progress)
+
+
+def _prepare(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLike | None, out_dir: Path, *,
+             dwm_dir: str | os.PathLike | None, motionmind_dir: str | os.PathLike | None,
+             audio_config: AudioConfig, progress: bool) -> PrepareReport:
+    """:func:`prepare_cache`'s steps, in its ``out_dir``."""
     datasets = _datasets(aist_dir, music_dir, dwm_dir, motionmind_dir, out_dir)
     splits, owner = _merged_splits(datasets)
     ordered = list(dict.fromkeys(seq for s in SPLITS for seq in splits[s]))
