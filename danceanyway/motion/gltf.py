@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import struct
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +32,19 @@ GLB_MAGIC = 0x46546C67  # "glTF"
 CHUNK_JSON = 0x4E4F534A  # "JSON"
 CHUNK_BIN = 0x004E4942  # "BIN\0"
 # Component types (§3.6.2.2) and element sizes by type.
-FLOAT, UNSIGNED_BYTE, UNSIGNED_SHORT, UNSIGNED_INT = 5126, 5121, 5123, 5125
+BYTE, UNSIGNED_BYTE, SHORT, UNSIGNED_SHORT, UNSIGNED_INT, FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
 _COMPONENT = {np.dtype(np.float32): FLOAT, np.dtype(np.uint8): UNSIGNED_BYTE,
               np.dtype(np.uint16): UNSIGNED_SHORT, np.dtype(np.uint32): UNSIGNED_INT}
-_DTYPE = {v: k for k, v in _COMPONENT.items()}
+# What is read: glTF is little-endian.
+_DTYPE = {BYTE: np.dtype("<i1"), UNSIGNED_BYTE: np.dtype("<u1"), SHORT: np.dtype("<i2"),
+          UNSIGNED_SHORT: np.dtype("<u2"), UNSIGNED_INT: np.dtype("<u4"), FLOAT: np.dtype("<f4")}
+_COMPONENT_NAME = {BYTE: "BYTE", UNSIGNED_BYTE: "UNSIGNED_BYTE", SHORT: "SHORT", UNSIGNED_SHORT: "UNSIGNED_SHORT",
+                   UNSIGNED_INT: "UNSIGNED_INT", FLOAT: "FLOAT"}
+#: (componentType, normalized) pairs an animation sampler may use (§5.25): key times and
+#: translations are floats; rotations floats or normalized integers.
+FLOATS: tuple[tuple[int, bool], ...] = ((FLOAT, False),)
+UNIT_COMPONENTS: tuple[tuple[int, bool], ...] = ((FLOAT, False), (BYTE, True), (UNSIGNED_BYTE, True),
+                                                 (SHORT, True), (UNSIGNED_SHORT, True))
 _TYPE_BY_WIDTH = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -142,27 +152,125 @@ class BufferBuilder:
         return data
 
 
-def read_accessor(document: dict[str, Any], binary: bytes, index: int, *, name: str) -> np.ndarray:
-    """Accessor ``index`` of a GLB (embedded buffer 0) as a (count, width) array (float64 if normalized)."""
-    try:
-        acc = document["accessors"][index]
-        view = document["bufferViews"][acc["bufferView"]]
-        dtype = _DTYPE[acc["componentType"]]
-        width = _WIDTH[acc["type"]]
-        count = int(acc["count"])
-        start = int(view.get("byteOffset", 0)) + int(acc.get("byteOffset", 0))
-        stride = int(view.get("byteStride", 0)) or dtype.itemsize * width
-    except (KeyError, IndexError, TypeError, ValueError) as err:
-        raise MotionFormatError(f"{name}: accessor {index} is malformed ({err!r})") from None
-    if view.get("buffer", 0) != 0 or count < 0 or start < 0 or (
-            count and start + stride * (count - 1) + dtype.itemsize * width > len(binary)):
-        raise MotionFormatError(f"{name}: accessor {index} lies outside the file's binary chunk")
-    rows = np.lib.stride_tricks.as_strided(
-        np.frombuffer(binary, dtype=np.uint8, count=len(binary) - start, offset=start).view(np.uint8),
-        shape=(count, dtype.itemsize * width), strides=(stride, 1)).copy()
-    out = rows.view(dtype).reshape(count, width)
-    if acc.get("normalized") and dtype != np.float32:
-        return out.astype(np.float64) / float(np.iinfo(dtype).max)
+def _is_int(value: Any, lo: int = 0, hi: int | None = None) -> bool:
+    """Whether a JSON value is an integer (not a bool) in ``lo .. hi`` (inclusive)."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= lo and (hi is None or value <= hi)
+
+
+def shown(value: Any, limit: int = 40) -> str:
+    """A JSON value as a message shows it: its repr (control characters escaped), cut to ``limit``."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where an accessor's elements lie in the binary chunk, every field checked."""
+
+    start: int  # byte of the first element
+    stride: int  # bytes from one element to the next
+    count: int
+    component: int
+    width: int  # components per element
+    normalized: bool
+
+
+def _accessor_layout(document: dict[str, Any], binary: bytes, index: Any, where: str) -> _Layout:
+    """The checked layout of an accessor (glTF 2.0 §3.6.2, §5.1, §5.11): every number an int in
+    its range, the stride 4..252 and a multiple of 4, the elements inside the view and the view
+    inside the buffer. MotionFormatError naming ``where`` and the field otherwise."""
+    def bad(problem: str) -> MotionFormatError:
+        return MotionFormatError(f"{where}: {problem}")
+
+    accessors, views = document.get("accessors"), document.get("bufferViews")
+    if not isinstance(accessors, list) or not _is_int(index, 0, len(accessors) - 1) or not isinstance(
+            accessors[index], dict):
+        raise bad("no such accessor")
+    acc = accessors[index]
+    if "sparse" in acc:
+        raise bad("a sparse accessor (not read; export without sparse accessors)")
+    if not isinstance(views, list) or not _is_int(acc.get("bufferView"), 0, len(views) - 1) or not isinstance(
+            views[acc["bufferView"]], dict):
+        raise bad(f"bufferView {shown(acc.get('bufferView'))} does not exist")
+    view_at = f"bufferView {acc['bufferView']}"
+    view = views[acc["bufferView"]]
+    component, kind, count = acc.get("componentType"), acc.get("type"), acc.get("count")
+    if not isinstance(component, int) or component not in _DTYPE:
+        raise bad(f"componentType {shown(component)} is not one of glTF's ({', '.join(map(str, sorted(_DTYPE)))})")
+    if not isinstance(kind, str) or kind not in _WIDTH:
+        raise bad(f"type {shown(kind)} is not one of glTF's ({', '.join(_WIDTH)})")
+    normalized = acc.get("normalized", False)
+    if not isinstance(normalized, bool) or (normalized and component in (FLOAT, UNSIGNED_INT)):
+        raise bad(f"normalized {shown(normalized)} is not allowed for componentType {component}")
+    itemsize, width = _DTYPE[component].itemsize, _WIDTH[kind]
+    if kind in ("MAT2", "MAT3") and itemsize < 4:
+        raise bad(f"a {kind} of {itemsize}-byte components (padded columns; not read)")
+    element = itemsize * width
+    buffer_bytes = _buffer_length(document, view, binary, bad, view_at)
+    view_offset, view_length = view.get("byteOffset", 0), view.get("byteLength")
+    if not _is_int(view_offset) or not _is_int(view_length, 1) or view_offset + view_length > buffer_bytes:
+        raise bad(f"{view_at} (byteOffset {shown(view_offset)}, byteLength {shown(view_length)}) "
+                  f"does not lie within the {buffer_bytes} bytes of its buffer")
+    stride = view.get("byteStride", element)
+    if "byteStride" in view and not (_is_int(stride, 4, 252) and stride % 4 == 0 and stride >= element):
+        raise bad(f"{view_at} byteStride {shown(stride)} is not a multiple of 4 from 4 to 252 "
+                  f"of at least the element's {element} bytes")
+    offset = acc.get("byteOffset", 0)
+    if not _is_int(offset) or (view_offset + offset) % itemsize:
+        raise bad(f"byteOffset {shown(offset)} is not a non-negative multiple of the component size {itemsize}")
+    if not _is_int(count, 1):
+        raise bad(f"count {shown(count)} is not a positive integer")
+    if offset + stride * (count - 1) + element > view_length:
+        raise bad(f"{count} elements of {element} bytes every {stride} from byte {offset} "
+                  f"do not fit the {view_length} bytes of {view_at}")
+    return _Layout(start=view_offset + offset, stride=stride, count=count, component=component, width=width,
+                   normalized=normalized)
+
+
+def _buffer_length(document: dict[str, Any], view: dict[str, Any], binary: bytes, bad, view_at: str) -> int:
+    """The bytes of buffer 0, the GLB's binary chunk (the only buffer read): the chunk's length, or
+    the buffer's declared ``byteLength`` if that is shorter."""
+    if view.get("buffer") != 0 or isinstance(view.get("buffer"), bool):
+        raise bad(f"{view_at} is in buffer {shown(view.get('buffer'))}, not the file's own binary chunk (buffer 0)")
+    buffers = document.get("buffers")
+    buffer = buffers[0] if isinstance(buffers, list) and buffers and isinstance(buffers[0], dict) else {}
+    declared = buffer.get("byteLength", len(binary))
+    if not _is_int(declared):
+        raise bad(f"buffer 0's byteLength {shown(declared)} is not a non-negative integer")
+    return min(declared, len(binary))
+
+
+def read_accessor(document: dict[str, Any], binary: bytes, index: int, *, name: str, what: str = "",
+                  types: tuple[str, ...] | None = None,
+                  components: tuple[tuple[int, bool], ...] | None = None) -> np.ndarray:
+    """Accessor ``index`` of a GLB (its binary chunk, buffer 0) as a (count, width) array.
+
+    Every field is checked before anything is allocated (:func:`_accessor_layout`), so no
+    accessor reads outside its bufferView or the buffer, and an array costs what the file holds.
+    ``types`` and ``components`` (``(componentType, normalized)`` pairs) are what the caller's
+    use allows (e.g. ``("VEC4",)`` for a rotation); ``what`` names that use in messages. Floats
+    come back as float64, normalized integers as float64 in [-1, 1], other integers as they are.
+    """
+    where = f"{name}: accessor {shown(index)}" + (f" ({what})" if what else "")
+    layout = _accessor_layout(document, binary, index, where)
+    kind = document["accessors"][index]["type"]
+    if types is not None and kind not in types:
+        raise MotionFormatError(f"{where}: type {kind}, expected {' or '.join(types)}")
+    if components is not None and (layout.component, layout.normalized) not in components:
+        allowed = ", ".join(f"{_COMPONENT_NAME[c]}{' normalized' if n else ''}" for c, n in components)
+        raise MotionFormatError(f"{where}: componentType {_COMPONENT_NAME[layout.component]}"
+                                f"{' normalized' if layout.normalized else ''}, expected {allowed}")
+    dtype = _DTYPE[layout.component]
+    element = dtype.itemsize * layout.width
+    span = layout.stride * (layout.count - 1) + element
+    raw = np.frombuffer(binary, dtype=np.uint8, count=span, offset=layout.start)
+    if layout.stride != element:  # interleaved: copy into whole strides, then keep each element
+        padded = np.zeros(layout.stride * layout.count, dtype=np.uint8)
+        padded[:span] = raw
+        raw = np.ascontiguousarray(padded.reshape(layout.count, layout.stride)[:, :element])
+    out = raw.copy().view(dtype).reshape(layout.count, layout.width)
+    if layout.normalized:  # §3.11: signed values clamp at -1
+        return np.maximum(out.astype(np.float64) / float(np.iinfo(dtype).max), -1.0)
     return out.astype(np.float64) if dtype == np.float32 else out
 
 

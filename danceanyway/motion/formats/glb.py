@@ -31,8 +31,8 @@ from ...skeleton import (
 )
 from ..core import Exportable, Motion
 from ..gltf import (
-    ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, BufferBuilder, add_animation, gltf_quaternions, node_local_matrix,
-    pack_glb, read_accessor, read_glb,
+    ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOATS, UNIT_COMPONENTS, BufferBuilder, add_animation, gltf_quaternions,
+    node_local_matrix, pack_glb, read_accessor, read_glb,
 )
 from ..mannequin import Mesh, mannequin
 from . import MotionFormat
@@ -41,6 +41,9 @@ from . import MotionFormat
 MAX_GLB_BYTES = 256 << 20
 ANIMATION_NAME = "dance"
 MESH_NAME = "mannequin"
+# What a joint's track may be (glTF 2.0 §5.25): the only channels the reader plays.
+_TRACKS = {"translation": dict(types=("VEC3",), components=FLOATS),
+           "rotation": dict(types=("VEC4",), components=UNIT_COMPONENTS)}
 # A light warm grey, matte: reads well on the viewers' light and dark backgrounds alike.
 BODY_COLOUR = (0.78, 0.74, 0.70, 1.0)
 
@@ -172,18 +175,29 @@ def _animation_tracks(document: dict[str, Any], binary: bytes, animation: dict[s
     """The shared key times and every (node, path) -> (T, k) track of one animation."""
     times: np.ndarray | None = None
     tracks: dict[tuple[int, str], np.ndarray] = {}
+    shared: dict[tuple[Any, str], np.ndarray] = {}
+
+    def read(index: Any, what: str, allowed: dict[str, Any]) -> np.ndarray:
+        """An accessor, read once however many channels share it (it costs what the file holds)."""
+        key = (index if type(index) is int else repr(index), allowed["types"][0])
+        if key not in shared:
+            shared[key] = read_accessor(document, binary, index, name=name, what=what, **allowed)
+        return shared[key]
+
     try:
         samplers = animation["samplers"]
         for channel in animation["channels"]:
             sampler = samplers[channel["sampler"]]
             target = channel["target"]
-            keys = read_accessor(document, binary, sampler["input"], name=name)[:, 0]
+            node, kind = target["node"], target["path"]
+            if not isinstance(node, int) or isinstance(node, bool) or kind not in _TRACKS:
+                continue  # not a joint's translation or rotation: never played, so never read
+            keys = read(sampler["input"], "key times", dict(types=("SCALAR",), components=FLOATS))[:, 0]
             if times is None:
                 times = keys
             elif keys.shape != times.shape or not np.allclose(keys, times):
                 raise MotionFormatError(f"{name}: its animation's channels are keyed at different times")
-            tracks[(int(target["node"]), str(target["path"]))] = read_accessor(
-                document, binary, sampler["output"], name=name)
+            tracks[(node, kind)] = read(sampler["output"], f"node {node}'s {kind}", _TRACKS[kind])
     except (KeyError, IndexError, TypeError) as err:
         raise MotionFormatError(f"{name}: its animation is malformed ({err!r})") from None
     if times is None:
