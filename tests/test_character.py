@@ -184,6 +184,13 @@ def _bad(tmp_path: Path, case: str) -> tuple[Path, Path | None]:
         bone_map = tmp_path / "map.json"
         bone_map.write_text(json.dumps({"pelvis": "NoSuchBone"}))
         return make_character(tmp_path / "c.glb", names=MIXAMO), bone_map
+    if case == "children 5":  # issue 33: an internal error
+        return _edited(make_character(tmp_path / "c.glb", names=MIXAMO), lambda d: d["nodes"][3].update(children=5)), None
+    if case == "a cycle":
+        def cycle(document):
+            hips = next(i for i, n in enumerate(document["nodes"]) if n.get("name") == "Hips")
+            document["nodes"][document["nodes"][hips]["children"][0]]["children"].append(hips)
+        return _edited(make_character(tmp_path / "c.glb", names=MIXAMO), cycle), None
     if case == "200 MB":
         big = tmp_path / "c.glb"
         with open(big, "wb") as fh:
@@ -196,8 +203,18 @@ def _bad(tmp_path: Path, case: str) -> tuple[Path, Path | None]:
     raise AssertionError(case)
 
 
+def _edited(path: Path, change) -> Path:
+    """A character file rewritten with ``change(document)`` applied to its JSON."""
+    from danceanyway.motion.gltf import pack_glb, unpack_glb
+
+    document, binary = unpack_glb(path.read_bytes(), name=str(path))
+    change(document)
+    path.write_bytes(pack_glb(document, binary))
+    return path
+
+
 @pytest.mark.parametrize("case", ["no skin", "no humanoid bones", "two roots", "bone map names missing bones",
-                                  "200 MB", "not glTF"])
+                                  "200 MB", "not glTF", "children 5", "a cycle"])
 def test_bad_characters_get_one_line_and_nothing_is_written(tmp_path, dance, case):
     character, bone_map = _bad(tmp_path, case)
     out = tmp_path / "out.glb"
@@ -207,6 +224,29 @@ def test_bad_characters_get_one_line_and_nothing_is_written(tmp_path, dance, cas
     assert "\n" not in message and (character.name in message or "map.json" in message), message
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["c.glb"] + (["map.json"] if bone_map else []))
+
+
+def test_a_long_chain_of_bones_is_walked_once(tmp_path):
+    """Issue 33 (3): a 30k-node chain took 23 s to read and a 100k-node chain over 300 s (every
+    node walked up to its root); one walk down the hierarchy reads 100k nodes in about 3 s."""
+    from danceanyway.motion.character import read_character
+
+    def chain(document):
+        nodes = document["nodes"]
+        end = next(i for i, n in enumerate(nodes) if n.get("name") == "Head")
+        for i in range(100_000):
+            nodes.append({"name": f"chain{i}", "translation": [0.0, 0.001, 0.0]})
+            nodes[end].setdefault("children", []).append(len(nodes) - 1)
+            end = len(nodes) - 1
+
+    path = _edited(make_character(tmp_path / "c.glb", names=MIXAMO), chain)
+    start = time.perf_counter()
+    character = read_character(path)
+    took = time.perf_counter() - start
+    assert len(character.rig.parents) > 100_000 and character.rig.parents[-1] == len(character.rig.parents) - 2
+    assert np.isclose(np.linalg.norm(character.rig.rest_world[-1, :3, 3] - character.rig.rest_world[-100_000, :3, 3]),
+                      99.999)  # 99 999 links of 1 mm along the head
+    assert took < 30, took  # linear: about 3 s here; the old walk took minutes
 
 
 def test_bad_character_on_the_command_line(tmp_path, dance, capsys):

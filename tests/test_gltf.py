@@ -256,3 +256,97 @@ def test_interleaved_and_normalized_accessors_read_as_the_specification_says():
     assert np.array_equal(read_accessor(document, binary, 0, name="x.glb")[1], floats[[9, 10, 11]])
     u8 = read_accessor(document, binary, 1, name="x.glb")
     assert u8.min() >= 0 and u8.max() <= 1 and np.allclose(u8[0], np.frombuffer(binary, "u1")[112:116] / 255)
+
+
+# ------------------------------------------------------------------------- the node hierarchy
+
+def _forest(rng, count: int) -> tuple[list[dict], list[int]]:
+    """``count`` nodes in random trees (indices shuffled), each with a random rest transform."""
+    labels = rng.permutation(count)
+    parent_of = [-1] + [int(rng.integers(-1, i)) if rng.random() < 0.9 else -1 for i in range(1, count)]
+    parents = [-1] * count
+    nodes: list[dict] = [{} for _ in range(count)]
+    for i, p in enumerate(parent_of):
+        q = rng.normal(size=4)
+        nodes[labels[i]] = {"translation": [float(v) for v in rng.normal(size=3)],
+                            "rotation": [float(v) for v in q / np.linalg.norm(q)],
+                            "scale": [float(v) for v in rng.uniform(0.5, 2, 3)]}
+        if p >= 0:
+            parents[labels[i]] = int(labels[p])
+    for child, p in enumerate(parents):
+        if p >= 0:
+            nodes[p].setdefault("children", []).append(child)
+    return nodes, parents
+
+
+def _walked(nodes: list[dict], parents: list[int], i: int) -> np.ndarray:
+    """A node's world transform by walking up to its root (quadratic, and plain)."""
+    from fixtures.characters import quat_matrix
+
+    m = np.eye(4)
+    while i >= 0:
+        local = np.eye(4)
+        local[:3, :3] = quat_matrix(nodes[i]["rotation"]) * np.asarray(nodes[i]["scale"])
+        local[:3, 3] = nodes[i]["translation"]
+        m, i = local @ m, parents[i]
+    return m
+
+
+def test_random_forests_walk_once_to_the_same_transforms():
+    from danceanyway.motion.gltf import node_hierarchy, node_world_matrices
+
+    rng = np.random.default_rng(2)
+    for _ in range(40):
+        nodes, parents = _forest(rng, int(rng.integers(1, 60)))
+        got_parents, order = node_hierarchy({"nodes": nodes}, name="f.glb")
+        assert got_parents == parents and sorted(order) == list(range(len(nodes)))
+        position = {k: n for n, k in enumerate(order)}
+        assert all(position[p] < position[c] for c, p in enumerate(parents) if p >= 0)
+        world = node_world_matrices({"nodes": nodes}, name="f.glb")
+        for i in rng.choice(len(nodes), size=min(5, len(nodes)), replace=False):
+            assert np.allclose(world[i], _walked(nodes, parents, int(i)), atol=1e-9)
+
+
+_BAD_CHILDREN = [5, "1", None, {"0": 1}, 1.5, True, [True], [1.0], ["1"], [-1], [10 ** 9], [[1]], [None]]
+
+
+def test_every_malformed_hierarchy_is_one_line_naming_the_node():
+    """A seeded generator of broken forests: ``children`` of every wrong JSON type or holding a
+    non-index, a node with two parents, a node its own child, and cycles of every length."""
+    from danceanyway.motion.gltf import node_hierarchy
+
+    rng = np.random.default_rng(3)
+    for case in range(300):
+        nodes, parents = _forest(rng, int(rng.integers(2, 40)))
+        broken = int(rng.integers(len(nodes)))
+        kind = case % 4
+        if kind == 0:
+            nodes[broken]["children"] = copy.deepcopy(_BAD_CHILDREN[rng.integers(len(_BAD_CHILDREN))])
+            expected = rf"node {broken}'s children"
+        elif kind == 1:  # a second parent
+            other = next((i for i in range(len(nodes)) if parents[i] >= 0 and parents[i] != broken and i != broken), None)
+            if other is None:
+                continue
+            nodes[broken].setdefault("children", []).append(other)
+            expected = rf"node {other} is a child of nodes \d+ and \d+"
+        elif kind == 2:
+            nodes[broken].setdefault("children", []).append(broken)
+            expected = rf"node {broken} is a child of itself"
+        else:  # a root made the child of one of its own descendants: a cycle
+            root = broken
+            while parents[root] >= 0:
+                root = parents[root]
+            below = [i for i in range(len(nodes)) if i != root and _root_of(parents, i) == root]
+            if not below:
+                continue
+            nodes[below[rng.integers(len(below))]].setdefault("children", []).append(root)
+            expected = r"has a cycle \(through node \d+\)"
+        with pytest.raises(MotionFormatError, match=rf"^f\.glb: .*{expected}") as err:
+            node_hierarchy({"nodes": nodes}, name="f.glb")
+        assert "\n" not in str(err.value) and len(str(err.value)) < 200
+
+
+def _root_of(parents: list[int], i: int) -> int:
+    while parents[i] >= 0:
+        i = parents[i]
+    return i

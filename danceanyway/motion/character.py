@@ -22,7 +22,7 @@ from ..io import as_path, read_json
 from ..skeleton import JOINT_INDEX, JOINT_NAMES
 from .core import Exportable
 from .gltf import BufferBuilder, add_animation, gltf_quaternions, node_parents, node_world_matrices, pack_glb, read_glb
-from .retarget import REQUIRED_JOINTS, VRM_BONES, Rig, retarget
+from .retarget import REQUIRED_JOINTS, VRM_BONES, Rig, nodes_below, retarget
 
 #: The largest character read (VRM avatars are 5-60 MB; a 200 MB file is refused).
 MAX_CHARACTER_BYTES = 128 << 20
@@ -116,36 +116,17 @@ def read_character(path: str | Path, *, bone_map: str | Path | None = None) -> C
     if not document.get("skins"):
         raise MotionFormatError(f"{path}: the character has no skin (no skinned mesh bound to a skeleton); "
                                 f"export it with its armature and skinning")
-    _check_hierarchy(document, path)
+    parents = tuple(node_parents(document, name=str(path)))
     joints, scheme = (_from_bone_map(document, Path(bone_map), path) if bone_map is not None
                       else _find_bones(document, path))
     missing = [j for j in REQUIRED_JOINTS if JOINT_INDEX[j] not in joints]
     if missing:
         raise MotionFormatError(f"{path}: no bone for {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''} "
                                 f"(bones found by {scheme}); name them in a --bone-map JSON file")
-    parents = tuple(node_parents(document))
     _check_one_root(joints, parents, path, nodes)
-    rig = Rig(parents=parents, rest_world=node_world_matrices(document), joints=joints)
+    rig = Rig(parents=parents, rest_world=node_world_matrices(document, name=str(path)), joints=joints)
     return Character(path=path, document=document, binary=binary, rig=rig, scheme=scheme,
                      names={j: str(nodes[k].get("name", k)) for j, k in joints.items()})
-
-
-def _check_hierarchy(document: dict[str, Any], path: Path) -> None:
-    """Children indices in range, no node with two parents, no cycle."""
-    nodes = document["nodes"]
-    seen: set[int] = set()
-    for node in nodes:
-        for child in node.get("children", []):
-            if not isinstance(child, int) or not 0 <= child < len(nodes) or child in seen:
-                raise MotionFormatError(f"{path}: the node hierarchy is malformed (child {child!r})")
-            seen.add(child)
-    parents = node_parents(document)
-    for start in range(len(nodes)):
-        k, steps = start, 0
-        while k >= 0:
-            k, steps = parents[k], steps + 1
-            if steps > len(nodes):
-                raise MotionFormatError(f"{path}: the node hierarchy has a cycle")
 
 
 def _find_bones(document: dict[str, Any], path: Path) -> tuple[dict[int, int], str]:
@@ -206,11 +187,9 @@ def _from_bone_map(document: dict[str, Any], bone_map: Path, path: Path) -> tupl
 def _check_one_root(joints: dict[int, int], parents: tuple[int, ...], path: Path, nodes: list[dict]) -> None:
     """Every mapped bone below the hips, in one hierarchy."""
     hips = joints[JOINT_INDEX["pelvis"]]
+    below = set(nodes_below(hips, parents))
     for j, k in joints.items():
-        node = k
-        while node >= 0 and node != hips:
-            node = parents[node]
-        if node != hips:
+        if k not in below:
             raise MotionFormatError(f"{path}: bone {nodes[k].get('name', k)!r} ({JOINT_NAMES[j]}) is not under the hips "
                                     f"{nodes[hips].get('name', hips)!r}: the skeleton has more than one root")
 

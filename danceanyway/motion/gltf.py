@@ -276,46 +276,78 @@ def read_accessor(document: dict[str, Any], binary: bytes, index: int, *, name: 
 
 def node_local_matrix(node: dict[str, Any]) -> np.ndarray:
     """A node's local 4x4 transform (row-major numpy) from ``matrix`` or T * R * S."""
-    if "matrix" in node:
-        return np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T
-    x, y, z, w = node.get("rotation", (0.0, 0.0, 0.0, 1.0))
-    m = np.eye(4)
-    m[:3, :3] = quat_to_matrix(np.array([w, x, y, z], dtype=np.float64)) * np.asarray(
-        node.get("scale", (1.0, 1.0, 1.0)), dtype=np.float64)
-    m[:3, 3] = node.get("translation", (0.0, 0.0, 0.0))
-    return m
+    return node_local_matrices([node])[0]
 
 
-def node_parents(document: dict[str, Any]) -> list[int]:
-    """The parent of every node (-1 for a root)."""
-    nodes = document.get("nodes", [])
-    parents = [-1] * len(nodes)
+def node_local_matrices(nodes: list[dict[str, Any]]) -> np.ndarray:
+    """The local 4x4 transforms (row-major) of nodes, (N, 4, 4), from ``matrix`` or T * R * S,
+    computed together (one quaternion conversion for all)."""
+    count = len(nodes)
+    rotations = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))  # (w, x, y, z)
+    scales, translations = np.ones((count, 3)), np.zeros((count, 3))
+    matrices: dict[int, Any] = {}
     for i, node in enumerate(nodes):
-        for child in node.get("children", []):
+        if "matrix" in node:
+            matrices[i] = node["matrix"]
+            continue
+        x, y, z, w = node.get("rotation", (0.0, 0.0, 0.0, 1.0))
+        rotations[i] = (w, x, y, z)
+        scales[i] = node.get("scale", (1.0, 1.0, 1.0))
+        translations[i] = node.get("translation", (0.0, 0.0, 0.0))
+    local = np.tile(np.eye(4), (count, 1, 1))
+    local[:, :3, :3] = quat_to_matrix(rotations) * scales[:, None, :]
+    local[:, :3, 3] = translations
+    for i, matrix in matrices.items():
+        local[i] = np.asarray(matrix, dtype=np.float64).reshape(4, 4).T
+    return local
+
+
+def node_hierarchy(document: dict[str, Any], *, name: str) -> tuple[list[int], list[int]]:
+    """The parent of every node (-1 for a root) and an order with every parent before its
+    children, in one pass over the nodes (linear: a 100k-node chain is walked once).
+
+    MotionFormatError naming ``name`` where a ``children`` is not a list of node indices, a node
+    has two parents or is its own child, or the nodes form a cycle (§5.25: the nodes are a forest).
+    """
+    nodes = document.get("nodes") or []
+    count = len(nodes)
+    parents = [-1] * count
+    for i, node in enumerate(nodes):
+        children = node.get("children", [])
+        if not isinstance(children, list):
+            raise MotionFormatError(f"{name}: node {i}'s children {shown(children)} is not a list of node indices")
+        for child in children:
+            if not _is_int(child, 0, count - 1):
+                raise MotionFormatError(f"{name}: node {i}'s children hold {shown(child)}, "
+                                        f"not a node index (0 to {count - 1})")
+            if parents[child] >= 0 or child == i:
+                raise MotionFormatError(f"{name}: the node hierarchy is malformed: node {child} is a child of "
+                                        f"{'itself' if child == i else f'nodes {parents[child]} and {i}'}")
             parents[child] = i
-    return parents
+    order = [i for i in range(count) if parents[i] < 0]
+    for i in order:  # grows as it goes: breadth first from the roots
+        order.extend(nodes[i].get("children", []))
+    if len(order) < count:
+        reached = set(order)
+        raise MotionFormatError(f"{name}: the node hierarchy has a cycle (through node "
+                                f"{next(i for i in range(count) if i not in reached)})")
+    return parents, order
 
 
-def node_world_matrices(document: dict[str, Any]) -> np.ndarray:
-    """World 4x4 transforms (row-major) of every node at rest, (N, 4, 4)."""
-    nodes = document.get("nodes", [])
-    parents = node_parents(document)
-    world = np.zeros((len(nodes), 4, 4))
-    done = [False] * len(nodes)
+def node_parents(document: dict[str, Any], *, name: str) -> list[int]:
+    """The parent of every node (-1 for a root), checked (:func:`node_hierarchy`)."""
+    return node_hierarchy(document, name=name)[0]
 
-    def resolve(i: int) -> np.ndarray:
-        chain = []
-        while i >= 0 and not done[i]:
-            chain.append(i)
-            i = parents[i]
-        for j in reversed(chain):
-            local = node_local_matrix(nodes[j])
-            world[j] = local if parents[j] < 0 else world[parents[j]] @ local
-            done[j] = True
-        return world
 
-    for i in range(len(nodes)):
-        resolve(i)
+def node_world_matrices(document: dict[str, Any], *, name: str) -> np.ndarray:
+    """World 4x4 transforms (row-major) of every node at rest, (N, 4, 4): one walk down the
+    hierarchy, each node's parent done before it."""
+    nodes = document.get("nodes") or []
+    parents, order = node_hierarchy(document, name=name)
+    world = node_local_matrices(nodes)
+    for i in order:
+        if parents[i] >= 0:
+            world[i] = world[parents[i]] @ world[i]
     return world
 
 

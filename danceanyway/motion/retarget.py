@@ -176,7 +176,7 @@ def retarget(rig: Rig, rotations: np.ndarray, root: np.ndarray) -> tuple[dict[in
     rest_rot = _orthonormal(rig.rest_world[:, :3, :3])
     by_node = {k: j for j, k in rig.joints.items()}
     hips = rig.joints[0]
-    animated = _below(hips, rig.parents)
+    animated = nodes_below(hips, rig.parents)
     world: dict[int, np.ndarray] = {}
     local: dict[int, np.ndarray] = {}
     for k in animated:  # parents before children
@@ -197,7 +197,7 @@ def retarget(rig: Rig, rotations: np.ndarray, root: np.ndarray) -> tuple[dict[in
     return local, hips_local
 
 
-def _below(node: int, parents: tuple[int, ...]) -> list[int]:
+def nodes_below(node: int, parents: tuple[int, ...]) -> list[int]:
     """``node`` and every node under it, parents before children."""
     children: dict[int, list[int]] = {}
     for i, p in enumerate(parents):
