@@ -249,6 +249,127 @@ def test_a_long_chain_of_bones_is_walked_once(tmp_path):
     assert took < 30, took  # linear: about 3 s here; the old walk took minutes
 
 
+def _node(document: dict, name: str) -> dict:
+    return next(n for n in document["nodes"] if n.get("name") == name)
+
+
+def _vrm(document: dict, value) -> None:
+    document.setdefault("extensions", {})["VRMC_vrm"] = value
+
+
+def _legs_of_no_length(document: dict) -> None:
+    for name in ("LeftLeg", "LeftFoot", "RightLeg", "RightFoot"):
+        _node(document, name)["translation"] = [0.0, 0.0, 0.0]
+    for name in ("LeftUpLeg", "RightUpLeg"):
+        _node(document, name)["translation"] = [0.0, 0.0, 0.0]
+
+
+# Issue 33 (7, 8, 13): each was an internal error, a RuntimeWarning or silently accepted.
+MALFORMED = {
+    "matrix of 15": (lambda d: _node(d, "Spine").update(matrix=[1.0] * 15), r"node \d+ 'Spine': matrix .* is not 16 finite"),
+    "matrix a string": (lambda d: _node(d, "Spine").update(matrix="eye"), r"'Spine': matrix 'eye' is not 16"),
+    "matrix nested": (lambda d: _node(d, "Spine").update(matrix=np.eye(4).tolist()), r"'Spine': matrix \[\[1\.0"),
+    "rotation of 3": (lambda d: _node(d, "Neck").update(rotation=[0, 0, 1]), r"'Neck': rotation \[0, 0, 1\] is not a unit"),
+    "rotation a string": (lambda d: _node(d, "Neck").update(rotation="up"), r"'Neck': rotation 'up' is not a unit"),
+    "rotation NaN": (lambda d: _node(d, "Neck").update(rotation=[float("nan"), 0, 0, 1]), r"'Neck': rotation \[nan"),
+    "rotation 1e300": (lambda d: _node(d, "Neck").update(rotation=[1e300, 0, 0, 1]), r"'Neck': rotation \[1e\+300"),
+    "translation a string": (lambda d: _node(d, "Hips").update(translation="0 1 0"), r"'Hips': translation '0 1 0'"),
+    "translation inf": (lambda d: _node(d, "LeftLeg").update(translation=[0, float("inf"), 0]),
+                        r"'LeftLeg': translation \[0, inf, 0\] is not 3 finite numbers"),
+    "scale NaN": (lambda d: _node(d, "LeftArm").update(scale=[1, float("nan"), 1]), r"'LeftArm': scale \[1, nan, 1\]"),
+    "scales past float range": (lambda d: [n.update(scale=[1e7] * 3) for n in d["nodes"]],
+                                r"rest transform is out of range"),
+    "VRMC_vrm a list": (lambda d: _vrm(d, []), r"extensions\.VRMC_vrm \[\] is not an object"),
+    "humanoid a string": (lambda d: _vrm(d, {"humanoid": "yes"}), r"extensions\.VRMC_vrm\.humanoid 'yes' is not"),
+    "VRM 0.x humanoid a list": (lambda d: d.setdefault("extensions", {}).update(VRM={"humanoid": []}),
+                                r"extensions\.VRM\.humanoid \[\] is not an object"),
+    "unhashable bone name": (lambda d: d.setdefault("extensions", {}).update(
+        VRM={"humanoid": {"humanBones": [{"bone": ["hips"], "node": 1}]}}),
+        r"humanBones\[0\]\.bone \['hips'\] is not a bone name"),
+    "node true": (lambda d: _vrm(d, {"humanoid": {"humanBones": {"hips": {"node": True}}}}),
+                  r"humanBones\.hips\.node True is not a node index"),
+    "two VRM bones on one node": (lambda d: _vrm(d, {"humanoid": {"humanBones": {"hips": {"node": 1}, "spine": {"node": 1}}}}),
+                                  r"its VRM humanoid puts pelvis and spine1 on one bone"),
+    "skins yes": (lambda d: d.update(skins="yes"), r"skins 'yes' is not a list of objects"),
+    "skin joints 5": (lambda d: d["skins"][0].update(joints=5), r"skin 0's joints 5 is not a list of node indices"),
+    "animations a string": (lambda d: d.update(animations="dance"), r"animations 'dance' is not a list of objects"),
+    "legs of no length": (_legs_of_no_length, r"the character's legs have no length"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MALFORMED))
+def test_malformed_characters_are_one_line_naming_the_file_and_the_field(tmp_path, dance, case, recwarn):
+    change, expected = MALFORMED[case]
+    character = _edited(make_character(tmp_path / "c.glb", names=MIXAMO), change)
+    with pytest.raises(MotionFormatError, match=rf"^{tmp_path / 'c.glb'}: .*{expected}") as err:
+        retarget(dance, onto=character, out=tmp_path / "out.glb")
+    assert "\n" not in str(err.value) and len(str(err.value)) < 300
+    assert not (tmp_path / "out.glb").exists()
+    assert [str(w.message) for w in recwarn] == []  # no numpy RuntimeWarning reaches the user
+
+
+def test_a_bone_map_sending_two_joints_to_one_bone_is_refused(tmp_path, dance):
+    character = make_character(tmp_path / "c.glb", names=MIXAMO)
+    bone_map = tmp_path / "map.json"
+    bone_map.write_text(json.dumps({**{j: MIXAMO[j] for j in MIXAMO}, "left_hip": "LeftUpLeg", "right_hip": "LeftUpLeg"}))
+    with pytest.raises(MotionFormatError, match=r"map\.json puts left_hip and right_hip on one bone, node \d+ 'LeftUpLeg'"):
+        retarget(dance, onto=character, out=tmp_path / "out.glb", bone_map=bone_map)
+    bone_map.write_text(json.dumps({**{j: MIXAMO[j] for j in MIXAMO}, "hips": "Hips"}))
+    with pytest.raises(MotionFormatError, match=r"map\.json: pelvis is named twice"):
+        retarget(dance, onto=character, out=tmp_path / "out.glb", bone_map=bone_map)
+
+
+_FIELD_VALUES = [None, True, 0, 1, -1, 5, 1.5, 1e300, float("nan"), float("inf"), -float("inf"), 10 ** 400, "x", "",
+                 [], [0], [0, 0], [0, 0, 0], [0, 0, 0, 1], [1.0] * 16, [[1, 0], [0, 1]], {"a": 1}, ["1", "2", "3"],
+                 [1e300, 0, 0], [0, 0, 0, 1e300], [float("nan")] * 4, [True, False, True], [1e-300] * 3, [0.0] * 3]
+# Values a field may well have: a dance must come of them, or a line naming the file.
+_PLAUSIBLE = {"translation": [[0, 0, 0], [1e6, 0, 0], [1e-300, 0, 0]], "rotation": [[0, 0, 0, -1], [0.5, 0.5, 0.5, 0.5]],
+              "scale": [[0, 0, 0], [-1, 1, 1], [1e7] * 3, [1e-7] * 3], "matrix": [[1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1],
+                                                                     [0] * 16], "name": ["Hips", "", "x" * 10000], "children": [[]]}
+_NODE_FIELDS = ["matrix", "rotation", "translation", "scale", "children", "name"]
+_DOCUMENT_FIELDS = ["skins", "extensions", "buffers", "bufferViews", "accessors", "animations"]
+
+
+def test_any_corrupted_field_is_danced_or_one_line_naming_the_file(tmp_path, dance):
+    """A seeded generator over every node field and the document's lists (values of every JSON
+    type, NaN, inf, 1e300, 400-digit integers, wrong lengths): ``retarget`` either writes a
+    dancing character or refuses in one line naming the file, with no other error and no warning."""
+    import warnings
+
+    rng = np.random.default_rng(33)
+    base = make_character(tmp_path / "base.glb", names=MIXAMO)
+    danced, refused = 0, 0
+    for case in range(120):
+        path = tmp_path / f"c{case}.glb"
+        path.write_bytes(base.read_bytes())
+
+        def corrupt(document):
+            for _ in range(rng.integers(1, 3)):
+                value = _FIELD_VALUES[rng.integers(len(_FIELD_VALUES))]
+                if rng.random() < 0.75:
+                    node = document["nodes"][rng.integers(len(document["nodes"]))]
+                    field = _NODE_FIELDS[rng.integers(len(_NODE_FIELDS))]
+                    plausible = _PLAUSIBLE[field]
+                    node[field] = plausible[rng.integers(len(plausible))] if rng.random() < 0.5 else value
+                else:
+                    document[_DOCUMENT_FIELDS[rng.integers(len(_DOCUMENT_FIELDS))]] = value
+
+        _edited(path, corrupt)
+        out = tmp_path / f"out{case}.glb"
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                retarget(dance, onto=path, out=out)
+            except MotionFormatError as err:
+                assert str(err).startswith(f"{path}: ") and "\n" not in str(err) and len(str(err)) < 300, str(err)
+                assert not out.exists()
+                refused += 1
+                continue
+        assert out.exists()
+        danced += 1
+    assert danced > 10 and refused > 60, (danced, refused)
+
+
 def test_bad_character_on_the_command_line(tmp_path, dance, capsys):
     character, _ = _bad(tmp_path, "no skin")
     assert main(["retarget", str(dance.save(tmp_path / "d.npz")), "--onto", str(character), "-o",

@@ -350,3 +350,27 @@ def _root_of(parents: list[int], i: int) -> int:
     while parents[i] >= 0:
         i = parents[i]
     return i
+
+
+def _nan_track(document, binary):
+    accessor = document["accessors"][document["animations"][0]["samplers"][1]["output"]]
+    view = document["bufferViews"][accessor["bufferView"]]
+    data = bytearray(binary)
+    data[view["byteOffset"]:view["byteOffset"] + 4] = np.float32(np.nan).tobytes()
+    return bytes(data)
+
+
+@pytest.mark.parametrize("case, change, expected", [
+    ("a NaN rest translation", lambda d, _: d["nodes"][3].update(translation=[0, float("nan"), 0]),
+     r"node 3 'spine1': translation \[0, nan, 0\] is not 3 finite numbers"),
+    ("a rotation of 1e300", lambda d, _: d["nodes"][5].update(rotation=[1e300, 0, 0, 1]),
+     r"node 5 'right_knee': rotation \[1e\+300, 0, 0, 1\] is not a unit quaternion"),
+    ("a NaN in a track", _nan_track, r"accessor \d+ \(node 0's rotation\) holds NaN or infinite values"),
+    ("an unhashable node name", lambda d, _: d["nodes"][4].update(name=["left_knee"]), r"not a danceanyway dance.*left_knee"),
+])
+def test_a_dance_glb_with_bad_nodes_or_tracks_is_one_line(tmp_path, dance, recwarn, case, change, expected):
+    path = dance.save(tmp_path / "d.glb")
+    _tampered(path, change)
+    with pytest.raises(MotionFormatError, match=rf"^{path}: {expected}"):
+        read_motion(path)
+    assert [str(w.message) for w in recwarn] == []

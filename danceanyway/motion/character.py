@@ -21,8 +21,11 @@ from ..errors import MotionFormatError
 from ..io import as_path, read_json
 from ..skeleton import JOINT_INDEX, JOINT_NAMES
 from .core import Exportable
-from .gltf import BufferBuilder, add_animation, gltf_quaternions, node_parents, node_world_matrices, pack_glb, read_glb
-from .retarget import REQUIRED_JOINTS, VRM_BONES, Rig, nodes_below, retarget
+from .gltf import (
+    BufferBuilder, add_animation, gltf_quaternions, node_label, node_parents, node_world_matrices, pack_glb, read_glb,
+    shown,
+)
+from .retarget import REQUIRED_JOINTS, VRM_BONES, Rig, leg_scale, nodes_below, retarget
 
 #: The largest character read (VRM avatars are 5-60 MB; a 200 MB file is refused).
 MAX_CHARACTER_BYTES = 128 << 20
@@ -113,9 +116,7 @@ def read_character(path: str | Path, *, bone_map: str | Path | None = None) -> C
     nodes = document.get("nodes")
     if not isinstance(nodes, list) or not nodes or not all(isinstance(n, dict) for n in nodes):
         raise MotionFormatError(f"{path}: the glTF has no nodes, so no skeleton to dance")
-    if not document.get("skins"):
-        raise MotionFormatError(f"{path}: the character has no skin (no skinned mesh bound to a skeleton); "
-                                f"export it with its armature and skinning")
+    _check_document(document, path)
     parents = tuple(node_parents(document, name=str(path)))
     joints, scheme = (_from_bone_map(document, Path(bone_map), path) if bone_map is not None
                       else _find_bones(document, path))
@@ -125,13 +126,44 @@ def read_character(path: str | Path, *, bone_map: str | Path | None = None) -> C
                                 f"(bones found by {scheme}); name them in a --bone-map JSON file")
     _check_one_root(joints, parents, path, nodes)
     rig = Rig(parents=parents, rest_world=node_world_matrices(document, name=str(path)), joints=joints)
+    _check_rest(rig, path, nodes)
     return Character(path=path, document=document, binary=binary, rig=rig, scheme=scheme,
                      names={j: str(nodes[k].get("name", k)) for j, k in joints.items()})
 
 
+def _check_document(document: dict[str, Any], path: Path) -> None:
+    """The parts of the document a dance is added to, and its skins: lists of objects (a skin's
+    ``joints`` a list of node indices); MotionFormatError naming the file and the field."""
+    skins = document.get("skins")
+    if not skins:
+        raise MotionFormatError(f"{path}: the character has no skin (no skinned mesh bound to a skeleton); "
+                                f"export it with its armature and skinning")
+    for key in ("skins", "buffers", "bufferViews", "accessors", "animations"):
+        value = document.get(key, [])
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise MotionFormatError(f"{path}: {key} {shown(value)} is not a list of objects")
+    count = len(document["nodes"])
+    for k, skin in enumerate(skins):
+        joints = skin.get("joints")
+        if not isinstance(joints, list) or not joints or not all(isinstance(j, int) and not isinstance(j, bool)
+                                                                  and 0 <= j < count for j in joints):
+            raise MotionFormatError(f"{path}: skin {k}'s joints {shown(joints)} is not a list of node indices "
+                                    f"(0 to {count - 1})")
+
+
+def _check_rest(rig: Rig, path: Path, nodes: list[dict]) -> None:
+    """What retargeting divides by: legs of some length, and an invertible transform above the hips."""
+    leg_scale(rig, name=str(path))
+    hips = rig.joints[JOINT_INDEX["pelvis"]]
+    parent = rig.parents[hips]
+    if parent >= 0 and not np.linalg.svd(rig.rest_world[parent, :3, :3], compute_uv=False).min() > 1e-9:
+        raise MotionFormatError(f"{path}: {node_label(parent, nodes[parent])} above the hips has a zero scale "
+                                f"(its rest transform cannot be inverted)")
+
+
 def _find_bones(document: dict[str, Any], path: Path) -> tuple[dict[int, int], str]:
     """The VRM extension's humanoid map if there is one, else the scheme that finds the most bones."""
-    vrm = _vrm_extension_bones(document)
+    vrm = _vrm_extension_bones(document, path)
     if vrm:
         return vrm, "vrm-extension"
     by_name: dict[str, int] = {}
@@ -149,19 +181,49 @@ def _find_bones(document: dict[str, Any], path: Path) -> tuple[dict[int, int], s
     return best
 
 
-def _vrm_extension_bones(document: dict[str, Any]) -> dict[int, int]:
-    """SMPL joint -> node from a VRM 1.0 (``VRMC_vrm``) or 0.x (``VRM``) humanoid."""
-    extensions = document.get("extensions") or {}
-    bones: dict[str, int] = {}
-    vrm1 = (extensions.get("VRMC_vrm") or {}).get("humanoid", {}).get("humanBones")
-    if isinstance(vrm1, dict):
-        bones = {b: v.get("node") for b, v in vrm1.items() if isinstance(v, dict)}
-    vrm0 = (extensions.get("VRM") or {}).get("humanoid", {}).get("humanBones")
-    if not bones and isinstance(vrm0, list):
-        bones = {v.get("bone"): v.get("node") for v in vrm0 if isinstance(v, dict)}
+def _object(value: Any, where: str, path: Path, kind: type = dict) -> Any:
+    """``value`` if it is of ``kind`` (or absent: None); MotionFormatError naming the field otherwise."""
+    if value is None or isinstance(value, kind):
+        return value
+    raise MotionFormatError(f"{path}: {where} {shown(value)} is not {'an object' if kind is dict else 'a list'}")
+
+
+def _vrm_extension_bones(document: dict[str, Any], path: Path) -> dict[int, int]:
+    """SMPL joint -> node from a VRM 1.0 (``VRMC_vrm``) or 0.x (``VRM``) humanoid, each field
+    checked (one line naming it); {} when the file has neither."""
+    extensions = _object(document.get("extensions"), "extensions", path) or {}
     count = len(document["nodes"])
-    return {JOINT_INDEX[j]: bones[b] for j, b in VRM_BONES.items()
-            if isinstance(bones.get(b), int) and 0 <= bones[b] < count}
+    bones: dict[str, int] = {}
+    for key, listed in (("VRMC_vrm", False), ("VRM", True)):
+        vrm = _object(extensions.get(key), f"extensions.{key}", path)
+        humanoid = _object((vrm or {}).get("humanoid"), f"extensions.{key}.humanoid", path)
+        where = f"extensions.{key}.humanoid.humanBones"
+        human = _object((humanoid or {}).get("humanBones"), where, path, list if listed else dict)
+        if not human or bones:
+            continue
+        entries = ([(f"{where}[{i}]", v, v.get("bone") if isinstance(v, dict) else None) for i, v in enumerate(human)]
+                   if listed else [(f"{where}.{b}", v, b) for b, v in human.items()])
+        for field, entry, bone in entries:
+            _object(entry, field, path)
+            if listed and not isinstance(bone, str):
+                raise MotionFormatError(f"{path}: {field}.bone {shown(bone)} is not a bone name")
+            node = entry.get("node")
+            if not (isinstance(node, int) and not isinstance(node, bool) and 0 <= node < count):
+                raise MotionFormatError(f"{path}: {field}.node {shown(node)} is not a node index (0 to {count - 1})")
+            bones[bone] = node
+    joints = {JOINT_INDEX[j]: bones[b] for j, b in VRM_BONES.items() if b in bones}
+    _check_distinct(joints, f"{path}: its VRM humanoid", document["nodes"])
+    return joints
+
+
+def _check_distinct(joints: dict[int, int], where: str, nodes: list[dict]) -> None:
+    """One SMPL joint per bone: two joints on one bone would move it twice."""
+    seen: dict[int, int] = {}
+    for j, k in joints.items():
+        if k in seen:
+            raise MotionFormatError(f"{where} puts {JOINT_NAMES[seen[k]]} and {JOINT_NAMES[j]} on one bone, "
+                                    f"{node_label(k, nodes[k])}")
+        seen[k] = j
 
 
 def _from_bone_map(document: dict[str, Any], bone_map: Path, path: Path) -> tuple[dict[int, int], str]:
@@ -171,16 +233,20 @@ def _from_bone_map(document: dict[str, Any], bone_map: Path, path: Path) -> tupl
         raise MotionFormatError(f"{bone_map}: a bone map must be a JSON object of names, "
                                 f'e.g. {{"pelvis": "Hips", "left_knee": "Knee_L"}}')
     vrm_to_joint = {b: j for j, b in VRM_BONES.items()}
-    by_name = {str(n.get("name")): k for k, n in enumerate(document["nodes"]) if "name" in n}
+    by_name = {n["name"]: k for k, n in enumerate(document["nodes"]) if isinstance(n.get("name"), str)}
     joints: dict[int, int] = {}
     for key, node_name in mapping.items():
         joint = key if key in JOINT_INDEX else vrm_to_joint.get(key)
         if joint is None:
-            raise MotionFormatError(f"{bone_map}: {key!r} is neither an SMPL joint ({JOINT_NAMES[0]}, ...) "
+            raise MotionFormatError(f"{bone_map}: {shown(key)} is neither an SMPL joint ({JOINT_NAMES[0]}, ...) "
                                     f"nor a VRM humanoid bone (hips, ...)")
         if node_name not in by_name:
-            raise MotionFormatError(f"{bone_map}: {key!r} names bone {node_name!r}, which {path.name} does not have")
+            raise MotionFormatError(f"{bone_map}: {shown(key)} names bone {shown(node_name)}, "
+                                    f"which {path.name} does not have")
+        if JOINT_INDEX[joint] in joints:
+            raise MotionFormatError(f"{bone_map}: {joint} is named twice (as itself and as its VRM bone)")
         joints[JOINT_INDEX[joint]] = by_name[node_name]
+    _check_distinct(joints, str(bone_map), document["nodes"])
     return joints, "bone map"
 
 
@@ -190,8 +256,8 @@ def _check_one_root(joints: dict[int, int], parents: tuple[int, ...], path: Path
     below = set(nodes_below(hips, parents))
     for j, k in joints.items():
         if k not in below:
-            raise MotionFormatError(f"{path}: bone {nodes[k].get('name', k)!r} ({JOINT_NAMES[j]}) is not under the hips "
-                                    f"{nodes[hips].get('name', hips)!r}: the skeleton has more than one root")
+            raise MotionFormatError(f"{path}: bone {node_label(k, nodes[k])} ({JOINT_NAMES[j]}) is not under the hips, "
+                                    f"{node_label(hips, nodes[hips])}: the skeleton has more than one root")
 
 
 def dance_onto(character: Character, dance: Exportable) -> bytes:

@@ -16,6 +16,7 @@ quaternions ``(x, y, z, w)``, matrices column-major in the JSON.
 from __future__ import annotations
 
 import json
+import math
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -274,26 +275,80 @@ def read_accessor(document: dict[str, Any], binary: bytes, index: int, *, name: 
     return out.astype(np.float64) if dtype == np.float32 else out
 
 
-def node_local_matrix(node: dict[str, Any]) -> np.ndarray:
-    """A node's local 4x4 transform (row-major numpy) from ``matrix`` or T * R * S."""
-    return node_local_matrices([node])[0]
+#: The largest magnitude of a number in a node's transform, and of a rest world transform:
+#: far beyond any character (metres, or centimetres under a 0.01 armature), and small enough
+#: that no product or norm of them overflows.
+MAX_TRANSFORM_VALUE = 1e7
+MAX_WORLD_VALUE = 1e12
+# A node's (field, size, what it must be): §5.25.
+_TRS = (("translation", 3, "3 finite numbers (x, y, z)"), ("scale", 3, "3 finite numbers (x, y, z)"),
+        ("rotation", 4, "a unit quaternion of 4 finite numbers (x, y, z, w)"), ("matrix", 16, "16 finite numbers"))
+_DEFAULTS = {"translation": [0.0, 0.0, 0.0], "scale": [1.0, 1.0, 1.0], "rotation": [0.0, 0.0, 0.0, 1.0]}
 
 
-def node_local_matrices(nodes: list[dict[str, Any]]) -> np.ndarray:
+def node_label(index: int, node: Any) -> str:
+    """How messages name a node: its index, and its name if it has one."""
+    name = node.get("name") if isinstance(node, dict) else None
+    return f"node {index}" + (f" {shown(name)}" if isinstance(name, str) else "")
+
+
+def _finite_numbers(value: Any, size: int) -> list[float] | None:
+    """``value`` as ``size`` floats, each finite and within :data:`MAX_TRANSFORM_VALUE`; None if not."""
+    if not isinstance(value, list) or len(value) != size:
+        return None
+    out = []
+    for v in value:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return None
+        try:
+            number = float(v)
+        except OverflowError:  # an integer of hundreds of digits
+            return None
+        if not abs(number) <= MAX_TRANSFORM_VALUE:  # NaN, inf or absurd
+            return None
+        out.append(number)
+    return out
+
+
+def _node_fields(node: dict[str, Any], index: int, name: str) -> dict[str, list[float]]:
+    """A node's checked transform fields (defaults filled in); MotionFormatError naming the
+    file, the node and the field. A rotation must be a unit quaternion (to 1 %), normalised here."""
+    fields = {}
+    for field, size, expected in _TRS:
+        if field not in node:
+            continue
+        numbers = _finite_numbers(node[field], size)
+        if numbers is not None and field == "rotation":
+            length = math.hypot(*numbers)  # no overflow, no numpy warning
+            numbers = [v / length for v in numbers] if abs(length - 1.0) <= 0.01 else None
+        if numbers is None:
+            raise MotionFormatError(f"{name}: {node_label(index, node)}: {field} {shown(node[field])} is not {expected}")
+        fields[field] = numbers
+    return fields
+
+
+def node_local_matrix(node: dict[str, Any], *, name: str, index: int = 0) -> np.ndarray:
+    """A node's local 4x4 transform (row-major numpy) from ``matrix`` or T * R * S, checked."""
+    return node_local_matrices([node], name=name, first=index)[0]
+
+
+def node_local_matrices(nodes: list[dict[str, Any]], *, name: str, first: int = 0) -> np.ndarray:
     """The local 4x4 transforms (row-major) of nodes, (N, 4, 4), from ``matrix`` or T * R * S,
-    computed together (one quaternion conversion for all)."""
+    computed together. Every field is checked first (:func:`_node_fields`), so no numpy
+    warning can follow; ``first`` is the index of ``nodes[0]`` in messages."""
     count = len(nodes)
     rotations = np.tile([1.0, 0.0, 0.0, 0.0], (count, 1))  # (w, x, y, z)
     scales, translations = np.ones((count, 3)), np.zeros((count, 3))
-    matrices: dict[int, Any] = {}
+    matrices: dict[int, list[float]] = {}
     for i, node in enumerate(nodes):
-        if "matrix" in node:
-            matrices[i] = node["matrix"]
+        fields = _node_fields(node, first + i, name)
+        if "matrix" in fields:
+            matrices[i] = fields["matrix"]
             continue
-        x, y, z, w = node.get("rotation", (0.0, 0.0, 0.0, 1.0))
+        x, y, z, w = fields.get("rotation", _DEFAULTS["rotation"])
         rotations[i] = (w, x, y, z)
-        scales[i] = node.get("scale", (1.0, 1.0, 1.0))
-        translations[i] = node.get("translation", (0.0, 0.0, 0.0))
+        scales[i] = fields.get("scale", _DEFAULTS["scale"])
+        translations[i] = fields.get("translation", _DEFAULTS["translation"])
     local = np.tile(np.eye(4), (count, 1, 1))
     local[:, :3, :3] = quat_to_matrix(rotations) * scales[:, None, :]
     local[:, :3, 3] = translations
@@ -309,7 +364,9 @@ def node_hierarchy(document: dict[str, Any], *, name: str) -> tuple[list[int], l
     MotionFormatError naming ``name`` where a ``children`` is not a list of node indices, a node
     has two parents or is its own child, or the nodes form a cycle (§5.25: the nodes are a forest).
     """
-    nodes = document.get("nodes") or []
+    nodes = document.get("nodes", [])
+    if not isinstance(nodes, list) or not all(isinstance(node, dict) for node in nodes):
+        raise MotionFormatError(f"{name}: its nodes are not a list of objects")
     count = len(nodes)
     parents = [-1] * count
     for i, node in enumerate(nodes):
@@ -344,10 +401,16 @@ def node_world_matrices(document: dict[str, Any], *, name: str) -> np.ndarray:
     hierarchy, each node's parent done before it."""
     nodes = document.get("nodes") or []
     parents, order = node_hierarchy(document, name=name)
-    world = node_local_matrices(nodes)
-    for i in order:
-        if parents[i] >= 0:
-            world[i] = world[parents[i]] @ world[i]
+    world = node_local_matrices(nodes, name=name)
+    with np.errstate(all="ignore"):  # a product past float range is refused below, not warned about
+        for i in order:
+            if parents[i] >= 0:
+                world[i] = world[parents[i]] @ world[i]
+    bad = ~(np.abs(world) <= MAX_WORLD_VALUE).all(axis=(1, 2))
+    if bad.any():
+        first = next(i for i in order if bad[i])
+        raise MotionFormatError(f"{name}: {node_label(first, nodes[first])}: its rest transform is out of range "
+                                f"(the scales and translations above it multiply past {MAX_WORLD_VALUE:g})")
     return world
 
 

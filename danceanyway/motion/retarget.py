@@ -139,14 +139,15 @@ def _mapped_ancestor(j: int, rig: Rig) -> int | None:
     return p if p >= 0 else None
 
 
-def leg_scale(rig: Rig) -> float:
-    """The target's leg length (hip-knee-ankle, both legs) over SMPL's: how much bigger it is."""
+def leg_scale(rig: Rig, *, name: str = "retarget") -> float:
+    """The target's leg length (hip-knee-ankle, both legs) over SMPL's: how much bigger it is;
+    MotionFormatError naming ``name`` (the character's file) if the legs have no length."""
     pos = rig.rest_world[:, :3, 3]
     target = sum(np.linalg.norm(pos[rig.joints[JOINT_INDEX[b]]] - pos[rig.joints[JOINT_INDEX[a]]]) for a, b in _LEGS)
     smpl = rest_positions()
     source = sum(np.linalg.norm(smpl[JOINT_INDEX[b]] - smpl[JOINT_INDEX[a]]) for a, b in _LEGS)
     if not target > 1e-6:
-        raise MotionFormatError("retarget: the character's legs have no length (hips, knees and ankles coincide)")
+        raise MotionFormatError(f"{name}: the character's legs have no length (hips, knees and ankles coincide)")
     return float(target / source)
 
 

@@ -141,7 +141,8 @@ def read(path: Path, fps: float | None) -> Motion:
     document, binary = read_glb(path, max_bytes=MAX_GLB_BYTES)
     name = str(path)
     nodes = document.get("nodes", [])
-    index = {node.get("name"): i for i, node in enumerate(nodes) if isinstance(node, dict)}
+    nodes = nodes if isinstance(nodes, list) else []
+    index = {node["name"]: i for i, node in enumerate(nodes) if isinstance(node, dict) and isinstance(node.get("name"), str)}
     missing = [n for n in JOINT_NAMES if n not in index]
     animations = document.get("animations") or []
     if missing or not animations:
@@ -153,7 +154,7 @@ def read(path: Path, fps: float | None) -> Motion:
     rate = (len(times) - 1) / float(times[-1] - times[0]) if times[-1] > times[0] else 0.0
     rate = float(round(rate)) if abs(rate - round(rate)) < 1e-4 * rate else rate  # float32 key times
     joint_nodes = [index[n] for n in JOINT_NAMES]
-    rest_local = [node_local_matrix(nodes[i]) for i in joint_nodes]
+    rest_local = [node_local_matrix(nodes[i], name=name, index=i) for i in joint_nodes]
     positions = np.zeros((len(times), NUM_JOINTS, 3))
     glob = np.zeros((len(times), NUM_JOINTS, 3, 3))
     for j, node in enumerate(joint_nodes):
@@ -181,7 +182,10 @@ def _animation_tracks(document: dict[str, Any], binary: bytes, animation: dict[s
         """An accessor, read once however many channels share it (it costs what the file holds)."""
         key = (index if type(index) is int else repr(index), allowed["types"][0])
         if key not in shared:
-            shared[key] = read_accessor(document, binary, index, name=name, what=what, **allowed)
+            values = read_accessor(document, binary, index, name=name, what=what, **allowed)
+            if not np.isfinite(values).all():
+                raise MotionFormatError(f"{name}: accessor {index} ({what}) holds NaN or infinite values")
+            shared[key] = values
         return shared[key]
 
     try:
