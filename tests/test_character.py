@@ -158,6 +158,63 @@ def test_retarget_keeps_the_character(tmp_path, dance):
     assert [a["name"] for a in after["animations"]] == ["danceanyway"]
 
 
+def _with_extra_bones(document: dict, count: int) -> None:
+    """A twist bone (turned 30 degrees) between the chest and the neck, and ``count`` bones no
+    scheme maps: half a chain below the index finger, half leaves on the head."""
+    nodes = document["nodes"]
+    index = {n.get("name"): i for i, n in enumerate(nodes)}
+    chest, neck = index["Spine2"], index["Neck"]
+    nodes[chest]["children"].remove(neck)
+    nodes.append({"name": "NeckTwist", "rotation": [0.0, float(np.sin(np.pi / 12)), 0.0, float(np.cos(np.pi / 12))],
+                  "children": [neck]})
+    nodes[chest]["children"].append(len(nodes) - 1)
+    twist = np.array([[np.cos(np.pi / 6), 0, -np.sin(np.pi / 6)], [0, 1, 0], [np.sin(np.pi / 6), 0, np.cos(np.pi / 6)]])
+    from fixtures.characters import matrix_quat, quat_matrix  # the neck keeps its world rest pose
+
+    nodes[neck]["rotation"] = matrix_quat(twist @ quat_matrix(nodes[neck]["rotation"]))
+    nodes[neck]["translation"] = [float(v) for v in twist @ np.asarray(nodes[neck]["translation"])]
+    end = index["LeftHandIndex1"]
+    for i in range(count):
+        nodes.append({"name": f"Extra{i}", "translation": [0.0, 0.001, 0.0]})
+        parent = end if i < count // 2 else index["Head"]
+        nodes[parent].setdefault("children", []).append(len(nodes) - 1)
+        end = len(nodes) - 1 if i < count // 2 else end
+
+
+def test_retarget_writes_tracks_only_for_the_bones_it_moves(tmp_path):
+    """Issue 33 (4): every node under the hips got a rotation track, rest pose or not (1,000
+    extra bones and a 10-minute dance: 3.2 GB and a 295 MB file). Now the mapped bones get
+    tracks, and a thousand extra bones cost neither memory nor bytes."""
+    import tracemalloc
+
+    dance = moving_dance(frames=600, fps=30)
+    plain = make_character(tmp_path / "plain.glb", names=MIXAMO)
+    extra = _edited(make_character(tmp_path / "extra.glb", names=MIXAMO), lambda d: _with_extra_bones(d, 1000))
+    peaks, added = {}, {}
+    for name, character in (("plain", plain), ("extra", extra)):
+        tracemalloc.start()
+        out = retarget(dance, onto=character, out=tmp_path / f"out_{name}.glb")
+        peaks[name] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        added[name] = out.stat().st_size - character.stat().st_size
+        document, _ = read_glb(out)
+        channels = document["animations"][-1]["channels"]
+        moved = {document["nodes"][c["target"]["node"]]["name"] for c in channels}
+        assert moved == set(MIXAMO.values()), moved - set(MIXAMO.values())
+        assert sum(c["target"]["path"] == "translation" for c in channels) == 1
+    assert abs(added["extra"] - added["plain"]) < 1000, added  # the dance's bytes, whatever the bones
+    assert peaks["extra"] < peaks["plain"] + (8 << 20), peaks  # 1000 tracks of 600 frames were 60 MB more
+    # The bones still follow the dance through the twist bone, and an end bone rides its parent.
+    out = tmp_path / "out_extra.glb"
+    for frame in (0, 300, 599):
+        played = play_nodes(out, frame, animation="danceanyway")
+        for child, parent in (("Head", "Neck"), ("Neck", "Spine2"), ("LeftForeArm", "LeftArm")):
+            j, p = SMPL.index(next(k for k, v in MIXAMO.items() if v == child)), SMPL.index(
+                next(k for k, v in MIXAMO.items() if v == parent))
+            assert _angle(played[child] - played[parent], dance.joints[frame, j] - dance.joints[frame, p]) < 2.0
+        assert abs(np.linalg.norm(played["HeadTop_End"] - played["Head"]) - 0.18) < 1e-5
+
+
 def test_retarget_cli_and_bone_map(tmp_path, dance, capsys):
     custom = {"pelvis": "Root_M", "left_hip": "Hip_L"}
     names = {**MIXAMO, **custom}

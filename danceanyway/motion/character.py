@@ -105,7 +105,9 @@ def read_character(path: str | Path, *, bone_map: str | Path | None = None) -> C
 
     Refused: not a .glb/.vrm, over :data:`MAX_CHARACTER_BYTES`, no skin, no humanoid bones
     (or a required one missing: :data:`~danceanyway.motion.retarget.REQUIRED_JOINTS`), a bone
-    map naming a node the file lacks, and bones under more than one root.
+    map naming a node the file lacks or two joints on one bone, bones under more than one
+    root, a malformed hierarchy or node transform, a malformed VRM humanoid, skin or list the
+    dance is added to, and legs of no length; each message names the file and the field.
     """
     path = as_path(path, what="a character file")
     if path.suffix.lower() not in CHARACTER_SUFFIXES:

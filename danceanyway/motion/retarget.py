@@ -12,7 +12,8 @@ One rule serves the VRM Animation export (onto the package's T-pose rig) and ``r
   rotation and ``R_k`` the node's rest world rotation; so every mapped bone points where the
   dance's bone points, whatever the rest pose (T-pose, A-pose) and the bone's own axes;
 - nodes that are not mapped (fingers, twist bones, an extra spine) keep their rest rotation
-  relative to their parent; the local rotation written is ``R_parent(t)^-1 R_k(t)``;
+  relative to their parent, so they get no track (a character's thousand extra bones cost
+  nothing); the local rotation written for a mapped node is ``R_parent(t)^-1 R_k(t)``;
 - the hips follow the dance's pelvis path scaled by the ratio of the legs (the target's
   hip-knee-ankle length over SMPL's), so the character's proportions set its height.
 
@@ -163,7 +164,8 @@ def retarget(rig: Rig, rotations: np.ndarray, root: np.ndarray) -> tuple[dict[in
     Returns
     -------
     local : dict
-        Node -> (T, 4) local rotations ``(w, x, y, z)``, for every node at or below the hips.
+        Node -> (T, 4) local rotations ``(w, x, y, z)``, for the mapped nodes only: the bones it
+        moves. Every other node keeps its rest rotation under its parent and gets no track.
     hips : np.ndarray [shape=(T, 3)]
         The hips node's local translation.
     """
@@ -177,10 +179,12 @@ def retarget(rig: Rig, rotations: np.ndarray, root: np.ndarray) -> tuple[dict[in
     rest_rot = _orthonormal(rig.rest_world[:, :3, :3])
     by_node = {k: j for j, k in rig.joints.items()}
     hips = rig.joints[0]
-    animated = nodes_below(hips, rig.parents)
+    carrying = _carrying(by_node, hips, rig.parents)
     world: dict[int, np.ndarray] = {}
     local: dict[int, np.ndarray] = {}
-    for k in animated:  # parents before children
+    for k in nodes_below(hips, rig.parents):  # parents before children
+        if k not in carrying:
+            continue  # keeps its rest pose under its parent, and carries no mapped bone: no track
         p = rig.parents[k]
         parent_world = world.get(p, np.broadcast_to(rest_rot[p] if p >= 0 else np.eye(3), (t, 3, 3)))
         if k in by_node:
@@ -189,6 +193,7 @@ def retarget(rig: Rig, rotations: np.ndarray, root: np.ndarray) -> tuple[dict[in
         else:
             rest_local = (rest_rot[p].T if p >= 0 else np.eye(3)) @ rest_rot[k]
             world[k] = parent_world @ rest_local
+            continue  # its own rotation is its rest one: no track
         local[k] = matrix_to_quat(np.swapaxes(parent_world, 1, 2) @ world[k])
     scale = leg_scale(rig)
     hips_world = np.asarray(root, dtype=np.float64) * scale
@@ -196,6 +201,17 @@ def retarget(rig: Rig, rotations: np.ndarray, root: np.ndarray) -> tuple[dict[in
     to_parent = np.linalg.inv(rig.rest_world[parent]) if parent >= 0 else np.eye(4)
     hips_local = hips_world @ to_parent[:3, :3].T + to_parent[:3, 3]
     return local, hips_local
+
+
+def _carrying(mapped: dict[int, int], hips: int, parents: tuple[int, ...]) -> set[int]:
+    """The mapped nodes and the unmapped ones between them and the hips (whose world rotation a
+    mapped bone below needs): each node is visited once, however long the chains."""
+    carrying = {hips}
+    for k in mapped:
+        while k not in carrying and k >= 0:
+            carrying.add(k)
+            k = parents[k]
+    return carrying
 
 
 def nodes_below(node: int, parents: tuple[int, ...]) -> list[int]:
