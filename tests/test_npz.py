@@ -97,3 +97,91 @@ def test_the_viewer_marks_only_the_beats_of_the_dance(tmp_path):
                                    beat_times=np.arange(-5.0, 100.0, 0.5))], title="t")
     data = json.loads(page.split('<script id="dance-data" type="application/json">')[1].split("</script>")[0])
     assert data["beats"] == [0.0, 0.5, 1.0]
+
+
+# ------------------------------------------------------------------------- what a member costs (issue 33)
+
+def _npz_of(path, members: dict[str, tuple[dict, object]]) -> None:
+    """An npz written member by member: name -> (.npy header, the data: bytes, or a count of
+    zero bytes streamed in 4 MB pieces, so a huge member is never in memory)."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, (header, data) in members.items():
+            with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array_header_1_0(member, header)
+                if isinstance(data, bytes):
+                    member.write(data)
+                else:
+                    for start in range(0, data, 4 << 20):
+                        member.write(bytes(min(4 << 20, data - start)))
+
+
+def _header(shape, descr="<f4") -> dict:
+    return {"descr": descr, "fortran_order": False, "shape": tuple(shape)}
+
+
+def test_a_member_that_inflates_a_thousand_times_is_refused_before_it_is_read(tmp_path):
+    """Issue 33 (6): a 445 KB npz whose joints inflate to 432 MB (the 4 GiB check was on the
+    compressed size only)."""
+    from danceanyway.motion import read_motion
+    from fixtures.motion import peak_memory
+
+    path = tmp_path / "bomb.npz"
+    _npz_of(path, {"joints": (_header((1_500_000, 24, 3)), 432_000_000),
+                   "fps": (_header((), "<f8"), np.float64(30).tobytes())})
+    assert path.stat().st_size < 600_000
+    with peak_memory() as peak:
+        with pytest.raises(MotionFormatError, match=r"bomb\.npz: its 'joints' array inflates to 432\.0 MB from "
+                                                    r"4\d\d\.\d KB \(over 100 times"):
+            read_motion(path)
+    assert peak[0] < 16 << 20, peak
+
+
+def test_a_header_declaring_more_than_the_member_holds_is_refused_before_allocating(tmp_path):
+    from danceanyway.motion import read_motion
+    from fixtures.motion import peak_memory
+
+    path = tmp_path / "liar.npz"
+    _npz_of(path, {"joints": (_header((10 ** 9, 24, 3)), bytes(288)), "fps": (_header((), "<f8"), np.float64(30).tobytes())})
+    with peak_memory() as peak:
+        with pytest.raises(MotionFormatError, match=r"liar\.npz: its 'joints' array declares shape "
+                                                    r"\(1000000000, 24, 3\) of float32 \(288000000000 bytes\) but holds 288"):
+            read_motion(path)
+    assert peak[0] < 8 << 20, peak
+
+
+def test_members_are_read_exactly_when_their_sizes_are_honest(tmp_path, monkeypatch):
+    """A seeded generator: arrays of every compressibility (from noise to zeros) and headers
+    declaring a few frames more or fewer than they hold, under a 5x inflation limit: an array
+    is read, unchanged, exactly when it inflates at most 5x and holds what it declares."""
+    import zipfile
+
+    from danceanyway.motion import read_motion
+    from danceanyway.motion.formats import npz
+
+    monkeypatch.setattr(npz, "MAX_INFLATE_RATIO", 5)
+    monkeypatch.setattr(npz, "INFLATE_ALLOWANCE", 0)
+    rng = np.random.default_rng(33)
+    outcomes = {"read": 0, "inflates": 0, "declares": 0}
+    for case in range(60):
+        frames = int(rng.integers(2, 200))
+        joints = rng.normal(size=(frames, 24, 3)).astype("<f4")
+        joints[rng.random(frames) < rng.random()] = 0.0  # from none to nearly all frames zero
+        lie = int(rng.integers(-2, 3)) if rng.random() < 0.3 else 0
+        path = tmp_path / f"m{case}.npz"
+        _npz_of(path, {"joints": (_header((frames + lie, 24, 3)), joints.tobytes()),
+                       "fps": (_header((), "<f8"), np.float64(30).tobytes())})
+        with zipfile.ZipFile(path) as archive:
+            inflates = any(i.file_size > 5 * i.compress_size for i in archive.infolist())
+        try:
+            motion = read_motion(path)
+        except MotionFormatError as err:
+            kind = "inflates" if "inflates to" in str(err) else "declares" if "declares shape" in str(err) else str(err)
+            assert kind == ("inflates" if inflates else "declares") and (inflates or lie > 0), (case, str(err))
+            outcomes[kind] += 1
+            continue
+        assert not inflates and lie <= 0, case
+        np.testing.assert_array_equal(motion.joints, joints[:frames + lie].astype(np.float64))
+        outcomes["read"] += 1
+    assert min(outcomes.values()) >= 5, outcomes

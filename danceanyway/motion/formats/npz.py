@@ -24,7 +24,9 @@ entry, or the ``fps`` of the JSON ``metadata`` entry, gives the rate, else the c
 from __future__ import annotations
 
 import json
+import math
 import os
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -161,13 +163,23 @@ def write(path: Path, dance: Exportable) -> None:
 USED_KEYS = ("joints", "bones", "root", "beat_times", "metadata", "fps")
 #: The largest npz read (a 2-hour dance at 60 fps is about 0.2 GiB).
 MAX_NPZ_BYTES = 4 << 30
+#: How far a used array may inflate: to this many times its compressed bytes, plus
+#: :data:`INFLATE_ALLOWANCE`. Motion compresses to about half at best (a still pose much
+#: further: ten minutes of one pose is 10 MB, inside the allowance); deflate's own limit is
+#: about 1000 times, which is what a zip bomb uses (445 KB inflating to 432 MB).
+MAX_INFLATE_RATIO = 100
+INFLATE_ALLOWANCE = 16 << 20
 
 
 def _load(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
-    """The used arrays of ``path`` (:data:`USED_KEYS`) and the names of all its arrays."""
+    """The used arrays of ``path`` (:data:`USED_KEYS`) and the names of all its arrays; each used
+    array's sizes are checked before it is read (:func:`_check_member`)."""
     try:
         check_regular_file(path, limit=MAX_NPZ_BYTES, what="npz file")
         with np.load(path, allow_pickle=False) as data:
+            for info in data.zip.infolist():
+                if info.filename.removesuffix(".npy") in USED_KEYS:
+                    _check_member(data.zip, info, path)
             return {key: data[key] for key in data.files if key in USED_KEYS}, list(data.files)
     except MotionFormatError:
         raise
@@ -182,6 +194,29 @@ def _load(path: Path) -> tuple[dict[str, np.ndarray], list[str]]:
             raise MotionFormatError(f"{path}: cannot read npz: it holds arrays of Python objects, which this "
                                     f"package never unpickles (a pickle can run code)") from None
         raise MotionFormatError(f"{path}: cannot read npz ({type(exc).__name__}: {exc})") from None
+
+
+def _check_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path) -> None:
+    """An array's sizes, before numpy allocates it: its inflated size within
+    :data:`MAX_INFLATE_RATIO` of its compressed one (zipfile never inflates past the size it
+    declares), and the shape its ``.npy`` header declares within those bytes (numpy allocates
+    the declared shape before it reads a byte)."""
+    key = info.filename.removesuffix(".npy")
+    if info.file_size > INFLATE_ALLOWANCE + MAX_INFLATE_RATIO * info.compress_size:
+        raise MotionFormatError(f"{path}: its {key!r} array inflates to {info.file_size / 1e6:.1f} MB from "
+                                f"{info.compress_size / 1e3:.1f} KB (over {MAX_INFLATE_RATIO} times: not motion "
+                                f"data; save it with numpy.savez)")
+    with archive.open(info) as member:
+        version = np.lib.format.read_magic(member)
+        if version not in ((1, 0), (2, 0)):
+            raise MotionFormatError(f"{path}: its {key!r} array is in .npy format {version}, not 1.0 or 2.0")
+        reader = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape, _, dtype = reader(member)
+        header = member.tell()
+    declared = math.prod(shape) * dtype.itemsize
+    if declared > info.file_size - header:
+        raise MotionFormatError(f"{path}: its {key!r} array declares shape {shape} of {dtype} ({declared} bytes) "
+                                f"but holds {info.file_size - header} bytes")
 
 
 def _scalar_fps(value: np.ndarray, path: Path) -> float:
