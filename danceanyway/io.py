@@ -35,6 +35,10 @@ from .errors import ConfigError, DanceAnyWayError, DatasetError, OutputExistsErr
 #: What every temporary file of this package has after ``.<destination name>.`` (then 8 random
 #: characters of ``tempfile`` and the suffix). The sweep removes nothing else.
 TEMP_MARK = "dancetmp-"
+#: The suffixes a temporary file may have besides its destination's own: a writer that lets a
+#: library pick the format from the name (matplotlib's png, ffmpeg's mp4) names it. The sweep
+#: matches exactly these names (:func:`own_temp`), so nothing else may be written.
+TEMP_SUFFIXES = (".png", ".mp4")
 _TEMP_RANDOM = re.compile(r"[a-z0-9_]{8}")
 
 try:
@@ -163,6 +167,9 @@ def atomic_files(paths: Sequence[str | os.PathLike], *, overwrite: bool = True,
     existed = {final for final in finals if final.exists()}
     try:
         for final, suffix in zip(finals, suffixes or [None] * len(finals)):
+            if suffix not in (None, final.suffix, *TEMP_SUFFIXES):
+                raise ValueError(f"atomic_files: temporary suffix {suffix!r} is neither {final.name}'s nor one of "
+                                 f"TEMP_SUFFIXES, so a sweep would never remove it")
             final.parent.mkdir(parents=True, exist_ok=True)
             remove_stale_temps(final.parent, name=final.name)
             fd, tmp = _locked_temp(final, final.suffix if suffix is None else suffix)
@@ -224,14 +231,16 @@ def _locked_temp(final: Path, suffix: str) -> tuple[int, Path]:
 
 
 def own_temp(path: str | os.PathLike, *, name: str | None = None) -> bool:
-    """Whether ``path`` is named as this package's temporary files are (of destination ``name``,
-    or of any): ``.<name>.dancetmp-<8 random characters><suffix>``."""
+    """Whether ``path`` is named exactly as this package's temporary files are (of destination
+    ``name``, or of any): ``.<name>.dancetmp-<8 random characters><suffix>``, the suffix being
+    the destination's own or one of :data:`TEMP_SUFFIXES`, and nothing after it (a user's
+    ``.d.bvh.dancetmp-abcdefgh.bvh.keep`` is theirs)."""
     base = Path(path).name
-    if name is not None:
-        lead = f".{name}.{TEMP_MARK}"
-        return base.startswith(lead) and bool(_TEMP_RANDOM.match(base[len(lead):len(lead) + 8]))
-    head, mark, rest = base.partition(f".{TEMP_MARK}")
-    return base.startswith(".") and bool(mark) and len(head) > 1 and bool(_TEMP_RANDOM.match(rest[:8]))
+    head, mark, rest = base.rpartition(f".{TEMP_MARK}")
+    if not mark or not head.startswith(".") or len(head) < 2 or (name is not None and head != f".{name}"):
+        return False
+    suffix = Path(head[1:]).suffix
+    return bool(_TEMP_RANDOM.fullmatch(rest[:8])) and rest[8:] in {suffix, *TEMP_SUFFIXES}
 
 
 def remove_stale_temps(folder: str | os.PathLike, *, name: str | None = None) -> list[Path]:

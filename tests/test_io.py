@@ -31,7 +31,10 @@ def test_a_file_that_appears_while_writing_is_not_replaced(tmp_path):
 
 
 @pytest.mark.parametrize("theirs", [".x.npz.swp", ".x.npz.sha256", ".x.npz.abc12345.npz", ".x.npz.dancetmp-",
-                                    ".x.npz.dancetmp-AB", ".x.npz.dancetmp-abc", ".other.npz.dancetmp-abc12345.npz"])
+                                    ".x.npz.dancetmp-AB", ".x.npz.dancetmp-abc", ".other.npz.dancetmp-abc12345.npz",
+                                    # issue 33: a prefix and 8 characters matched, whatever followed
+                                    ".x.npz.dancetmp-abcdefgh.npz.keep", ".x.npz.dancetmp-abcdefgh.bvh",
+                                    ".x.npz.dancetmp-abcdefghi.npz", ".x.npz.dancetmp-ABCDEFGH.npz"])
 def test_the_sweep_removes_only_its_own_temp_files(tmp_path, theirs):
     """A killed writer's temporary file goes; whatever else a user keeps beside the output stays,
     files and folders alike, even where the name is close to ours (rsync's care)."""
@@ -47,6 +50,66 @@ def test_the_sweep_removes_only_its_own_temp_files(tmp_path, theirs):
     assert not stale.exists() and (tmp_path / theirs).read_bytes() == b"the user's"
     assert (tmp_path / f"{theirs}.d").is_dir() and (tmp_path / f".x.npz.{TEMP_MARK}abcdefgh.dir").is_dir()
     assert (tmp_path / "x.npz").read_bytes() == b"new"
+
+
+_NAME_CHARACTERS = "abcXYZ019 _-.~é"
+_RANDOM_CHARACTERS = "abcdefghijklmnopqrstuvwxyz0123456789_"  # tempfile's
+
+
+def _writer_could_make(base: str, name: str) -> bool:
+    """Whether the writer could name a temporary file of ``name`` ``base`` (its rule, restated)."""
+    from pathlib import Path
+
+    from danceanyway.io import TEMP_MARK, TEMP_SUFFIXES
+
+    lead = f".{name}.{TEMP_MARK}"
+    rest = base[len(lead):]
+    return (base.startswith(lead) and len(rest) >= 8 and all(c in _RANDOM_CHARACTERS for c in rest[:8])
+            and rest[8:] in (Path(name).suffix, *TEMP_SUFFIXES))
+
+
+def test_the_sweep_matches_exactly_the_names_the_writer_makes(tmp_path):
+    """A seeded generator: destinations of many names and suffixes, the temporary names the
+    writer really gives them, and those names mutated (a character added, dropped or changed,
+    another suffix, ``.keep`` after it): the sweep removes a stale file exactly when the writer
+    could have named it, so the writer's own are all found and a user's near-misses all stay."""
+    import random
+
+    from danceanyway.io import atomic_path, own_temp, remove_stale_temps
+
+    rng = random.Random(33)
+    folder = tmp_path / "out"
+    for case in range(30):
+        stem = "".join(rng.choice(_NAME_CHARACTERS) for _ in range(rng.randint(1, 12))).strip(".") or "d"
+        name = stem + rng.choice([".npz", ".bvh", ".pkl", "", ".tar.gz", ".PNG", ".mp4"])
+        suffix = rng.choice([None, None, ".png", ".mp4"])
+        with atomic_path(folder / name, suffix=suffix) as tmp:
+            real = tmp.name
+        assert own_temp(real, name=name) and own_temp(real) and _writer_could_make(real, name), real
+        mutants = {real + rng.choice(["~", ".keep", "x", ".npz"]), real[:-1], real.upper(),
+                   real.replace(".dancetmp-", ".dancetmp-" + rng.choice(_RANDOM_CHARACTERS), 1),
+                   real[: len(real) - len(tmp.suffix)] + rng.choice([".bvh", ".npzz", "", ".png.tmp"])}
+        at = real.index(".dancetmp-") + len(".dancetmp-") + rng.randrange(8)
+        mutants.add(real[:at] + rng.choice("ABC-.~") + real[at + 1:])
+        for base in sorted(mutants | {real}):
+            (folder / base).write_bytes(b"a stale temporary file, or a user's")
+        removed = {p.name for p in remove_stale_temps(folder, name=name)}
+        expected = {base for base in mutants | {real} if _writer_could_make(base, name)}
+        assert real in expected and removed == expected, (name, removed ^ expected)
+        for base in mutants - expected:
+            assert (folder / base).exists() and not own_temp(base, name=name) and not own_temp(base)
+            (folder / base).unlink()
+        assert {p.name for p in folder.iterdir()} == {name}
+        (folder / name).unlink()
+
+
+def test_a_writer_cannot_give_a_temporary_file_a_suffix_the_sweep_would_not_know(tmp_path):
+    from danceanyway.io import atomic_path
+
+    with pytest.raises(ValueError, match=r"temporary suffix '\.jpg' is neither x\.npz's"):
+        with atomic_path(tmp_path / "x.npz", suffix=".jpg"):
+            pass
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize("mode", [0o600, 0o640, 0o755, 0o444])
