@@ -79,17 +79,22 @@ def _corrupt(data: dict, case: str):
         data["bones"]["neck"][:4] = [0, 0, 0, 0]
     elif case == "not an object":
         return "[1, 2, 3]"
+    elif case == "quaternion 1e308":  # issue 33: RuntimeWarnings, then the output was named
+        data["bones"]["neck"][:4] = [1e308, 1e308, 0, 0]
+    elif case == "hips 1e300":
+        data["hips"][3] = 1e300
     return json.dumps(data)
 
 
 @pytest.mark.parametrize("case", ["not JSON", "missing bone", "short bone", "NaN", "text in numbers", "bad n",
-                                  "bad fps", "zero quaternion", "not an object"])
-def test_bad_clips_are_one_line_naming_the_file(tmp_path, case):
+                                  "bad fps", "zero quaternion", "not an object", "quaternion 1e308", "hips 1e300"])
+def test_bad_clips_are_one_line_naming_the_file(tmp_path, case, recwarn):
     path = write_clip(tmp_path, frames=10)
     path.write_text(_corrupt(json.loads(path.read_text()), case))
     with pytest.raises(MotionFormatError) as err:
         read_motion(path)
     assert str(path) in str(err.value) and "\n" not in str(err.value), str(err.value)
+    assert [str(w.message) for w in recwarn] == []  # no numpy RuntimeWarning reaches the user
 
 
 def test_a_huge_clip_is_refused_before_it_is_read(tmp_path):

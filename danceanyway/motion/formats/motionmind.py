@@ -60,8 +60,15 @@ def clip_name(path: Path) -> str:
     return path.name[: -len(SUFFIX)] if path.name.lower().endswith(SUFFIX) else path.stem
 
 
-def _numbers(value: Any, count: int, *, what: str, path: Path) -> np.ndarray:
-    """``value`` as float64 (count,), converted once; one line naming ``path`` otherwise."""
+#: The largest magnitude read: a quaternion's components lie in [-1, 1] (a little beyond, for
+#: unnormalised ones), and the hips within 10 km; beyond, a norm or a sum could overflow.
+QUATERNION_LIMIT = 2.0
+HIPS_LIMIT = 1e4
+
+
+def _numbers(value: Any, count: int, *, what: str, path: Path, limit: float) -> np.ndarray:
+    """``value`` as float64 (count,), converted once, each within ``limit``; one line naming
+    ``path`` otherwise (checked before any arithmetic, so no numpy warning can follow)."""
     if not isinstance(value, list) or len(value) != count:
         got = f"{len(value)} values" if isinstance(value, list) else type(value).__name__
         raise MotionFormatError(f"{path}: {what} must be a flat list of {count} numbers, got {got}")
@@ -73,6 +80,8 @@ def _numbers(value: Any, count: int, *, what: str, path: Path) -> np.ndarray:
         raise MotionFormatError(f"{path}: {what} must be a flat list of {count} numbers, got nested lists")
     if not np.isfinite(out).all():
         raise MotionFormatError(f"{path}: {what} holds NaN or infinite values")
+    if not (np.abs(out) <= limit).all():
+        raise MotionFormatError(f"{path}: {what} holds {float(np.abs(out).max()):.3g}, beyond {limit:g}")
     return out
 
 
@@ -93,12 +102,12 @@ def read_clip(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
     missing = [b for b in BONES if b not in data["bones"]]
     if missing:
         raise MotionFormatError(f"{path}: lacks the bones {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}")
-    quats = np.stack([_numbers(data["bones"][b], 4 * n, what=f"bone {b!r}", path=path).reshape(n, 4) for b in BONES],
-                     axis=1)
+    quats = np.stack([_numbers(data["bones"][b], 4 * n, what=f"bone {b!r}", path=path,
+                               limit=QUATERNION_LIMIT).reshape(n, 4) for b in BONES], axis=1)
     norms = np.linalg.norm(quats, axis=-1)
     if (norms < 0.5).any() or (norms > 1.5).any():
         raise MotionFormatError(f"{path}: bone rotations are not unit quaternions (norms {norms.min():.2f}-{norms.max():.2f})")
-    hips = _numbers(data.get("hips"), 3 * n, what="'hips'", path=path).reshape(n, 3)
+    hips = _numbers(data.get("hips"), 3 * n, what="'hips' (metres)", path=path, limit=HIPS_LIMIT).reshape(n, 3)
     quats /= norms[..., None]
     return quat_to_matrix(np.concatenate([quats[..., 3:], quats[..., :3]], axis=-1)), hips, fps
 
