@@ -114,12 +114,13 @@ def retarget(dance: Dance | str | os.PathLike, *, onto: str | os.PathLike, out: 
         One line naming the file, before anything is written: an unreadable character, no
         skin, missing bones, a bone map naming bones the file lacks, more than one root.
     """
-    from .io import atomic_path, check_writable
+    from .io import atomic_path, check_out_folder, check_writable
     from .motion.character import CHARACTER_SUFFIXES, dance_onto, read_character
 
     out = as_path(out, what="an output file")
     if out.suffix.lower() not in CHARACTER_SUFFIXES:
         raise ConfigError(f"{out}: the retargeted character is written as .glb or .vrm, not {out.suffix!r}")
+    check_out_folder(out.parent)  # a folder above it that is a file: one line now, not "File exists" later
     check_writable(out, overwrite=overwrite)
     character = read_character(onto, bone_map=bone_map)
     if not isinstance(dance, Dance):

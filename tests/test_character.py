@@ -441,6 +441,18 @@ def test_retarget_output_must_be_a_character_file(tmp_path, dance):
         retarget(dance, onto=make_character(tmp_path / "c.glb", names=MIXAMO), out=tmp_path / "out.bvh")
 
 
+def test_an_output_under_a_file_is_one_line_before_any_work(tmp_path, dance, capsys):
+    """Issue 33 (13): ``-o notes.txt/out.glb`` ended in the OS's bare "File exists"."""
+    character = make_character(tmp_path / "c.glb", names=MIXAMO)
+    (tmp_path / "notes.txt").write_text("mine")
+    args = ["retarget", str(dance.save(tmp_path / "d.npz")), "--onto", str(character), "-o",
+            str(tmp_path / "notes.txt" / "out.glb")]
+    assert main(args) == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == [f"danceanyway retarget: error: {tmp_path / 'notes.txt'}: exists and is not a folder"], lines
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
 # ---------------------------------------------------------------------------------------- validator
 
 def test_khronos_validator_reports_no_errors(tmp_path, dance):
