@@ -18,7 +18,7 @@ from typing import Any
 
 from . import __version__
 from .batch import describe_error
-from .errors import DanceAnyWayError
+from .errors import DanceAnyWayError, printable
 
 DEBUG_ENV = "DANCEANYWAY_DEBUG"
 
@@ -128,7 +128,7 @@ def _on_sigterm(handler: Any) -> Any:
 def _show(prog: str, line: str, debug: bool) -> None:
     if debug:
         traceback.print_exc()
-    print(f"{prog}: {line}", file=sys.stderr)
+    print(f"{prog}: {printable(line)}", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover

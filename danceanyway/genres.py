@@ -9,7 +9,7 @@ docs/design/genres.md).
 
 from __future__ import annotations
 
-from .errors import ConfigError
+from .errors import ConfigError, shown
 
 #: The genre names, in the networks' order (ModelConfig.genres counts them).
 GENRES: tuple[str, ...] = (
@@ -41,7 +41,7 @@ def parse_genre(value: object, *, what: str = "genre") -> str:
         name = _ALIASES.get(value.strip().lower())
         if name is not None:
             return name
-    raise ConfigError(f"{what} {value!r}: unknown; expected one of {' '.join(GENRES)} "
+    raise ConfigError(f"{what} {shown(value, 60)}: unknown; expected one of {' '.join(GENRES)} "
                       f"(or a code: {' '.join(CODES)})")
 
 

@@ -15,7 +15,7 @@ from typing import Any
 
 from ..batch import run_batch
 from ..io import check_out_folder
-from ..errors import MotionFormatError
+from ..errors import MotionFormatError, printable
 from ..motion import describe_sources, motion_name, writable_formats
 from ..viewer import FIGURES
 from ..upsample import OUTPUT_FPS
@@ -45,7 +45,7 @@ def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: 
     from ..dance import dance_from_source
 
     def show_error(item: str, reason: str) -> None:
-        print(f"{prog}: error: {reason}", file=sys.stderr) if len(motions) > 1 else None
+        print(printable(f"{prog}: error: {reason}"), file=sys.stderr) if len(motions) > 1 else None
 
     def show_done(item: str, outputs: list[Path], dance: Any, seconds: float) -> None:
         print(f"{item} -> {', '.join(str(p) for p in outputs)} ({dance.joints.shape[0]} frames at {fps} fps)")

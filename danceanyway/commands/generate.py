@@ -20,7 +20,7 @@ from . import add_device_argument
 from ..io import check_out_folder
 from ..floor import TRAVEL_SOURCES
 from ..upsample import OUTPUT_FPS
-from ..errors import AudioError, ConfigError, DanceAnyWayError
+from ..errors import AudioError, ConfigError, DanceAnyWayError, printable
 from ..motion import writable_formats
 from ..viewer import FIGURES
 from ..genres import CODES, GENRES
@@ -134,7 +134,7 @@ def _warnings_as_lines(prog: str) -> Iterator[None]:
             yield
         finally:
             for w in caught:
-                print(f"{prog}: warning: {w.message}", file=sys.stderr)
+                print(printable(f"{prog}: warning: {w.message}"), file=sys.stderr)
 
 
 def _check_song(path: Path) -> None:
@@ -148,7 +148,7 @@ def _check_song(path: Path) -> None:
 def _print_error(prog: str, count: int) -> Any:
     def show(item: str, reason: str) -> None:
         if count > 1:
-            print(f"{prog}: error: {reason}", file=sys.stderr)
+            print(printable(f"{prog}: error: {reason}"), file=sys.stderr)
     return show
 
 
@@ -170,7 +170,7 @@ def report(result: BatchResult, *, inputs: Sequence[Any], noun: str, verb: str, 
             reasons = "; ".join(f"{name} ({_short(_strip_path(reason, name))})" for name, reason in shown)
             more = len(result.failed) - len(shown)
             summary += f"; failed: {reasons}" + (f"; and {more} more (each on its line above)" if more else "")
-        print(summary, file=sys.stderr if result.failed else sys.stdout)
+        print(printable(summary), file=sys.stderr if result.failed else sys.stdout)
     return 1 if result.failed else 0
 
 

@@ -13,6 +13,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from ..errors import printable
 from ..motion import describe_sources, read_motion
 from ..viewer import FIGURES, dance_for_viewer, write_page
 
@@ -51,8 +52,8 @@ def run(args: argparse.Namespace) -> int:
                overwrite=args.overwrite)
     if args.music is None and shown[0].music is not None:
         # The page is meant to be mailed: say which file of this machine went into it.
-        print(f"danceanyway view: warning: {out} embeds {shown[0].music}, the song {args.dances[0]} names "
-              f"(--music SONG for another, --no-music for none)", file=sys.stderr)
+        print(printable(f"danceanyway view: warning: {out} embeds {shown[0].music}, the song {args.dances[0]} "
+                        f"names (--music SONG for another, --no-music for none)"), file=sys.stderr)
     if not args.quiet:
         print(f"{out} ({len(shown)} dance{'s' if len(shown) > 1 else ''}; open it in a browser)")
     return 0

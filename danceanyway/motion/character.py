@@ -17,13 +17,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import MotionFormatError
+from ..errors import MotionFormatError, shown
 from ..io import as_path, read_json
 from ..skeleton import JOINT_INDEX, JOINT_NAMES
 from .core import Exportable
 from .gltf import (
     BufferBuilder, add_animation, gltf_quaternions, node_label, node_parents, node_world_matrices, pack_glb, read_glb,
-    shown,
 )
 from .retarget import REQUIRED_JOINTS, VRM_BONES, Rig, leg_scale, nodes_below, retarget
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import MotionFormatError
+from ..errors import MotionFormatError, shown
 from ..io import parse_json
 from ..skeleton import quat_to_matrix
 from .core import check_regular_file
@@ -156,12 +156,6 @@ class BufferBuilder:
 def _is_int(value: Any, lo: int = 0, hi: int | None = None) -> bool:
     """Whether a JSON value is an integer (not a bool) in ``lo .. hi`` (inclusive)."""
     return isinstance(value, int) and not isinstance(value, bool) and value >= lo and (hi is None or value <= hi)
-
-
-def shown(value: Any, limit: int = 40) -> str:
-    """A JSON value as a message shows it: its repr (control characters escaped), cut to ``limit``."""
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 @dataclass(frozen=True)
