@@ -139,7 +139,7 @@ def dance_song(music: str | os.PathLike, loaded: LoadedModel, seed_src: SeedMoti
     with clock("upsample"):
         bones = rigidify(bones[:song.n])
         root = lift_above_floor(bones, dancer_path(bones, root[:song.n], travel=travel))
-        joints, rotations = output_motion(bones, root, factor=factor)
+        joints, rotations = output_motion(bones, root, factor=factor, model_fps=int(loaded.audio_config.fps))
     metadata = _dance_metadata(loaded, song, fps=fps, seed=seed, seed_src=seed_src,
                                frames=int(joints.shape[0]))
     metadata["travel"] = travel

@@ -149,11 +149,13 @@ def lift_above_floor(bones: np.ndarray, root: np.ndarray) -> np.ndarray:
     return out
 
 
-def output_motion(bones: np.ndarray, root: np.ndarray, *, factor: int) -> tuple[np.ndarray, np.ndarray]:
+def output_motion(bones: np.ndarray, root: np.ndarray, *, factor: int, model_fps: int,
+                  ground: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Model-rate rigid bones + root -> (joints, local rotations) at ``factor`` x the rate.
 
-    Directions are slerped and the root spline-interpolated (bone lengths stay exact), then the
-    result is rigidified and lifted above the floor again, so every export agrees.
+    Directions are slerped and the root spline-interpolated (bone lengths stay exact), the
+    result is rigidified, and then grounded at the output rate (``ground.ground_motion``: feet
+    on the floor, planted feet held, the pelvis height from the legs), so every export agrees.
 
     Parameters
     ----------
@@ -161,17 +163,28 @@ def output_motion(bones: np.ndarray, root: np.ndarray, *, factor: int) -> tuple[
     root : np.ndarray [shape=(n, 3)] pelvis positions at the model rate, metres.
     factor : int
         Output frames per model frame.
+    model_fps : int
+        The model rate (the output rate is ``factor * model_fps``).
+    ground : bool
+        Ground the motion (every dance does); ``False`` gives the networks' motion as it was
+        before grounding, lifted above the floor (for before/after figures).
 
     Returns
     -------
     joints : np.ndarray [shape=(n * factor, 24, 3)]
     rotations : np.ndarray [shape=(n * factor, 24, 3)] local axis-angle.
     """
+    from .ground import ground_motion
+
     if factor == 1:
         bones_out, root_out = bones, root
     else:
         bones_out = _frame_by_frame(rigidify, upsample_bones(bones, factor=factor))
-        root_out = lift_above_floor(bones_out, upsample_root(root, factor=factor))
+        root_out = upsample_root(root, factor=factor)
+    if ground:
+        bones_out, root_out = ground_motion(bones, root, fps=model_fps, factor=factor, fine=(bones_out, root_out))
+    else:
+        root_out = lift_above_floor(bones_out, root_out)
     return bones_to_joints(bones_out, root_out), _frame_by_frame(bones_to_rotations, bones_out)
 
 

@@ -15,7 +15,7 @@ import pytest
 from danceanyway.errors import (
     AudioError, CheckpointError, ConfigError, MotionFormatError, OutputExistsError,
 )
-from danceanyway.skeleton import REST_BONE_LENGTHS, bones_to_joints, forward_kinematics
+from danceanyway.skeleton import REST_BONE_LENGTHS, forward_kinematics
 
 from fixtures.audio import SR, click_track
 from fixtures.motion import bone_lengths
@@ -55,6 +55,7 @@ def long10(assets, loaded):
 
 def test_dance_shapes_at_every_fps(assets, loaded, short30):
     from danceanyway.pipeline import generate
+    from danceanyway.upsample import output_motion
 
     d10 = generate(assets["short"], model=loaded, fps=10, seed=1)
     d60 = generate(assets["short"], model=loaded, fps=60, seed=1)
@@ -69,7 +70,10 @@ def test_dance_shapes_at_every_fps(assets, loaded, short30):
     # Same seed: same model-rate dance at every output rate, and it is the 10 fps output.
     np.testing.assert_array_equal(d10.bones, d60.bones)
     np.testing.assert_allclose(d60.joints[::6], d10.joints, atol=1e-5)
-    np.testing.assert_allclose(short30.joints[::3], bones_to_joints(short30.bones, short30.root), atol=1e-5)
+    # The saved model-rate motion is the dance before grounding: output_motion makes the joints.
+    joints30, _ = output_motion(short30.bones.astype(np.float64), short30.root.astype(np.float64), factor=3,
+                                model_fps=10)
+    np.testing.assert_allclose(short30.joints, joints30, atol=1e-5)
     # The rotations drive the same skeleton.
     np.testing.assert_allclose(forward_kinematics(d60.rotations, d60.joints[:, 0]), d60.joints, atol=1e-5)
 

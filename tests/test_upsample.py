@@ -72,8 +72,8 @@ def test_output_motion_slice_by_slice_is_the_same(monkeypatch):
     rng = np.random.default_rng(0)
     joints = np.cumsum(rng.normal(0, 0.01, (40, 24, 3)), axis=0) + rest_pose() + np.array([0.0, 0.95, 0.0])
     bones, root = joints_to_bones(joints)
-    whole = upsample.output_motion(bones, root, factor=3)
+    whole = upsample.output_motion(bones, root, factor=3, model_fps=10)
     monkeypatch.setattr(upsample, "FRAME_CHUNK", 7)
-    sliced = upsample.output_motion(bones, root, factor=3)
+    sliced = upsample.output_motion(bones, root, factor=3, model_fps=10)
     for a, b in zip(whole, sliced):
         assert a.shape == b.shape and np.allclose(a, b, atol=1e-12)

@@ -175,7 +175,7 @@ def write(path: Path, dance: Exportable) -> None:
             raise ConfigError(f"{path}: model rate {dance.model_fps} fps does not divide {SMPL_FPS} fps")
         joints, rotations = output_motion(np.asarray(dance.bones, dtype=np.float64),
                                           np.asarray(dance.root, dtype=np.float64),
-                                          factor=SMPL_FPS // dance.model_fps)
+                                          factor=SMPL_FPS // dance.model_fps, model_fps=dance.model_fps)
         root = joints[:, 0]
     path.write_bytes(aist_pkl_bytes(rotations=rotations, root=root))
 
