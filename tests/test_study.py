@@ -206,7 +206,8 @@ def _complete(server: Server, *, quality: int = 4) -> str:
     status, state = server.call("/api/join", {"consent": True})
     assert status == 200
     pid = state["participant"]
-    assert server.call("/api/attention", {"participant": pid, "value": state["attention"]["answer"]})[0] == 200
+    answer = Store(server.folder / DB_NAME).participant(pid)["attention_answer"]  # the server's, not the page's
+    assert server.call("/api/attention", {"participant": pid, "value": answer})[0] == 200
     for item in _items(state):
         assert server.call("/api/answer", {"participant": pid, "item": item, "quality": quality, "sync": 3,
                                            "watched": 2.0})[0] == 200
@@ -272,7 +273,9 @@ def test_the_server_as_a_public_service(server):
     assert list(Store(server.folder / DB_NAME).participants()) == []
     status, headers = _post(server, "/api/join", join, "application/json; charset=utf-8")
     assert status == 200
-    for path in ("/", "/static/study.js", "/api/results", "/media/" + "0" * 16 + ".html", "/admin?token=" + TOKEN):
+    for path in ("/", "/static/study.js", "/api/results", "/media/" + "0" * 16 + ".html", "/admin?token=" + TOKEN,
+                 # issue 33: the framework's own 404 and 405 pages carried none of the headers
+                 "/nope", "/api/join", "/media/../manifest.json", "/static/../../README.md"):
         try:
             with urllib.request.urlopen(server.url + path, timeout=30) as r:
                 got = r.headers
@@ -282,8 +285,9 @@ def test_the_server_as_a_public_service(server):
             assert got.get(name) == value, (path, name)
 
 
-def _asgi_get(app, path: str, query: str = "") -> tuple[int, bytes]:
-    """One GET through the app itself (no server, no HTTP client)."""
+def _asgi_get(app, path: str, query: str = "", *, method: str = "GET", headers: list | None = None) -> tuple[int, bytes]:
+    """One GET (or ``method``) through the app itself (no server, no HTTP client); the response's
+    headers are appended to ``headers`` when given."""
     import asyncio
 
     sent: list[dict] = []
@@ -294,11 +298,15 @@ def _asgi_get(app, path: str, query: str = "") -> tuple[int, bytes]:
     async def send(message):
         sent.append(message)
 
-    scope = {"type": "http", "method": "GET", "path": path, "raw_path": path.encode(), "query_string": query.encode(),
+    scope = {"type": "http", "method": method, "path": path, "raw_path": path.encode(), "query_string": query.encode(),
              "headers": [], "scheme": "http", "server": ("test", 80), "root_path": "", "http_version": "1.1"}
-    asyncio.run(app(scope, receive, send))
-    status = next(m["status"] for m in sent if m["type"] == "http.response.start")
-    return status, b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body")
+    try:
+        asyncio.run(app(scope, receive, send))
+    finally:  # an app that re-raises after its 500 page has still sent that page
+        start = next(m for m in sent if m["type"] == "http.response.start")
+        if headers is not None:
+            headers.extend((k.decode(), v.decode()) for k, v in start["headers"])
+    return start["status"], b"".join(m.get("body", b"") for m in sent if m["type"] == "http.response.body")
 
 
 @pytest.mark.parametrize("name", ["<img src=x onerror=alert(1)>", "a&b\"<script>x</script>"])
@@ -312,6 +320,66 @@ def test_the_admin_page_escapes_the_study_path(study, tmp_path, name):
     shutil.copytree(study, folder)
     status, page = _asgi_get(build_app(folder, token=TOKEN), "/admin", f"token={TOKEN}")
     assert status == 200 and name not in page.decode() and html.escape(str(folder)) in page.decode()
+
+
+@pytest.mark.parametrize("method, path, status", [
+    ("GET", "/nope", 404), ("GET", "/api/join", 405), ("GET", "/media/../manifest.json", 404),
+    ("GET", "/static/../../README.md", 404), ("DELETE", "/", 405), ("GET", "/media/x/y.html", 404),
+    ("GET", "/", 500)])  # issue 33's four, then other methods and paths, and a handler that crashes
+def test_the_frameworks_own_error_pages_carry_the_security_headers(study, monkeypatch, method, path, status):
+    """Every response carries the headers, the router's 404 and 405 and the error middleware's
+    500 included (issue 33: Starlette's own pages carried none); 404 and 405 are JSON, as every
+    other answer the page reads."""
+    from danceanyway.study import app as app_module
+
+    if status == 500:
+        async def crash(self, request):
+            raise RuntimeError("a bug")
+
+        monkeypatch.setattr(app_module._Study, "index", crash)
+    headers: list = []
+    app = app_module.build_app(study, token=TOKEN)
+    if status == 500:
+        with pytest.raises(RuntimeError, match="a bug"):  # re-raised for the server's log, after the page
+            _asgi_get(app, path, method=method, headers=headers)
+    else:
+        got, body = _asgi_get(app, path, method=method, headers=headers)
+        assert got == status and "error" in json.loads(body)
+    for name, value in app_module.SECURITY_HEADERS.items():
+        assert [v for k, v in headers if k.lower() == name.lower()] == [value], name  # once, not twice
+    assert status != 405 or dict((k.lower(), v) for k, v in headers).get("allow")
+
+
+def _prompted_value(state: dict) -> int:
+    """The value a person reading the attention item's sentence picks."""
+    return int(re.fullmatch(r"Attention check: please select ([1-5]) here", state["attention"]["prompt"])[1])
+
+
+def _keys(data: object) -> set[str]:
+    if isinstance(data, dict):
+        return set(data) | {k for v in data.values() for k in _keys(v)}
+    return {k for v in data for k in _keys(v)} if isinstance(data, list) else set()
+
+
+def test_the_participant_never_receives_an_answer_key(server):
+    """Issue 33: ``/api/state`` sent the attention item's correct answer as a field of its own.
+    The page gets the sentence a person reads; whether an answer passed is decided by the server
+    (in the results), and a right and a wrong answer get the same reply."""
+    replies = []
+    for right in (True, False):
+        status, joined = server.call("/api/join", {"consent": True})
+        pid = joined["participant"]
+        status, state = server.call(f"/api/state/{pid}")
+        assert status == 200 and joined == state
+        assert "answer" not in state["attention"]  # the old failing example
+        assert not _keys(state) & {"answer", "attention_answer", "attention_given", "correct", "passed", "method"}
+        stored = Store(server.folder / DB_NAME).participant(pid)["attention_answer"]
+        assert _prompted_value(state) == stored  # a person reading it can still pass
+        value = stored if right else stored % 5 + 1
+        replies.append(server.call("/api/attention", {"participant": pid, "value": value}))
+        assert not _keys(server.call(f"/api/state/{pid}")[1]) & {"answer", "attention_given", "passed"}
+        assert server.call("/api/attention", {"participant": pid, "value": value})[0] == 409
+    assert replies[0] == replies[1] == (200, {"ok": True})
 
 
 @pytest.mark.parametrize("signum, code, line", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
@@ -547,6 +615,66 @@ def test_answers_csv_cells_never_run_as_formulas(study, tmp_path):
     table = [line for line in (folder / "results" / "results.md").read_text().splitlines()
              if "SUM(A1)" in line and line.startswith("| ") and "±" in line]
     assert len(table) == len(renamed) and all(line.count("|") - line.count("\\|") == 7 for line in table)
+
+
+def _study_with_methods_named(study: Path, folder: Path, names: list[str]) -> list[dict]:
+    """A copy of ``study`` whose methods are ``names``, every dance rated by two participants;
+    the plan of pages."""
+    import shutil
+
+    shutil.copytree(study, folder)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    renamed = dict(zip(manifest["methods"], names))
+    manifest["methods"] = names
+    for song in manifest["songs"]:
+        for item in song["items"]:
+            item["method"] = renamed[item["method"]]
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    store = Store(folder / DB_NAME)
+    plan = [{"items": [it["id"] for it in s["items"]]} for s in load_manifest(folder)["songs"]]
+    for k in range(2):
+        pid = f"reader-{k}-xxxxxxxxxxxxxxx"
+        store.add_participant(pid, plan=plan, attention_page=0, attention_answer=3)
+        store.set_attention(pid, 3)
+        for page in plan:
+            for item in page["items"]:
+                store.add_answer(pid, item, quality=4, sync=2 + k, watched=2.0)
+    return plan
+
+
+@pytest.mark.parametrize("names", [
+    ["<script>alert(1)</script>", "a|b", "Ground Truth"],  # issue 33: the <script> was kept raw
+    ["*bold* [x](javascript:alert(1))", "# heading", "1. listed"],
+    ["`code` $x^2$ \\ ~~gone~~", "line\nbreak\rhere", "<img src=x onerror=alert(1)>&amp;"],
+    ["=HYPERLINK(\"http://x\")", "@SUM(A1)", "\n-2+3"]])
+def test_every_report_escapes_the_names_it_echoes(study, tmp_path, names):
+    """results.md: no raw HTML (a renderer passes it through), no Markdown a name starts (a cell
+    ended by ``|``, emphasis, a link, a heading, a list), one line per row; answers.csv: each
+    name read back as itself, with a ``'`` where it would start a formula; the figure is drawn
+    (a ``$`` in a name is text to matplotlib, not mathtext)."""
+    import csv as csv_mod
+    import html
+
+    folder = tmp_path / "E"
+    _study_with_methods_named(study, folder, names)
+    summary = write_results(folder)
+    assert list(summary["table"]) == names  # the JSON keeps the names as they are
+    md = (folder / "results" / "results.md").read_text()
+    assert "<" not in md and ">" not in md
+    shown = [re.sub(r"[\x00-\x1f]", " ", n).strip() for n in names]
+    table = [re.split(r"(?<!\\)\|", line)[1:-1] for line in md.splitlines() if line.startswith("| ")]
+    cells = [row[0].strip() for row in table if len(row) == 6 and "±" in row[1] and "sd" not in row[1]]  # methods
+    cells += [c.strip() for row in table if len(row) == 6 and row[2].strip().isdigit() for c in row[:2]]  # tests
+    assert all(len(row) == 6 for row in table) and len(cells) == len(names) * (1 + 2 * 2)
+    for cell in cells:
+        assert not re.search(r"(?<!\\)[*_`\[\]~$]|^([#+=-]|\d+[.)])", cell), cell  # no markup a name starts
+        assert html.unescape(re.sub(r"\\([!-/:-@\[-`{-~])", r"\1", cell)) in shown, cell  # reads as the name
+    with open(folder / "results" / "answers.csv", newline="") as f:  # a quoted cell keeps its \r
+        csv = list(csv_mod.reader(f))[1:]
+    formula = ("=", "+", "-", "@", "\t", "\r", "\n")
+    assert {row[2] for row in csv} == {("'" + n if n[:1] in formula else n) for n in names}
+    assert all(cell[:1] not in formula for row in csv for cell in row)
+    assert (folder / "results" / "distributions.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.mark.parametrize("where", ["under a file", "a folder in its place"])

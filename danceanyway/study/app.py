@@ -15,7 +15,12 @@ Routes (JSON in and out under ``/api``):
 
 Every input is checked: Likert values are the integers 1-5, items must be in the participant's
 own order, a second answer to an item is refused (409), and nothing is stored for a refused
-request. No answer and no method name ever reaches a participant.
+request. No answer, no answer key and no method name ever reaches a participant: the attention
+item comes as the sentence the participant reads, and the server alone knows which value passes.
+
+Every response carries :data:`SECURITY_HEADERS`, the framework's own 404, 405 and 500 pages
+included: the headers are added where the response starts (:class:`_Headed`), outside every
+route and middleware.
 """
 
 from __future__ import annotations
@@ -32,9 +37,12 @@ from typing import Any
 
 import numpy as np
 from starlette.applications import Starlette
+from starlette.datastructures import MutableHeaders
+from starlette.exceptions import HTTPException
 from starlette.requests import Request
 from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
+from starlette.types import Message, Receive, Scope, Send
 
 from .manifest import MEDIA, item_index, load_manifest
 from .results import summarize
@@ -77,9 +85,35 @@ def build_app(study: str | Path, *, token: str | None = None) -> Starlette:
              ("/api/answer", handlers.answer, post), ("/api/attention", handlers.attention, post),
              ("/api/finish", handlers.finish, post), ("/api/results", handlers.results, get),
              ("/admin", handlers.admin, get)]
-    app = Starlette(routes=[Route(path, _guarded(fn), methods=methods) for path, fn, methods in table])
+    app = _Headed(routes=[Route(path, _guarded(fn), methods=methods) for path, fn, methods in table],
+                  exception_handlers={HTTPException: _framework_error})
     app.state.token = handlers.token
     return app
+
+
+class _Headed(Starlette):
+    """Starlette with :data:`SECURITY_HEADERS` on every response it sends: a route's, the
+    router's 404 and 405, and the 500 of its outermost error middleware (issue 33: the
+    framework's own pages carried none)."""
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await super().__call__(scope, receive, send)
+            return
+
+        async def headed(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                MutableHeaders(scope=message).update(SECURITY_HEADERS)
+            await send(message)
+
+        await super().__call__(scope, receive, headed)
+
+
+async def _framework_error(request: Request, exc: Exception) -> Response:
+    """The router's 404 (no route: ``/nope``, ``/media/../manifest.json``) and 405 (``GET
+    /api/join``) as JSON, as every other answer is: the page reads JSON."""
+    assert isinstance(exc, HTTPException)
+    return JSONResponse({"error": exc.detail.lower()}, status_code=exc.status_code, headers=exc.headers)
 
 
 def _guarded(handler: Any) -> Any:
@@ -254,11 +288,21 @@ class _Study:
                             f"<p>Results: <code>danceanyway study results {html.escape(str(self.study))}</code>.</p>")
 
 
+def attention_prompt(answer: int) -> str:
+    """The attention item's instruction, as the participant reads it. An instructed item must
+    tell a person what to pick; what the page gets is that sentence, not a key to grade by."""
+    return f"Attention check: please select {answer} here"
+
+
 def _state(record: dict[str, Any], manifest: dict[str, Any]) -> dict[str, Any]:
-    """What a participant's page needs: their order, what they answered (never how), the bands."""
+    """What a participant's page needs: their order, what they answered (never how), the bands.
+    The attention item is its page and the sentence a person reads; no field holds the value
+    that passes (issue 33: the correct answer was a field of its own). Whether it passed is
+    decided by the server when the results are computed; ``/api/attention`` answers the same
+    either way."""
     return {
         "participant": record["id"], "pages": record["plan"], "answered": record["answered"],
-        "attention": {"page": record["attention_page"], "answer": record["attention_answer"],
+        "attention": {"page": record["attention_page"], "prompt": attention_prompt(record["attention_answer"]),
                       "done": record["attention_given"] is not None},
         "demographics_done": record["gender"] is not None or record["age"] is not None,
         "finished": record["finished"] is not None, "genders": list(GENDERS), "ages": list(AGES),

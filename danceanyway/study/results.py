@@ -13,9 +13,11 @@ ratings dropped, scipy's default), p-values Holm-corrected over the pairs of tha
 from __future__ import annotations
 
 import csv
+import html
 import io
 import json
 import os
+import re
 from itertools import combinations
 from pathlib import Path
 from typing import Any
@@ -160,20 +162,36 @@ def _csv(manifest: dict[str, Any], store: Store, excluded: set[str]) -> str:
 
 
 def _inert(value: Any) -> Any:
-    """A CSV cell no spreadsheet runs as a formula: text that begins with ``= + - @``, a tab or a
-    carriage return gets a leading ``'`` (OWASP's advice); numbers are kept."""
-    if isinstance(value, str) and value[:1] in ("=", "+", "-", "@", "\t", "\r"):
+    """A CSV cell no spreadsheet runs as a formula: text that begins with ``= + - @``, a tab, a
+    carriage return or a line feed gets a leading ``'`` (OWASP's advice); numbers are kept."""
+    if isinstance(value, str) and value[:1] in ("=", "+", "-", "@", "\t", "\r", "\n"):
         return "'" + value
     return value
 
 
+#: Marks with a meaning anywhere in a line of Markdown: the escape itself, code, emphasis, links
+#: (with ``[ ]`` escaped, ``( ) !`` start none), table cells, GFM strikethrough, math.
+_MD_INLINE = re.compile(r"([\\`*_\[\]|~$])")
+#: What starts a heading, a list or a setext underline where a line (or a list item) begins.
+_MD_BLOCK_START = re.compile(r"^([#+=-]|\d+(?=[.)]))")
+_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
+
+
 def _md(text: Any) -> str:
-    """A markdown table cell: ``|`` escaped, line breaks made spaces."""
-    return str(text).replace("|", "\\|").replace("\n", " ").replace("\r", " ")
+    """Text echoed into ``results.md`` (a method name, an id) that reads as itself in any
+    Markdown or HTML renderer: ``|`` cannot end a table cell, ``*`` or ``[`` start no markup, a
+    leading ``#`` or ``1.`` is no heading or list, ``& < >`` are entities (issue 33: a method
+    name's ``<script>`` was kept raw; a renderer passes raw HTML through), control characters
+    and line breaks are spaces."""
+    escaped = _MD_INLINE.sub(r"\\\1", _CONTROL.sub(" ", str(text)).strip())
+    escaped = _MD_BLOCK_START.sub(lambda m: m.group(1) + "\\" if m.group(1).isdigit() else "\\" + m.group(1),
+                                  escaped)
+    return html.escape(escaped, quote=False)
 
 
 def _figure(path: Path, summary: dict[str, Any]) -> None:
-    """The paper's Fig. 6: each method's share of every Likert score, one panel per aspect."""
+    """The paper's Fig. 6: each method's share of every Likert score, one panel per aspect. A
+    method's name is drawn as text (a ``$`` would start matplotlib's mathtext)."""
     from matplotlib.figure import Figure  # plotting only here
 
     methods = list(summary["table"])
@@ -189,7 +207,7 @@ def _figure(path: Path, summary: dict[str, Any]) -> None:
                 ax.barh(row, share, left=left, color=colours[k], edgecolor="white",
                         label=str(k + 1) if row == 0 else None)
                 left += share
-        ax.set_yticks(range(len(methods)), methods)
+        ax.set_yticks(range(len(methods)), [_CONTROL.sub(" ", m).replace("$", r"\$") for m in methods])
         ax.invert_yaxis()
         ax.set_title(title, fontsize=10)
     axes[-1].set_xlabel("share of ratings")
@@ -219,10 +237,10 @@ def _markdown(summary: dict[str, Any]) -> str:
         for t in summary["tests"][aspect]:
             lines.append(f"| {_md(t['a'])} | {_md(t['b'])} | {t['pairs']} | {cell(t['mean_difference'], '+.2f')} | "
                          f"{t['p']:.4f} | {t['p_holm']:.4f} |")
-    lines += ["", "## Excluded", ""] + ([f"- `{e['participant']}`: {e['reason']}" for e in summary["excluded"]]
+    lines += ["", "## Excluded", ""] + ([f"- {_md(e['participant'])}: {e['reason']}" for e in summary["excluded"]]
                                         or ["- none"])
     lines += ["", "## Demographics (counted responses)", ""]
     for key, counts in summary["demographics"].items():
-        lines.append(f"- {key}: " + (", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none"))
+        lines.append(f"- {key}: " + (", ".join(f"{_md(k)} {v}" for k, v in sorted(counts.items())) or "none"))
     lines += ["", "![response distributions](distributions.png)", ""]
     return "\n".join(lines)

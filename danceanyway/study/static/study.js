@@ -81,8 +81,9 @@ function dance(step) {
   <p class="note">Watched: <span id="watched">0.0</span> s</p>
   <fieldset><legend>Motion quality (1 very unnatural – 5 looks great)</legend>${likert("quality", QUALITY)}</fieldset>
   <fieldset><legend>Synchronization with the music (1 poor – 5 excellent)</legend>${likert("sync", SYNC)}</fieldset>
-  ${attention ? `<fieldset id="attention"><legend>Attention check: please select ${state.attention.answer} here</legend>${likert("attention", QUALITY)}</fieldset>` : ""}
+  ${attention ? `<fieldset id="attention"><legend></legend>${likert("attention", QUALITY)}</fieldset>` : ""}
   <p><button id="go" disabled>Next</button> <span id="error" class="error"></span></p>`;
+  if (attention) main.querySelector("#attention legend").textContent = state.attention.prompt;  // the server's sentence, as text
   // Watched = wall-clock seconds while the dance plays forward (at 2x speed a second of
   // watching is still one second, not two of the dance).
   let watched = 0, last = null, lastWall = null;
