@@ -8,7 +8,11 @@ numpy only; model-rate arrays. Shapes: n frames, 23 bones, 24 joints, y up, metr
   dancers, this path travels at 0.94x their true pelvis speed (docs/findings/travel.md), but
   only half as far from where they started: their feet also glide, so its slow part is
   doubled (``GLIDE_GAIN``).
+- :func:`turn_on_floor`: the dancer turns as it travels: a slow turn drawn for the take, and
+  a turn back towards its start once it travels outward beyond :data:`HOME_RADIUS`, so that
+  dances head every way and come back instead of pressing against the floor's edge.
 - :func:`stay_on_floor`: keeps any path on a round floor around its start, at its own speed.
+- :func:`dancer_motion`: the three in order, as ``generate`` moves its dancer.
 """
 
 from __future__ import annotations
@@ -18,8 +22,9 @@ from scipy.ndimage import gaussian_filter1d
 
 from .skeleton import JOINT_INDEX, bones_to_joints
 
-__all__ = ["FLOOR_RADIUS", "FLOOR_SOFT_RADIUS", "GLIDE_GAIN", "GLIDE_SMOOTHING", "STANCE_SOFTNESS",
-           "TRAVEL_SMOOTHING", "TRAVEL_SOURCES", "dancer_path", "feet_travel", "stay_on_floor"]
+__all__ = ["FLOOR_RADIUS", "FLOOR_SOFT_RADIUS", "GLIDE_GAIN", "GLIDE_SMOOTHING", "HOME_RADIUS", "HOME_TURN",
+           "STANCE_SOFTNESS", "TRAVEL_SMOOTHING", "TRAVEL_SOURCES", "TURN_RATE", "TURN_SECONDS", "dancer_motion",
+           "dancer_path", "feet_travel", "stay_on_floor", "take_turns", "turn_on_floor"]
 
 #: Where ``generate`` takes the pelvis' horizontal travel from: the stance foot
 #: (:func:`feet_travel`, the default) or the paper's trajectory predictor alone. Heights always
@@ -45,7 +50,86 @@ TRAVEL_SMOOTHING = 1.0
 GLIDE_SMOOTHING = 10.0
 GLIDE_GAIN = 2.0
 
+#: The take's own slow turn: a smooth random turning rate (rad/s; its standard deviation),
+#: correlated over ``TURN_SECONDS``. Over half a minute a dance's heading wanders by about
+#: +-180 degrees, so two takes of a song, and two songs, head different ways.
+TURN_RATE = 0.2
+TURN_SECONDS = 4.0
+#: Beyond this distance from its start (m), a dancer travelling outward turns back towards
+#: it, at up to ``HOME_TURN`` rad/s at :data:`FLOOR_SOFT_RADIUS`: it turns before the edge.
+HOME_RADIUS = 1.5
+HOME_TURN = 1.2
+
 _FEET = {side: [JOINT_INDEX[f"{side}_ankle"], JOINT_INDEX[f"{side}_foot"]] for side in ("left", "right")}
+
+
+def dancer_motion(bones: np.ndarray, root: np.ndarray, *, travel: str = "feet", fps: float,
+                  turns: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The dancer over the floor: its travel (:data:`TRAVEL_SOURCES`), turned as it goes
+    (:func:`turn_on_floor`, with the take's ``turns``, rad/s per frame; none: only the turn
+    back), and kept on the floor (:func:`stay_on_floor`).
+
+    ``bones`` [shape=(n, 23, 3)], ``root`` [shape=(n, 3)] -> the turned bones and the path.
+    """
+    path = np.array(root, dtype=np.float64)
+    if travel == "feet":
+        path[:, [0, 2]] = feet_travel(bones, start=path[0, [0, 2]])
+    turns = np.zeros(len(path)) if turns is None else np.asarray(turns, dtype=np.float64)[: len(path)]
+    bones, path = turn_on_floor(bones, path, turns, fps=fps)
+    return bones, stay_on_floor(path)
+
+
+def take_turns(key: list[int], *, frames: int, fps: float) -> np.ndarray:
+    """The take's turning rate (rad/s) per frame: Gaussian noise smoothed over
+    :data:`TURN_SECONDS`, scaled to :data:`TURN_RATE`, drawn from ``key``
+    (``windows.take_key`` plus its own label)."""
+    noise = np.random.default_rng(key).standard_normal(frames + int(4 * TURN_SECONDS * fps))
+    smooth = gaussian_filter1d(noise, TURN_SECONDS * fps / 2.0, mode="wrap")[:frames]
+    sigma = 1.0 / np.sqrt(2.0 * np.sqrt(np.pi) * TURN_SECONDS * fps / 2.0)  # a smoothed unit noise's std
+    return TURN_RATE * smooth / sigma
+
+
+def _yaw(angle: np.ndarray) -> np.ndarray:
+    """Rotations about the vertical (y) by ``angle`` rad, (n, 3, 3): +z turns towards +x."""
+    c, s = np.cos(angle), np.sin(angle)
+    out = np.zeros(np.shape(angle) + (3, 3))
+    out[..., 0, 0], out[..., 0, 2], out[..., 1, 1], out[..., 2, 0], out[..., 2, 2] = c, s, 1.0, -s, c
+    return out
+
+
+def turn_on_floor(bones: np.ndarray, root: np.ndarray, turns: np.ndarray, *,
+                  fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """The dance turned about the vertical as it travels, steering it back before the edge.
+
+    The heading turns at ``turns`` (rad/s per frame), plus, while the dancer is beyond
+    :data:`HOME_RADIUS` from its start and its step leads outward, towards the start at up to
+    :data:`HOME_TURN` (full at :data:`FLOOR_SOFT_RADIUS`). The whole body turns with its path
+    (every bone and every step by the same angle), so its steps keep leading where it goes.
+    The first frame is unchanged. ``bones`` (n, 23, 3), ``root`` (n, 3) -> the same.
+    """
+    root = np.asarray(root, dtype=np.float64)
+    steps = np.diff(root[:, [0, 2]], axis=0)
+    angle = np.zeros(len(root))
+    out = root.copy()
+    centre = root[0, [0, 2]]
+    pos, phi = centre.copy(), 0.0
+    for t, step in enumerate(steps, start=1):
+        c, s = np.cos(phi), np.sin(phi)
+        heading = np.array([c * step[0] + s * step[1], -s * step[0] + c * step[1]])
+        offset = pos - centre
+        r = float(np.hypot(*offset))
+        rate = float(turns[t - 1])
+        if r > HOME_RADIUS and float(heading @ offset) > 0.0:
+            share = min(1.0, (r - HOME_RADIUS) / max(FLOOR_SOFT_RADIUS - HOME_RADIUS, 1e-9))
+            inward = heading[1] * -offset[0] - heading[0] * -offset[1]  # > 0: turning left goes inward
+            rate += HOME_TURN * share * (1.0 if inward >= 0 else -1.0)
+        phi += rate / fps
+        c, s = np.cos(phi), np.sin(phi)
+        pos = pos + np.array([c * step[0] + s * step[1], -s * step[0] + c * step[1]])
+        out[t, [0, 2]] = pos
+        angle[t] = phi
+    turned = np.einsum("nij,nkj->nki", _yaw(angle), np.asarray(bones, dtype=np.float64))
+    return turned, out
 
 
 def dancer_path(bones: np.ndarray, root: np.ndarray, *, travel: str = "feet") -> np.ndarray:

@@ -41,6 +41,9 @@ CONTACT_MIN_SECONDS = 0.1
 FLIGHT_SECONDS = 0.8
 #: Flights lower than this (m) are the predictor's noise, not jumps.
 FLIGHT_MIN = 0.05
+#: The pelvis follows the legs' standing height smoothly, over this many seconds (Gaussian),
+#: never above it (:func:`_under`).
+PELVIS_SMOOTHING = 0.1
 #: Seconds over which a released foot eases from where it was held back onto its own motion.
 RELEASE_SECONDS = 0.25
 #: A plant ends, and the foot steps, once the foot's own path has moved this far (m) from
@@ -55,6 +58,7 @@ STEP_MAX_LIFT = 0.1
 REACH = 0.995
 
 _SIDES = ("left", "right")
+_LEG_JOINTS = [JOINT_INDEX[f"{side}_{part}"] for side in ("left", "right") for part in ("knee", "ankle", "foot")]
 _CHAIN = {side: tuple(JOINT_INDEX[f"{side}_{part}"] for part in ("hip", "knee", "ankle", "foot"))
           for side in _SIDES}
 
@@ -91,11 +95,14 @@ def _ground(bones: np.ndarray, root: np.ndarray, *, fps: float, factor: int,
     own = {side: joints[:, _CHAIN[side][3]] for side in _SIDES}
     runs = plants(own, contacts, fps=fps)
     toes = {side: toe_targets(own[side], runs[side], fps=fps) for side in _SIDES}
-    drop = grounded[:, 1] - reach(bones, grounded, {side: t[0] for side, t in toes.items()}, fps=fps)[:, 1]
-    fine_root[:, 1] = _standing(fine_bones) + _upsample(flight - drop, factor)
+    reached = reach(bones, grounded, {side: t[0] for side, t in toes.items()}, fps=fps)
+    lift = _body_lift(bones, reached, fps=fps)
+    fine_root[:, 1] = _standing(fine_bones) + _upsample(flight - (grounded[:, 1] - reached[:, 1]) + lift, factor)
     fine_joints = bones_to_joints(fine_bones, fine_root)
     fine_toes = {side: _fine_targets(fine_joints[:, _CHAIN[side][3]], joints[:, _CHAIN[side][3]], *toes[side],
                                      factor=factor) for side in _SIDES}
+    for target in fine_toes.values():
+        np.maximum(target[:, 1], 0.0, out=target[:, 1])  # a toe the lower pelvis would push through the floor bends its leg
     fine_bones = leg_ik(fine_bones, fine_root, fine_toes)
     lowest = bones_to_joints(fine_bones, fine_root)[..., 1].min(axis=-1)
     fine_root[:, 1] += np.maximum(0.0, -lowest)
@@ -103,8 +110,22 @@ def _ground(bones: np.ndarray, root: np.ndarray, *, fps: float, factor: int,
 
 
 def _standing(bones: np.ndarray) -> np.ndarray:
-    """The pelvis height that puts the lowest joint on the floor, per frame."""
-    return -bones_to_joints(bones, np.zeros(bones.shape[:-2] + (3,)))[..., 1].min(axis=-1)
+    """The pelvis height that puts the lowest joint of the legs (knees, ankles, toes) on the
+    floor, per frame: the dancer stands on its legs (a hand that dips lower is lifted by
+    :func:`_body_lift`, smoothly, instead of jerking the whole body up)."""
+    legs = bones_to_joints(bones, np.zeros(bones.shape[:-2] + (3,)))[..., _LEG_JOINTS, 1]
+    return -legs.min(axis=-1)
+
+
+def _body_lift(bones: np.ndarray, root: np.ndarray, *, fps: float) -> np.ndarray:
+    """How far the body rises, per frame, so that no joint above the legs goes through the
+    floor: the depth of the deepest one, spread by a running maximum over 0.2 s each way and a
+    Gaussian over 0.1 s, so it rises before the hand reaches the floor and sinks after."""
+    joints = bones_to_joints(bones, root)
+    upper = np.delete(joints[..., 1], _LEG_JOINTS, axis=-1)
+    need = np.maximum(0.0, -upper.min(axis=-1))
+    width = max(1, int(round(0.2 * fps)))
+    return gaussian_filter1d(maximum_filter1d(need, size=2 * width + 1), max(0.5, width / 2), mode="nearest")
 
 
 def _upsample(x: np.ndarray, factor: int) -> np.ndarray:
@@ -152,8 +173,19 @@ def pelvis_height(bones: np.ndarray, root: np.ndarray, *, fps: float) -> np.ndar
     rise = np.minimum(clearance - grey_opening(clearance, size=size),
                       root[:, 1] - grey_opening(root[:, 1], size=size))
     flight = np.maximum(0.0, np.minimum(rise, clearance) - FLIGHT_MIN)
-    root[:, 1] = standing + flight
+    root[:, 1] = _under(standing, frames=PELVIS_SMOOTHING * fps) + flight
     return root
+
+
+def _under(height: np.ndarray, *, frames: float, rounds: int = 6) -> np.ndarray:
+    """A smooth curve that never rises above ``height``: the Gaussian (of ``frames``) of the
+    curve so far, capped by ``height``, ``rounds`` times. Where the legs' standing height jumps
+    (a leg swung down straight in one frame) the pelvis bends into it instead of popping up,
+    and the leg that would reach below the floor bends (:func:`leg_ik`)."""
+    out = np.asarray(height, dtype=np.float64)
+    for _ in range(rounds):
+        out = np.minimum(height, gaussian_filter1d(out, frames, mode="nearest"))
+    return out
 
 
 def _close(mask: np.ndarray, frames: int) -> np.ndarray:

@@ -38,7 +38,7 @@ from .clock import StageClock
 from .dance import Dance
 from .devices import one_cpu_thread
 from .errors import AudioError
-from .floor import dancer_path
+from .floor import dancer_motion, take_turns
 from .genres import AUTO_NAME, genre_index
 from .inputs import check_genre, check_genre_input, check_inputs
 from .io import file_sha256
@@ -46,7 +46,8 @@ from .model_file import LoadedModel, as_loaded, read_model_file
 from .seeds import SeedMotion, bank_seed, load_seed
 from .skeleton import rigidify
 from .upsample import lift_above_floor, output_motion, upsample_factor
-from .windows import blend_onto_seed, chain_trajectories, seed_phase, song_noise, standing_height, window_starts
+from .windows import (TURN_KEY, blend_onto_seed, chain_trajectories, limit_pose_speed, seed_phase, song_noise,
+                      standing_height, take_key, window_starts)
 
 __all__ = ["dance_song", "generate"]
 
@@ -137,8 +138,11 @@ def dance_song(music: str | os.PathLike, loaded: LoadedModel, seed_src: SeedMoti
     with clock("trajectory"), one_cpu_thread(loaded.device):
         root = window_trajectory(loaded, bones, song.starts, seed_root=seed_src.root, total=song.total)
     with clock("upsample"):
-        bones = rigidify(bones[:song.n])
-        root = lift_above_floor(bones, dancer_path(bones, root[:song.n], travel=travel))
+        bones = rigidify(limit_pose_speed(bones[:song.n], fps=loaded.audio_config.fps))
+        turns = take_turns([*take_key(seed, key), TURN_KEY], frames=song.n, fps=loaded.audio_config.fps)
+        turns[:loaded.clip_config.seed_frames] = 0.0  # the seed is danced as it is
+        bones, root = dancer_motion(bones, root[:song.n], travel=travel, fps=loaded.audio_config.fps, turns=turns)
+        root = lift_above_floor(bones, root)
         joints, rotations = output_motion(bones, root, factor=factor, model_fps=int(loaded.audio_config.fps))
     metadata = _dance_metadata(loaded, song, fps=fps, seed=seed, seed_src=seed_src,
                                frames=int(joints.shape[0]))

@@ -14,7 +14,9 @@ import math
 import numpy as np
 
 from .config import ClipConfig
-from .skeleton import bones_to_joints, rotation_between, slerp_directions
+from scipy.ndimage import gaussian_filter1d
+
+from .skeleton import JOINT_INDEX, bones_to_joints, rotation_between, slerp_directions
 
 # New frames after a window boundary over which the window is bent onto the previous one:
 # 0.5 s, about one beat at typical dance tempi, short enough to keep the new window's motion.
@@ -74,6 +76,37 @@ def blend_onto_seed(new: np.ndarray, *, seed: np.ndarray, frames: int = BLEND_FR
     return out
 
 
+#: The fastest a wrist may move about the pelvis, m/s. The real dancers' 99.9th percentile is
+#: 3-10 m/s (world frame, travel included); the networks' reached 16 m/s where a whole pose
+#: changes in about one model frame.
+WRIST_SPEED_LIMIT = 8.0
+_WRISTS = [JOINT_INDEX["left_wrist"], JOINT_INDEX["right_wrist"]]
+
+
+def limit_pose_speed(bones: np.ndarray, *, fps: float, limit: float = WRIST_SPEED_LIMIT,
+                     rounds: int = 12) -> np.ndarray:
+    """Bones whose poses never change faster than the dancers': where a wrist would move about
+    the pelvis faster than ``limit`` m/s from one frame to the next, both frames are eased
+    towards their neighbours (every bone towards a Gaussian of one frame), and again, up to
+    ``rounds`` times. Everywhere else the motion is untouched.
+
+    ``bones`` [shape=(n, 23, 3)] unit directions at ``fps`` -> the same.
+    """
+    out = np.array(bones, dtype=np.float64)
+    for _ in range(rounds):
+        wrists = bones_to_joints(out, np.zeros(out.shape[:-2] + (3,)))[:, _WRISTS]
+        fast = np.linalg.norm(np.diff(wrists, axis=0), axis=-1).max(axis=-1) * fps > limit
+        if not fast.any():
+            break
+        weight = np.zeros(len(out))
+        weight[:-1][fast] = 1.0
+        weight[1:][fast] = 1.0
+        smooth = gaussian_filter1d(out, 1.0, axis=0, mode="nearest")
+        smooth /= np.maximum(np.linalg.norm(smooth, axis=-1, keepdims=True), 1e-12)
+        out = slerp_directions(out, smooth, np.ascontiguousarray(np.broadcast_to(weight[:, None], out.shape[:2])))
+    return out
+
+
 def standing_height(bones: np.ndarray) -> np.ndarray:
     """Pelvis height that puts the lowest joint on the floor, per frame.
 
@@ -128,7 +161,7 @@ def take_key(seed: int, song_key: int | None) -> list[int]:
     (``pipeline.song_key``), so that two songs danced with one seed are two unrelated takes
     (the same noise and clock phase for every song made their dances alike). The seed-bank
     window is drawn from it as it is; every other draw of the take appends a label of its own
-    (:data:`NOISE_KEY` + block, :data:`PHASE_KEY`)."""
+    (:data:`NOISE_KEY` + block, :data:`PHASE_KEY`, :data:`TURN_KEY`)."""
     return [seed] if song_key is None else [seed, song_key]
 
 
@@ -164,6 +197,10 @@ def song_noise(seed: int, *, first: int, frames: int, dim: int, song_key: int | 
 
 #: Key of the seed's song-position phase in :func:`seed_phase` (the noise blocks use 0, 1, ...).
 PHASE_KEY = 2**40
+
+
+#: Label of the take's turn on the floor (``floor.take_turns``) after its take key.
+TURN_KEY = 2**42
 
 
 def seed_phase(seed: int, *, period: int, song_key: int | None = None) -> int:

@@ -9,7 +9,9 @@ import torch
 
 from danceanyway.metrics.choreography import (floor_speed, lag_repetition, max_travel, random_pair_distance, roam,
                                               take_distance)
-from danceanyway.floor import FLOOR_RADIUS, FLOOR_SOFT_RADIUS, feet_travel, stay_on_floor
+from danceanyway.floor import (FLOOR_RADIUS, FLOOR_SOFT_RADIUS, HOME_RADIUS, feet_travel, stay_on_floor, take_turns,
+                               turn_on_floor)
+from danceanyway.metrics.grounding import heading_spread, time_near_farthest
 
 FPS = 10
 
@@ -49,6 +51,53 @@ def test_floor_speed_and_travel():
     rocking = np.zeros((101, 24, 3))
     rocking[:, :, 2] = 0.3 * np.sin(np.arange(101) / 2.0)[:, None]
     assert roam(rocking) < 0.25 and floor_speed(rocking, fps=FPS) > 0.5
+
+
+def straight_walk(n: int, speed: float = 0.04) -> tuple[np.ndarray, np.ndarray]:
+    """A dancer walking straight ahead (+z) at ``speed`` m per frame: rest-like bones and its path."""
+    from danceanyway.skeleton import REST_OFFSETS
+
+    bones = np.broadcast_to(REST_OFFSETS[1:] / np.linalg.norm(REST_OFFSETS[1:], axis=-1, keepdims=True), (n, 23, 3))
+    root = np.zeros((n, 3))
+    root[:, 2] = np.arange(n) * speed
+    root[:, 1] = 0.9
+    return np.array(bones), root
+
+
+def test_turn_on_floor_turns_the_body_with_its_path_and_back_before_the_edge():
+    """A straight walk (the networks' common drift: every no-genre dance walked off one way) turns
+    back before the floor's edge instead of pressing against it, at its own speed, the body turning
+    with its steps; the first frame is as it was."""
+    n = 3000  # 5 minutes at 10 fps, 0.4 m/s
+    bones, root = straight_walk(n)
+    turned, path = turn_on_floor(bones, root, np.zeros(n), fps=FPS)
+    steps = np.linalg.norm(np.diff(path[:, [0, 2]], axis=0), axis=-1)
+    np.testing.assert_allclose(steps, 0.04, atol=1e-9)
+    np.testing.assert_array_equal(path[:, 1], root[:, 1])
+    np.testing.assert_array_equal(turned[0], bones[0])
+    distance = np.linalg.norm(path[:, [0, 2]] - path[0, [0, 2]], axis=-1)
+    assert HOME_RADIUS < distance.max() < FLOOR_SOFT_RADIUS + 0.5
+    assert time_near_farthest(path[:, None]) < 0.3  # it comes back, again and again
+    # the body faces where it goes: the pelvis' left-right axis stays across the step
+    across = turned[1:, 0] - turned[1:, 1]  # left hip minus right hip directions
+    step = np.diff(path, axis=0)
+    cosine = np.abs(np.sum(across[:, [0, 2]] * step[:, [0, 2]], axis=-1)) / (
+        np.linalg.norm(across[:, [0, 2]], axis=-1) * np.linalg.norm(step[:, [0, 2]], axis=-1))
+    assert np.median(cosine) < 0.1
+    lengths = np.linalg.norm(turned, axis=-1)
+    np.testing.assert_allclose(lengths, 1.0, atol=1e-12)
+
+
+def test_takes_turn_their_own_ways():
+    """The same drift, danced as eight takes (their own turns), heads every way."""
+    n = 600
+    bones, root = straight_walk(n)
+    paths = [turn_on_floor(bones, root, take_turns([seed, 7, 2**42], frames=n, fps=FPS), fps=FPS)[1]
+             for seed in range(8)]
+    assert heading_spread([p[:, None] for p in paths]) <= 0.6
+    turns = take_turns([0, 7, 2**42], frames=n, fps=FPS)
+    np.testing.assert_array_equal(turns, take_turns([0, 7, 2**42], frames=n, fps=FPS))  # a take's own
+    assert 0.1 < turns.std() < 0.4  # rad/s: a slow turn, not a spin
 
 
 def test_stay_on_floor_bounds_a_straight_walk_at_its_own_speed():

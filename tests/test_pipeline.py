@@ -219,10 +219,15 @@ def test_check_inputs_names_the_argument(assets, loaded, tmp_path):
             generate(song, model=model)
 
 
-def test_travel_from_the_feet_or_the_predictor(assets, loaded, long10):
+def test_travel_from_the_feet_or_the_predictor(assets, loaded, monkeypatch):
+    from danceanyway import floor, pipeline
     from danceanyway.floor import FLOOR_SOFT_RADIUS, feet_travel
     from danceanyway.pipeline import generate
 
+    # Without the take's turn and the turn back (tests/test_choreography.py), the path is the feet's.
+    monkeypatch.setattr(pipeline, "take_turns", lambda key, *, frames, fps: np.zeros(frames))
+    monkeypatch.setattr(floor, "HOME_TURN", 0.0)
+    long10 = generate(assets["long"], model=loaded, fps=10, seed=0)
     assert long10.metadata["travel"] == "feet"
     feet = feet_travel(long10.bones.astype(np.float64), start=long10.root[0, [0, 2]])
     path = long10.root[:, [0, 2]].astype(np.float64)

@@ -96,7 +96,11 @@ def wrist_speed(joints: np.ndarray, *, fps: float, percentile: float = 99.9) -> 
 
 
 def _offsets(joints: np.ndarray) -> np.ndarray:
-    root = _joints(joints)[:, 0, [0, 2]]
+    """The pelvis' (joint 0's) horizontal offsets from its start; any (n, j, 3) joints."""
+    joints = np.asarray(joints, dtype=np.float64)
+    if joints.ndim != 3 or joints.shape[2] != 3 or len(joints) == 0:
+        raise ValueError(f"joints: expected shape (n, j, 3), got {joints.shape}")
+    root = joints[:, 0, [0, 2]]
     return root - root[:1]
 
 
