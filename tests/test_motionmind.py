@@ -4,6 +4,7 @@ convention, the rate, the floor, and bad files."""
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from danceanyway.errors import MotionFormatError
 from danceanyway.motion import motion_name, read_motion
 from danceanyway.motion.formats.motionmind import hinge_check, toes_forward
 from danceanyway.skeleton import JOINT_INDEX as J
-from fixtures.motionmind import quat, write_clip
+from fixtures.motionmind import VRM_BONES, quat, write_clip, write_long_clip
 
 
 def test_a_clip_reads_as_smpl_joints_facing_forward(tmp_path):
@@ -100,8 +101,79 @@ def test_bad_clips_are_one_line_naming_the_file(tmp_path, case, recwarn):
 def test_a_huge_clip_is_refused_before_it_is_read(tmp_path):
     path = tmp_path / "gBR_sBM_cAll_d04_mBR1_ch02.t2.json"
     with open(path, "wb") as fh:
-        fh.truncate(300 << 20)
+        fh.truncate(129 << 20)  # just over the cap (300 MB before it was lowered)
     with pytest.raises(MotionFormatError, match="MiB"):
+        read_motion(path)
+
+
+@pytest.mark.parametrize("compact", [False, True])
+def test_a_clip_costs_a_few_times_its_numbers_in_memory(tmp_path, compact):
+    """Issue 33: a clip took about 50 times its size (32 MB -> 1.8 GB), Python's json building an
+    object for every number. The lists of numbers are now read straight into arrays: reading
+    peaks under 3 times the numbers' float64 bytes, the joints under 5 (both were about 14 on a
+    33 MB clip); the compact layout (two bytes a number) is the most numbers a byte can hold."""
+    import tracemalloc
+
+    from danceanyway.motion.formats.motionmind import read_clip
+
+    read_motion(write_clip(tmp_path / "warm", frames=10))  # what a first read imports is not the clip's
+    path = tmp_path / "gBR_sBM_cAll_d04_mBR1_ch02.t2.json"
+    numbers = write_long_clip(path, frames=12_000, compact=compact) * 8
+    tracemalloc.start()
+    try:
+        quats, hips, _ = read_clip(path)
+        clip_peak = tracemalloc.get_traced_memory()[1]
+        del quats, hips
+        tracemalloc.reset_peak()
+        joints = read_motion(path).joints
+        motion_peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    frames = 6_000 if compact else 12_000  # the compact clip repeats every frame: read at 30 fps
+    assert joints.shape == (frames, 24, 3) and np.isfinite(joints).all()
+    assert clip_peak < 3 * numbers, (clip_peak / numbers, path.stat().st_size)
+    assert motion_peak < 5 * numbers, (motion_peak / numbers, path.stat().st_size)
+
+
+def _reference_clip(path) -> tuple[np.ndarray, np.ndarray]:
+    """Quaternions (w, x, y, z, normalised) and hips, as Python's json reads the file."""
+    data = json.loads(path.read_text())
+    q = np.stack([np.reshape(data["bones"][b], (-1, 4)) for b in VRM_BONES], axis=1)
+    q = np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True), np.reshape(data["hips"], (-1, 3))
+
+
+@pytest.mark.parametrize("layout", ["compact", "indented", "exponents", "strings that look like lists"])
+def test_the_array_reader_reads_what_json_reads(tmp_path, layout):
+    """The lists of numbers are read by a pattern, the rest by json: every layout JSON allows
+    reads as Python's json reads it, and a list inside a string stays text."""
+    from danceanyway.motion.formats.motionmind import read_clip
+
+    path = write_clip(tmp_path, frames=30, seed=3)
+    data = json.loads(path.read_text())
+    if layout == "exponents":  # 1.2340E-01, 12.34e-2, -0, 0 and 1E+0: every number JSON allows
+        forms = ("{:.4E}", "{:.2f}e-2", "{:.4e}")
+        data["bones"] = {b: [forms[k % 3].format(v * (100 if k % 3 == 1 else 1)) for k, v in enumerate(q)]
+                         for b, q in data["bones"].items()}
+        data["hips"] = ["-0" if k % 3 == 0 else "1E+0" if k % 3 == 1 else "0" for k in range(len(data["hips"]))]
+    if layout == "strings that look like lists":
+        data["clip"] = 'a "quoted" [1, 2, 3] \\" [4]'
+        data["names"] = {b: f"[{k}]" for k, b in enumerate(VRM_BONES)}
+    text = {"compact": lambda d: json.dumps(d, separators=(",", ":")), "indented": lambda d: json.dumps(d, indent=3)}
+    written = text.get(layout, json.dumps)(data)
+    path.write_text(re.sub(r'"(-?[0-9][0-9.eE+-]*)"', r"\1", written) if layout == "exponents" else written)
+    quats, hips, fps = read_clip(path)
+    want_q, want_hips = _reference_clip(path)
+    assert fps == 60 and np.array_equal(hips, want_hips)
+    np.testing.assert_allclose(quats, want_q, rtol=0, atol=1e-15)
+
+
+def test_a_clip_with_megabytes_outside_its_numbers_is_refused(tmp_path):
+    path = write_clip(tmp_path, frames=10)
+    data = json.loads(path.read_text())
+    data["names"]["head"] = [["x"] * 10] * 60_000  # 2 MB of lists that are not numbers
+    path.write_text(json.dumps(data))
+    with pytest.raises(MotionFormatError, match=r"t2\.json: not a MotionMind clip \(\d+ MiB outside its lists of numbers"):
         read_motion(path)
 
 

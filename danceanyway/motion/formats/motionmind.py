@@ -27,6 +27,7 @@ bones and the hips' position (the dataset's README; docs/design/data.md, "AIST++
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -40,8 +41,10 @@ from ..retarget import tpose_offsets
 from . import MotionFormat
 
 SUFFIX = ".t2.json"
-#: The largest file read (the published clips are 0.1-0.7 MB; an hour at 60 fps is ~90 MB).
-MAX_BYTES = 256 << 20
+#: The largest file read (the published clips are 0.1-0.7 MB; an hour at 60 fps is ~90 MB). A
+#: clip costs about three times its numbers' float64 bytes while read (:func:`read_clip`), and a
+#: file of 128 MiB holds at most 64 M numbers (``0,`` each): reading it stays under about 2 GB.
+MAX_BYTES = 128 << 20
 #: VRM humanoid bone of the file -> SMPL joint.
 BONES: dict[str, str] = {
     "hips": "pelvis", "spine": "spine1", "chest": "spine2", "neck": "neck", "head": "head",
@@ -64,35 +67,80 @@ def clip_name(path: Path) -> str:
 #: unnormalised ones), and the hips within 10 km; beyond, a norm or a sum could overflow.
 QUATERNION_LIMIT = 2.0
 HIPS_LIMIT = 1e4
+#: The most text a clip may hold outside its number lists (its keys, names and clip name: about
+#: 1 KB); parsed as Python objects, it is the only part that costs more than its bytes.
+MAX_OTHER_BYTES = 1 << 20
+#: Frames put through the forward kinematics at a time: the 24 joints' matrices of a chunk
+#: (about 3.5 MB), not of the whole clip.
+FK_CHUNK = 2048
+
+_WS = r"[ \t\n\r]*"
+_NUMBER = r"-?(?:0|[1-9][0-9]*)(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?|NaN|-?Infinity"
+#: A JSON string (skipped whole, so nothing inside one is taken for a list) or a flat list of
+#: numbers (Python's json's NaN and Infinity included).
+_STRING_OR_NUMBERS = re.compile(  # possessive (*+): no backtracking state kept per number
+    rf'"(?:[^"\\]|\\.)*+"|\[{_WS}(?:(?:{_NUMBER}){_WS}(?:,{_WS}(?:{_NUMBER}){_WS})*+)?\]')
 
 
-def _numbers(value: Any, count: int, *, what: str, path: Path, limit: float) -> np.ndarray:
-    """``value`` as float64 (count,), converted once, each within ``limit``; one line naming
-    ``path`` otherwise (checked before any arithmetic, so no numpy warning can follow)."""
-    if not isinstance(value, list) or len(value) != count:
-        got = f"{len(value)} values" if isinstance(value, list) else type(value).__name__
-        raise MotionFormatError(f"{path}: {what} must be a flat list of {count} numbers, got {got}")
-    try:
-        out = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise MotionFormatError(f"{path}: {what} holds something other than numbers") from None
-    if out.ndim != 1:
-        raise MotionFormatError(f"{path}: {what} must be a flat list of {count} numbers, got nested lists")
-    if not np.isfinite(out).all():
+def _parse(text: str, path: Path) -> tuple[Any, list[np.ndarray]]:
+    """The JSON of ``text`` with every flat list of numbers read straight into a float64 array
+    (``[k]`` in the returned document stands for ``arrays[k]``): 8 bytes a number, where Python's
+    json would build a float object and a list slot for each (issue 33: a 32 MB clip took
+    1.8 GB). Every such list is replaced, so a list of one int in the result is always one."""
+    arrays: list[np.ndarray] = []
+
+    def stand_in(match: re.Match) -> str:
+        token = match.group()
+        if token[0] == '"':
+            return token
+        inner = token[1:-1]
+        empty = not inner.strip()
+        values = np.empty(0) if empty else np.fromstring(inner, sep=",")
+        if len(values) != (0 if empty else inner.count(",") + 1):  # the pattern admitted every number
+            raise MotionFormatError(f"{path}: a list of numbers could not be read")
+        arrays.append(values)
+        return f"[{len(arrays) - 1}]"
+
+    rest = _STRING_OR_NUMBERS.sub(stand_in, text)
+    if len(rest) > MAX_OTHER_BYTES:
+        raise MotionFormatError(f"{path}: not a MotionMind clip ({len(rest) >> 20} MiB outside its lists of numbers; "
+                                f"a clip holds about 1 KB there)")
+    return parse_json(rest, where=f"{path}", error=MotionFormatError), arrays
+
+
+def _numbers(value: Any, count: int, *, arrays: list[np.ndarray], what: str, path: Path, limit: float) -> np.ndarray:
+    """``value`` (a stand-in for one of ``arrays``, taken from it) as float64 (count,), each
+    within ``limit``; one line naming ``path`` otherwise (checked before any arithmetic, so no numpy warning can
+    follow)."""
+    if isinstance(value, list) and len(value) == 1 and type(value[0]) is int:
+        index = value[0]
+        value, arrays[index] = arrays[index], None  # taken: the caller's copy is the one kept
+    if not isinstance(value, np.ndarray):  # a list holding more than numbers
+        if isinstance(value, list) and any(isinstance(v, list) for v in value):
+            raise MotionFormatError(f"{path}: {what} must be a flat list of {count} numbers, got nested lists")
+        if isinstance(value, list):
+            raise MotionFormatError(f"{path}: {what} holds something other than numbers")
+        raise MotionFormatError(f"{path}: {what} must be a flat list of {count} numbers, got {type(value).__name__}")
+    if len(value) != count:
+        raise MotionFormatError(f"{path}: {what} must be a flat list of {count} numbers, got {len(value)} values")
+    if not np.isfinite(value).all():
         raise MotionFormatError(f"{path}: {what} holds NaN or infinite values")
-    if not (np.abs(out) <= limit).all():
-        raise MotionFormatError(f"{path}: {what} holds {float(np.abs(out).max()):.3g}, beyond {limit:g}")
-    return out
+    if not (np.abs(value) <= limit).all():
+        raise MotionFormatError(f"{path}: {what} holds {float(np.abs(value).max()):.3g}, beyond {limit:g}")
+    return value
 
 
 def read_clip(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
-    """The file's local rotations (n, 19 bones in :data:`BONES` order, 3, 3), hips (n, 3) and fps."""
+    """The file's local rotations as unit quaternions (n, 19 bones in :data:`BONES` order,
+    ``w, x, y, z``), hips (n, 3) and fps. Peak memory is about three times the numbers' float64
+    bytes (the text, the arrays, the quaternions), whatever the file declares."""
     check_regular_file(path, limit=MAX_BYTES, what=f"MotionMind clip ({SUFFIX})")
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
         raise MotionFormatError(f"{path}: not a MotionMind clip (not UTF-8 text)") from None
-    data = parse_json(text, where=f"{path}", error=MotionFormatError)
+    data, arrays = _parse(text, path)
+    del text
     if not isinstance(data, dict) or not isinstance(data.get("bones"), dict):
         raise MotionFormatError(f"{path}: not a MotionMind clip (expected a JSON object with 'bones', 'hips', 'n', 'fps')")
     n = data.get("n")
@@ -102,19 +150,25 @@ def read_clip(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
     missing = [b for b in BONES if b not in data["bones"]]
     if missing:
         raise MotionFormatError(f"{path}: lacks the bones {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}")
-    quats = np.stack([_numbers(data["bones"][b], 4 * n, what=f"bone {b!r}", path=path,
-                               limit=QUATERNION_LIMIT).reshape(n, 4) for b in BONES], axis=1)
+    quats = np.empty((n, len(BONES), 4))
+    for k, bone in enumerate(BONES):  # the file's x, y, z, w as w, x, y, z
+        xyzw = _numbers(data["bones"][bone], 4 * n, arrays=arrays, what=f"bone {bone!r}", path=path,
+                        limit=QUATERNION_LIMIT).reshape(n, 4)
+        quats[:, k, 0], quats[:, k, 1:] = xyzw[:, 3], xyzw[:, :3]
+    hips = _numbers(data.get("hips"), 3 * n, arrays=arrays, what="'hips' (metres)", path=path,
+                    limit=HIPS_LIMIT).reshape(n, 3)
+    del arrays, data
     norms = np.linalg.norm(quats, axis=-1)
     if (norms < 0.5).any() or (norms > 1.5).any():
         raise MotionFormatError(f"{path}: bone rotations are not unit quaternions (norms {norms.min():.2f}-{norms.max():.2f})")
-    hips = _numbers(data.get("hips"), 3 * n, what="'hips' (metres)", path=path, limit=HIPS_LIMIT).reshape(n, 3)
     quats /= norms[..., None]
-    return quat_to_matrix(np.concatenate([quats[..., 3:], quats[..., :3]], axis=-1)), hips, fps
+    return quats, hips, fps
 
 
 def doubled_frames(local: np.ndarray, hips: np.ndarray) -> bool:
     """Whether every even frame (from the second on) repeats the one before: 30 fps content stored
-    at 60, whose frames ``0, 2, 4, ...`` are the content's."""
+    at 60, whose frames ``0, 2, 4, ...`` are the content's. ``local``: (n, bones, ...) rotations
+    (quaternions or matrices), compared to the files' 4 decimals."""
     later, before = local[2::2], local[1::2][: len(local[2::2])]
     if len(later) < 2:
         return False
@@ -123,23 +177,25 @@ def doubled_frames(local: np.ndarray, hips: np.ndarray) -> bool:
 
 
 def clip_joints(local: np.ndarray, hips: np.ndarray, *, mirrored: bool = False) -> np.ndarray:
-    """SMPL-24 joints (n, 24, 3) of a clip, facing +z (the module docstring). ``mirrored`` puts
-    the left bones on the other side (the convention this data does not have; for the checks)."""
-    n = len(hips)
+    """SMPL-24 joints (n, 24, 3) of a clip's unit quaternions (n, 19, 4: ``w, x, y, z``) and hips,
+    facing +z (the module docstring), :data:`FK_CHUNK` frames at a time. ``mirrored`` puts the
+    left bones on the other side (the convention this data does not have; for the checks)."""
     offsets = tpose_offsets()
     # The data's rest: SMPL's T-pose turned to face -z (left along -x, the toes along -z).
     offsets[:, 0] *= 1.0 if mirrored else -1.0
     offsets[:, 2] *= -1.0
-    rotations = np.tile(np.eye(3), (n, NUM_JOINTS, 1, 1))
-    for k, joint in enumerate(BONES.values()):
-        rotations[:, JOINT_INDEX[joint]] = local[:, k]
-    glob = np.empty_like(rotations)
-    joints = np.empty((n, NUM_JOINTS, 3))
-    glob[:, 0], joints[:, 0] = rotations[:, 0], hips
-    for j in range(1, NUM_JOINTS):
-        p = PARENTS[j]
-        glob[:, j] = glob[:, p] @ rotations[:, j]
-        joints[:, j] = joints[:, p] + glob[:, p] @ offsets[j]
+    columns = [JOINT_INDEX[joint] for joint in BONES.values()]
+    joints = np.empty((len(hips), NUM_JOINTS, 3))
+    for start in range(0, len(hips), FK_CHUNK):
+        part = slice(start, start + FK_CHUNK)
+        rotations = np.tile(np.eye(3), (len(hips[part]), NUM_JOINTS, 1, 1))
+        rotations[:, columns] = quat_to_matrix(local[part])
+        glob, out = np.empty_like(rotations), joints[part]
+        glob[:, 0], out[:, 0] = rotations[:, 0], hips[part]
+        for j in range(1, NUM_JOINTS):
+            p = PARENTS[j]
+            glob[:, j] = glob[:, p] @ rotations[:, j]
+            out[:, j] = out[:, p] + glob[:, p] @ offsets[j]
     joints[..., 0] *= -1  # turn 180 degrees about y: face +z
     joints[..., 2] *= -1
     joints[..., 1] -= np.percentile(joints[..., 1].min(axis=1), 5)
