@@ -157,14 +157,16 @@ def _fine_targets(fine_toe: np.ndarray, toe: np.ndarray, targets: np.ndarray, he
     return out
 
 
-def pelvis_height(bones: np.ndarray, root: np.ndarray, *, fps: float) -> np.ndarray:
+def pelvis_height(bones: np.ndarray, root: np.ndarray, *, fps: float, smooth: bool = True) -> np.ndarray:
     """``root`` with its height replaced by the legs' standing height plus the flights.
 
     The standing height puts the lowest joint on the floor. A flight is the part of the
     pelvis' own height above standing that a grey opening over :data:`FLIGHT_SECONDS` removes
     (a white top-hat: rises shorter than that), and only where the pelvis itself rises (its
     own top-hat), less :data:`FLIGHT_MIN`: a slow float or the legs tucking under a level
-    pelvis are not flights.
+    pelvis are not flights. ``smooth`` follows the standing height smoothly from below
+    (:func:`_under`), for a motion whose legs :func:`leg_ik` then bends; a recorded motion,
+    whose legs nothing bends, keeps it as it is (``smooth=False``).
     """
     root = np.array(root, dtype=np.float64)
     standing = _standing(np.asarray(bones, dtype=np.float64))
@@ -173,7 +175,7 @@ def pelvis_height(bones: np.ndarray, root: np.ndarray, *, fps: float) -> np.ndar
     rise = np.minimum(clearance - grey_opening(clearance, size=size),
                       root[:, 1] - grey_opening(root[:, 1], size=size))
     flight = np.maximum(0.0, np.minimum(rise, clearance) - FLIGHT_MIN)
-    root[:, 1] = _under(standing, frames=PELVIS_SMOOTHING * fps) + flight
+    root[:, 1] = (_under(standing, frames=PELVIS_SMOOTHING * fps) if smooth else standing) + flight
     return root
 
 
@@ -235,8 +237,8 @@ def plants(toes: dict[str, np.ndarray], planted: dict[str, np.ndarray], *,
     A plant is a run of ``planted`` frames. A foot whose own path has moved more than
     :data:`STEP_LENGTH` from where it was planted takes a step instead of sliding on: its plant
     ends, and :data:`STEP_SECONDS` later it is planted again (``stepped`` marks such plants).
-    A foot steps only while the other foot is held (one foot carries the body), unless it has
-    moved twice as far.
+    A foot steps only while the other foot is held, and a held foot stays held while the other
+    steps: one foot always carries the body.
     """
     step = max(1, int(round(STEP_SECONDS * fps)))
     flat = {side: np.asarray(toes[side], dtype=np.float64)[:, [0, 2]] for side in _SIDES}
@@ -250,8 +252,9 @@ def plants(toes: dict[str, np.ndarray], planted: dict[str, np.ndarray], *,
             a = start[side]
             if a is not None:
                 moved = float(np.linalg.norm(flat[side][min(t, n - 1)] - flat[side][a]))
-                steps = moved > STEP_LENGTH and (start[other] is not None or moved > 2 * STEP_LENGTH)
-                if t == n or not planted[side][t] or steps:
+                steps = moved > STEP_LENGTH and start[other] is not None
+                carries = start[other] is None and t < free_from[other]  # the other foot is stepping
+                if t == n or (not planted[side][t] and not carries) or steps:
                     out[side].append((a, max(t, a + 1), stepped[side]))
                     start[side], stepped[side] = None, bool(steps)
                     free_from[side] = t + step if steps else t

@@ -1,4 +1,4 @@
-"""Issue 32's targets, measured on held-out songs: before and after grounding, in one run.
+"""Issue 32's targets, measured on held-out songs, for the checkout that runs it.
 
 Dances (the bundled model, or ``--checkpoint``), each 30 s of a Dance-with-Melody *test* song
 from where its dancer started, at 30 fps:
@@ -8,13 +8,15 @@ from where its dancer started, at 30 fps:
   and 1 (``heading_spread`` of their farthest points, and the share of time each spends
   within 0.5 m of its farthest distance).
 
-Each is danced twice, through ``output_motion(ground=False)`` (before: every earlier
-version's motion) and as ``generate`` dances it now (after). The real dancers' own 30 s are
-measured the same way. Prints a markdown table per group and writes the numbers as JSON.
+The real dancers' own 30 s are measured the same way (as this checkout's ``convert`` reads
+them). Writes ``LABEL.json``; ``--compare A.json B.json ...`` prints them side by side, so
+that today's main (a checkout of it, with this file and ``danceanyway/metrics/grounding.py``
+copied in) and this checkout are measured by the same code in one sitting.
 
 Usage::
 
-    .venv/bin/python scripts/grounding_targets.py --dwm ../shared/datasets/dance-with-melody --out runs/grounding
+    .venv/bin/python scripts/grounding_targets.py --dwm ../shared/datasets/dance-with-melody --label after --out runs/grounding
+    .venv/bin/python scripts/grounding_targets.py --compare runs/grounding/before.json runs/grounding/after.json
 """
 
 from __future__ import annotations
@@ -22,8 +24,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 import warnings
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -31,96 +33,111 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import danceanyway  # noqa: E402
-from danceanyway import pipeline, upsample  # noqa: E402
 from danceanyway.data.dwm import DwmDataset  # noqa: E402
 from danceanyway.genres import GENRES  # noqa: E402
 from danceanyway.metrics import grounding as g  # noqa: E402
-from danceanyway.motion import read_motion, resample_joints  # noqa: E402
+from danceanyway.motion import motion_bones, read_motion  # noqa: E402
+from danceanyway.skeleton import JOINT_INDEX, bones_to_joints  # noqa: E402
 
 FPS = 30
 SECONDS = 30.0
+KEYS = ["on_floor", "median_height", "rise", "slide", "wrist", "knee", "near_farthest", "max_travel"]
+
+
+def knee_angle(joints: np.ndarray) -> float:
+    """Median inner angle of both knees (degrees; 180 = straight)."""
+    angles = []
+    for side in ("left", "right"):
+        hip, knee, ankle = (JOINT_INDEX[f"{side}_{p}"] for p in ("hip", "knee", "ankle"))
+        a, b = joints[:, hip] - joints[:, knee], joints[:, ankle] - joints[:, knee]
+        cos = np.sum(a * b, -1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
+        angles.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return float(np.median(np.concatenate(angles)))
 
 
 def measure(joints: np.ndarray) -> dict[str, float]:
-    """The per-dance targets of issue 32."""
+    """The per-dance targets of issue 32 (and the knees)."""
     height, _ = g.lowest_foot(joints)
     rise = g.window_rise(joints, fps=FPS)
     return {"on_floor": g.on_floor_share(joints), "median_height": float(np.median(height)),
             "rise": float(rise.max()) if rise.size else 0.0, "slide": g.planted_slide(joints, fps=FPS),
-            "wrist": g.wrist_speed(joints, fps=FPS), "near_farthest": g.time_near_farthest(joints),
+            "wrist": g.wrist_speed(joints, fps=FPS), "knee": knee_angle(joints),
+            "near_farthest": g.time_near_farthest(joints),
             "max_travel": float(np.linalg.norm(joints[:, 0, [0, 2]] - joints[:1, 0, [0, 2]], axis=-1).max())}
 
 
-def dance(song: Path, *, start: float | None, seconds: float | None, genre: str | None, seed: int,
-          ground: bool, checkpoint: str | None) -> np.ndarray:
-    pipeline.output_motion = partial(upsample.output_motion, ground=ground)
-    try:
-        end = None if seconds is None else (start or 0.0) + seconds
-        return danceanyway.generate(song, checkpoint=checkpoint, seed=seed, fps=FPS, start=start, end=end,
-                                    genre=genre).joints.astype(np.float64)
-    finally:
-        pipeline.output_motion = upsample.output_motion
-
-
-def table(title: str, rows: dict[str, dict[str, float]]) -> str:
-    keys = ["on_floor", "median_height", "rise", "slide", "wrist", "near_farthest", "max_travel"]
-    lines = [f"### {title}", "", "| dances | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
-    for label, row in rows.items():
-        lines.append(f"| {label} | " + " | ".join(f"{row[k]:.3f}" for k in keys) + " |")
-    return "\n".join(lines)
-
-
 def summarise(dances: list[dict[str, float]]) -> dict[str, float]:
-    """Worst case over dances: the lowest on-floor share, the highest of the rest."""
+    """Worst case over dances (the lowest on-floor share, the highest of the rest; the knees'
+    median)."""
     out = {k: float(max(d[k] for d in dances)) for k in dances[0]}
     out["on_floor"] = float(min(d["on_floor"] for d in dances))
+    out["knee"] = float(np.median([d["knee"] for d in dances]))
     return out
+
+
+def real_dancers(dwm: Path, songs: dict) -> dict[str, float]:
+    rows = []
+    for seq in songs:
+        bones, root = motion_bones(read_motion(dwm / seq), fps=FPS)
+        rows.append(measure(bones_to_joints(bones, root)[: int(SECONDS * FPS)]))
+    return summarise(rows)
+
+
+def measure_checkout(args: argparse.Namespace) -> dict:
+    data = DwmDataset(args.dwm)
+    songs = {seq: (args.dwm / seq / "audio.mp3", data.music_start(seq)) for seq in data.sequences("test")}
+    out: dict = {"summary": {"real dancers (test, 30 s)": real_dancers(args.dwm, songs)}, "seconds": 0.0}
+    for genre in (None,) + GENRES:
+        rows = []
+        for song, start in songs.values():
+            t0 = time.perf_counter()
+            rows.append(measure(danceanyway.generate(song, checkpoint=args.checkpoint, seed=0, fps=FPS, start=start,
+                                                     end=start + SECONDS, genre=genre).joints.astype(np.float64)))
+            out["seconds"] += time.perf_counter() - t0
+        out["summary"][genre or "no --genre"] = summarise(rows)
+    dances, near = [], []
+    for song, _ in list(songs.values())[: args.heading_songs]:
+        for seed in (0, 1):
+            dances.append(danceanyway.generate(song, checkpoint=args.checkpoint, seed=seed, fps=10).joints)
+            near.append(g.time_near_farthest(dances[-1]))
+    out["floor"] = {"heading_spread": g.heading_spread(dances), "max_near_farthest": float(max(near)),
+                    "headings_deg": [round(float(np.degrees(np.arctan2(*g.farthest_heading(j)[::-1]))))
+                                     for j in dances]}
+    return out
+
+
+def compare(paths: list[Path]) -> str:
+    runs = {p.stem: json.loads(p.read_text()) for p in paths}
+    lines = ["| dances | run | " + " | ".join(KEYS) + " |", "|---|---" + "|---" * len(KEYS) + "|"]
+    first = next(iter(runs.values()))
+    for group in first["summary"]:
+        for label, run in runs.items():
+            row = run["summary"].get(group)
+            if row is not None:
+                lines.append(f"| {group} | {label} | " + " | ".join(f"{row.get(k, float('nan')):.3f}" for k in KEYS) + " |")
+    lines.append("")
+    for label, run in runs.items():
+        lines.append(f"- {label}: floor {json.dumps(run['floor'])}; 90 dances of 30 s in {run['seconds']:.0f} s")
+    return "\n".join(lines)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--dwm", type=Path, required=True)
+    parser.add_argument("--dwm", type=Path)
     parser.add_argument("--checkpoint", default=None)
     parser.add_argument("--heading-songs", type=int, default=4)
-    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--label", default="after")
+    parser.add_argument("--out", type=Path, default=Path("runs/grounding"))
+    parser.add_argument("--compare", type=Path, nargs="+")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
+    if args.compare:
+        print(compare(args.compare))
+        return
     args.out.mkdir(parents=True, exist_ok=True)
-    data = DwmDataset(args.dwm)
-    songs = {seq: (args.dwm / seq / "audio.mp3", data.music_start(seq)) for seq in data.sequences("test")}
-    results: dict[str, dict] = {"per_dance": {}, "summary": {}}
-    real = []
-    for seq in songs:
-        motion = read_motion(args.dwm / seq)
-        joints = resample_joints(np.asarray(motion.joints, dtype=np.float64), src_fps=motion.fps, dst_fps=FPS)
-        real.append(measure(joints[: int(SECONDS * FPS)]))
-    results["summary"]["real dancers (test, 30 s)"] = summarise(real)
-    for ground in (False, True):
-        label = "after" if ground else "before"
-        for genre in (None,) + GENRES:
-            rows = []
-            for seq, (song, start) in songs.items():
-                m = measure(dance(song, start=start, seconds=SECONDS, genre=genre, seed=0, ground=ground,
-                                  checkpoint=args.checkpoint))
-                results["per_dance"][f"{label} {genre or 'auto'} {seq}"] = m
-                rows.append(m)
-            results["summary"][f"{label} {genre or 'no --genre'}"] = summarise(rows)
-        headings, near = [], []
-        for seq, (song, _) in list(songs.items())[: args.heading_songs]:
-            for seed in (0, 1):
-                joints = dance(song, start=None, seconds=None, genre=None, seed=seed, ground=ground,
-                               checkpoint=args.checkpoint)
-                headings.append(joints)
-                near.append(g.time_near_farthest(joints))
-        results["summary"][f"{label} floor"] = {"heading_spread": g.heading_spread(headings),
-                                                "max_near_farthest": float(max(near)),
-                                                "headings_deg": [float(np.degrees(np.arctan2(*g.farthest_heading(j)[::-1])))
-                                                                 for j in headings]}
-    print(table("worst dance per group (30 s, seed 0)",
-                {k: v for k, v in results["summary"].items() if "floor" not in k}))
-    for label in ("before", "after"):
-        print(f"\n{label} floor: {json.dumps(results['summary'][f'{label} floor'])}")
-    (args.out / "grounding_targets.json").write_text(json.dumps(results, indent=1))
+    result = measure_checkout(args)
+    (args.out / f"{args.label}.json").write_text(json.dumps(result, indent=1))
+    print(compare([args.out / f"{args.label}.json"]))
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,8 @@ from fixtures.aist import SPLITS, write_tiny_aist
 from fixtures.cli import run_cli
 from fixtures.dwm import START, joints_to_markers, procedural_joints, write_dataset, write_sequence
 from fixtures.models import make_model_file
+
+DWM_SHARED = Path(__file__).resolve().parents[2] / "shared" / "datasets" / "dance-with-melody"
 
 
 @pytest.fixture(scope="module")
@@ -105,12 +108,18 @@ def test_convert_writes_every_format_at_the_exact_frame_count(dataset, tmp_path,
     dance = read_npz(out / "DANCE_C_1.npz")
     n = made["DANCE_C_1"]["frames"]
     assert dance["joints"].shape == (math.floor(n / 25 * fps), 24, 3)
-    # The pelvis follows the lower-spine marker up to a constant offset (a few cm).
+    # Over the floor the pelvis follows the lower-spine marker up to a constant offset (a few cm);
+    # in height it stands on its legs (issue 32): never below the floor, and on it but for the
+    # procedural break dancer's hops (rises shorter than 0.8 s are kept as flights).
+    from danceanyway.metrics.grounding import on_floor_share
+
     markers = made["DANCE_C_1"]["markers"]
     t = np.arange(dance["joints"].shape[0]) * 25 / fps
-    lower = np.stack([np.interp(t, np.arange(n), markers[:, 2, k]) for k in range(3)], axis=1)
-    d = dance["joints"][:, 0] - lower
+    lower = np.stack([np.interp(t, np.arange(n), markers[:, 2, k]) for k in (0, 2)], axis=1)
+    d = dance["joints"][:, 0, [0, 2]] - lower
     assert np.linalg.norm(d - d.mean(axis=0), axis=-1).max() < 0.03
+    assert dance["joints"][..., 1].min() > -1e-4
+    assert on_floor_share(dance["joints"], tol=0.005) >= 0.75
     # The other exports re-read to the same joints.
     for ext in ("bvh", "pkl"):
         again = read_motion(out / f"DANCE_C_1.{ext}")
@@ -244,3 +253,19 @@ def test_a_hostile_config_json_is_one_line(tmp_path, config):
     (folder / "config.json").write_text(config)
     with pytest.raises(DatasetError, match="DANCE_C_1: config.json (is not valid JSON|needs an integer)"):
         read_sequence(folder)
+
+
+@pytest.mark.skipif(not DWM_SHARED.is_dir(), reason="the shared Dance-with-Melody data is not here")
+def test_every_real_sequence_stands_on_the_floor():
+    """The real dancers as ``convert`` writes them: a foot within 3 cm of the floor in nearly every
+    frame of every sequence (with a fixed floor, in 9-53 % of frames: the markers put the pelvis
+    higher above the feet than SMPL's legs reach, and the capture's vertical drifts)."""
+    from danceanyway.metrics.grounding import on_floor_share
+    from danceanyway.motion import motion_bones, read_motion
+    from danceanyway.skeleton import bones_to_joints
+
+    folders = sorted(DWM_SHARED.glob("DANCE_*"))
+    assert len(folders) == 36
+    for folder in folders:
+        bones, root = motion_bones(read_motion(folder), fps=10)
+        assert on_floor_share(bones_to_joints(bones, root)) >= 0.98, folder.name

@@ -153,11 +153,11 @@ def write_motions(dance: Exportable, paths: Sequence[str | os.PathLike], *,
     return finals
 
 
-def motion_bones(motion: Motion, *, fps: int, floor: str = "constant") -> tuple[np.ndarray, np.ndarray]:
+def motion_bones(motion: Motion, *, fps: int, floor: str = "feet") -> tuple[np.ndarray, np.ndarray]:
     """Unit bone directions and pelvis path at ``fps``: ``floor(n * fps / motion.fps)`` frames.
 
     A format with its own skeleton rules (Dance with Melody: its floor rule ``floor``,
-    ``"constant"`` or ``"track"``) gives them; other sources keep their heights.
+    ``"feet"``, ``"constant"`` or ``"track"``) gives them; other sources keep their heights.
     """
     fmt = registry().get(motion.kind)
     if fmt is not None and fmt.bones is not None:

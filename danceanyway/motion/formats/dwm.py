@@ -32,6 +32,7 @@ from scipy.ndimage import percentile_filter, uniform_filter1d
 from ...errors import DatasetError, MotionFormatError
 from ...io import parse_json
 from ...skeleton import JOINT_INDEX, REST_OFFSETS, bones_to_joints, joints_to_bones
+from ...ground import pelvis_height
 from ...upsample import resample_motion
 from ..core import Motion
 from . import MotionFormat
@@ -235,16 +236,20 @@ def markers_to_joints(markers: np.ndarray) -> np.ndarray:
 
 
 def sequence_bones(sequence: DwmSequence, *, fps: int, frames: int | None = None,
-                   floor: str = "constant") -> tuple[np.ndarray, np.ndarray]:
+                   floor: str = "feet") -> tuple[np.ndarray, np.ndarray]:
     """Rigid bone directions and pelvis path of a sequence, resampled from 25 fps to ``fps``.
 
     Output frame ``i`` is at time ``i / fps`` from the first motion frame; there are
     ``floor(length / 25 * fps)`` frames unless ``frames`` asks for fewer. Directions are slerped
     and the pelvis interpolated linearly (``upsample.resample_motion``).
 
-    ``floor="constant"`` removes one height so that the feet stand on the floor (the 5th
-    percentile of the lowest joint's height is put at y = 0), so the pelvis follows the
-    capture's lower-spine marker up to a constant (``convert``). ``floor="track"`` removes the
+    ``floor="feet"`` (``convert``) stands the dancer on its (SMPL-length) legs in every frame:
+    the pelvis height is the grounding step's (``ground.pelvis_height``: the lowest leg joint
+    on the floor, short real flights kept). The capture's markers put the pelvis higher above
+    the feet than SMPL's legs reach, and its vertical drifts, so a fixed floor left the feet
+    5-23 cm up in most frames (docs/findings/grounding.md). ``floor="constant"`` removes one
+    height so that the 5th percentile of the lowest joint's height is at y = 0, so the pelvis
+    follows the capture's lower-spine marker up to a constant. ``floor="track"`` removes the
     capture's slow vertical drift as well: the floor is a running 10th percentile of the lowest
     joint over 8 s (the training cache).
 
@@ -259,7 +264,9 @@ def sequence_bones(sequence: DwmSequence, *, fps: int, frames: int | None = None
         n_out = min(n_out, int(frames))
     bones, root = resample_motion(bones, root, src_fps=DWM_FPS, dst_fps=fps, frames=n_out)
     lowest = bones_to_joints(bones, root)[..., 1].min(axis=-1)
-    if floor == "constant":
+    if floor == "feet":
+        root = pelvis_height(bones, root, fps=fps, smooth=False)
+    elif floor == "constant":
         root = root - np.array([0.0, np.percentile(lowest, 5), 0.0])
     elif floor == "track":
         size = max(1, int(FLOOR_WINDOW_S * fps))
@@ -267,7 +274,7 @@ def sequence_bones(sequence: DwmSequence, *, fps: int, frames: int | None = None
         root = root.copy()
         root[:, 1] -= uniform_filter1d(level, size=size, mode="nearest")
     else:
-        raise ValueError(f"floor={floor!r}: expected 'constant' or 'track'")
+        raise ValueError(f"floor={floor!r}: expected 'feet', 'constant' or 'track'")
     return bones, root
 
 
@@ -282,7 +289,7 @@ def read(path: Path, fps: float | None) -> Motion:
                   path=path, music=seq.audio, music_start=seq.music_start, source=seq)
 
 
-def bones_at(motion: Motion, *, fps: int, floor: str = "constant") -> tuple[np.ndarray, np.ndarray]:
+def bones_at(motion: Motion, *, fps: int, floor: str = "feet") -> tuple[np.ndarray, np.ndarray]:
     """The rigid bones and pelvis path of a motion read by :func:`read`: :func:`sequence_bones`."""
     return sequence_bones(motion.source, fps=fps, floor=floor)
 
