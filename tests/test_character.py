@@ -146,6 +146,44 @@ def test_retargeted_bones_follow_the_dance(tmp_path, dance, kind):
     assert abs(scale - 0.89 / 0.8134) < 0.01
 
 
+def _as_matrices(path: Path) -> Path:
+    """The character with every node's translation, rotation and scale written as one ``matrix``."""
+    from danceanyway.motion.gltf import node_local_matrix, pack_glb
+
+    document, binary = read_glb(path)
+    for k, node in enumerate(document["nodes"]):
+        matrix = node_local_matrix(node, name="test", index=k)
+        for field in ("translation", "rotation", "scale"):
+            node.pop(field, None)
+        node["matrix"] = [float(v) for v in matrix.T.ravel()]
+    out = path.with_name("matrices-" + path.name)
+    out.write_bytes(pack_glb(document, binary))
+    return out
+
+
+def test_a_bone_given_by_a_matrix_is_animated_as_translation_rotation_and_scale(tmp_path, dance):
+    """glTF forbids a track on a node with a ``matrix`` (the earlier helper's note: a mapped
+    bone defined by one still got a rotation track). Such a node is written as the same
+    transform in TRS: the rest pose, the tracks and the played bones are those of the same
+    character written in TRS, and nodes nobody animates keep their matrix."""
+    from danceanyway.motion.gltf import node_local_matrices
+
+    trs = make_character(tmp_path / "c.glb", **CHARACTERS["mixamo-a-pose-cm"])
+    matrices = _as_matrices(trs)
+    want = retarget(dance, onto=trs, out=tmp_path / "trs.glb")
+    got = retarget(dance, onto=matrices, out=tmp_path / "matrices.glb")
+    document, _ = read_glb(got)
+    animated = {c["target"]["node"] for a in document["animations"] for c in a["channels"]}
+    assert animated and not any("matrix" in document["nodes"][k] for k in animated)
+    assert all("matrix" in n for k, n in enumerate(document["nodes"]) if k not in animated)
+    np.testing.assert_allclose(node_local_matrices(document["nodes"], name="got"),
+                               node_local_matrices(read_glb(want)[0]["nodes"], name="want"), atol=1e-12)
+    for frame in (0, 45, 89):
+        played, expected = play_nodes(got, frame, animation="danceanyway"), play_nodes(want, frame, animation="danceanyway")
+        for name in expected:
+            np.testing.assert_allclose(played[name], expected[name], atol=1e-9, err_msg=f"{frame} {name}")
+
+
 def test_retarget_keeps_the_character(tmp_path, dance):
     character = make_character(tmp_path / "c.glb", **CHARACTERS["mixamo-a-pose-cm"])
     before, before_bin = read_glb(character)
@@ -461,6 +499,8 @@ def test_khronos_validator_reports_no_errors(tmp_path, dance):
     files = [dance.save(tmp_path / "d.glb"), dance.save(tmp_path / "d.vrma")]
     for kind, spec in CHARACTERS.items():
         files.append(retarget(dance, onto=make_character(tmp_path / f"{kind}.glb", **spec), out=tmp_path / f"{kind}-out.glb"))
+    matrices = _as_matrices(make_character(tmp_path / "m.glb", **CHARACTERS["rigify-a-pose"]))  # bones as matrices
+    files.append(retarget(dance, onto=matrices, out=tmp_path / "matrices-out.glb"))
     done = subprocess.run(["node", str(JS / "validate_gltf.mjs"), *map(str, files)], capture_output=True, text=True,
                           env={**os.environ, "NODE_PATH": str(NODE_MODULES)}, timeout=120)
     assert done.returncode == 0, done.stderr

@@ -374,3 +374,25 @@ def test_a_dance_glb_with_bad_nodes_or_tracks_is_one_line(tmp_path, dance, recwa
     with pytest.raises(MotionFormatError, match=rf"^{path}: {expected}"):
         read_motion(path)
     assert [str(w.message) for w in recwarn] == []
+
+
+def test_a_nodes_matrix_becomes_the_translation_rotation_and_scale_it_is():
+    """An animated node must be TRS (glTF 3.5.3): ``matrix_to_trs`` gives back T * R * S equal
+    to the matrix for seeded rotations, translations and scales, mirrored ones (one or three
+    negative scales) and a zero scale included, with a unit quaternion."""
+    from danceanyway.motion.gltf import matrix_to_trs, node_local_matrix
+    from danceanyway.skeleton import quat_to_matrix
+
+    rng = np.random.default_rng(33)
+    for case in range(60):
+        q = rng.normal(size=4)
+        scale = rng.uniform(0.01, 100, size=3) * (rng.choice([-1, 1], size=3) if case % 3 else 1)
+        if case % 10 == 9:
+            scale[rng.integers(3)] = 0.0
+        local = np.eye(4)
+        local[:3, :3] = quat_to_matrix(q) * scale
+        local[:3, 3] = rng.normal(size=3) * 10
+        trs = matrix_to_trs([float(v) for v in local.T.ravel()])
+        assert abs(np.linalg.norm(trs["rotation"]) - 1) < 1e-12
+        np.testing.assert_allclose(node_local_matrix(trs, name="case"), local, atol=1e-9 * np.abs(local).max(),
+                                   err_msg=str(case))

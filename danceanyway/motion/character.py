@@ -5,7 +5,9 @@ one line naming the file, and nothing is written before it passes. It finds the 
 common naming schemes (:data:`SCHEMES`: a VRM's own humanoid map, Mixamo, SMPL, Rigify-style
 ``.L``/``.R``), or by a user's bone map (JSON, SMPL joint or VRM bone -> node name).
 :func:`dance_onto` returns the character's file with the dance added as one more animation;
-its meshes, materials, skins, extensions and earlier animations are kept as they were.
+its meshes, materials, skins, extensions and earlier animations are kept as they were, and a
+bone it animates that is given by a ``matrix`` is given by the same transform as translation,
+rotation and scale (glTF lets no animation target a node with a matrix).
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from ..io import as_path, read_json
 from ..skeleton import JOINT_INDEX, JOINT_NAMES
 from .core import Exportable
 from .gltf import (
-    BufferBuilder, add_animation, gltf_quaternions, node_label, node_parents, node_world_matrices, pack_glb, read_glb,
+    BufferBuilder, add_animation, gltf_quaternions, matrix_to_trs, node_label, node_parents, node_world_matrices,
+    pack_glb, read_glb,
 )
 from .retarget import REQUIRED_JOINTS, VRM_BONES, Rig, leg_scale, nodes_below, retarget
 
@@ -278,6 +281,9 @@ def dance_onto(character: Character, dance: Exportable) -> bytes:
     nodes = sorted(local)
     channels = [(character.rig.joints[0], "translation", hips)] + [
         (k, "rotation", gltf_quaternions(local[k][:, None])[:, 0]) for k in nodes]
+    for k in {character.rig.joints[0], *nodes}:  # an animated node is TRS, never a matrix (glTF 3.5.3)
+        if "matrix" in document["nodes"][k]:
+            document["nodes"][k].update(matrix_to_trs(document["nodes"][k].pop("matrix")))
     add_animation(document, builder, name=ANIMATION_NAME, times=np.arange(len(dance.joints)) / dance.fps,
                   channels=channels)
     return pack_glb(document, builder.binary())

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import MotionFormatError, shown
 from ..io import parse_json
-from ..skeleton import quat_to_matrix
+from ..skeleton import matrix_to_quat, quat_to_matrix
 from .core import check_regular_file
 
 GLB_MAGIC = 0x46546C67  # "glTF"
@@ -349,6 +349,28 @@ def node_local_matrices(nodes: list[dict[str, Any]], *, name: str, first: int = 
     for i, matrix in matrices.items():
         local[i] = np.asarray(matrix, dtype=np.float64).reshape(4, 4).T
     return local
+
+
+def matrix_to_trs(matrix: list[float]) -> dict[str, list[float]]:
+    """A node's ``matrix`` (16 numbers, column-major, checked) as ``translation``, ``rotation``
+    (a unit quaternion ``x, y, z, w``) and ``scale``, whose T * R * S is the matrix again.
+
+    An animated node must be given by TRS (glTF 2.0, §3.5.3: a node targeted by an animation has
+    no ``matrix``), and the specification requires a node's matrix to be decomposable to TRS.
+    The scales are the columns' lengths, the first negated where the matrix mirrors; the rotation
+    is the nearest one to the columns (a skew, which the specification forbids, is dropped).
+    """
+    local = np.asarray(matrix, dtype=np.float64).reshape(4, 4).T
+    basis = local[:3, :3]
+    scale = np.linalg.norm(basis, axis=0)
+    if np.linalg.det(basis) < 0:
+        scale[0] = -scale[0]
+    u, _, vt = np.linalg.svd(basis * np.where(scale < 0, -1.0, 1.0))
+    if np.linalg.det(u @ vt) < 0:  # a zero scale leaves the sign of one axis free
+        u[:, -1] = -u[:, -1]
+    w, x, y, z = matrix_to_quat(u @ vt)
+    return {"translation": local[:3, 3].tolist(), "rotation": [float(x), float(y), float(z), float(w)],
+            "scale": scale.tolist()}
 
 
 def node_hierarchy(document: dict[str, Any], *, name: str) -> tuple[list[int], list[int]]:
