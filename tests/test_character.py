@@ -140,10 +140,19 @@ def test_retargeted_bones_follow_the_dance(tmp_path, dance, kind):
     # A branch keeps the character's own shape: its error is the rest-shape difference, constant.
     for child, errors in branch_error.items():
         assert max(errors) - min(errors) < 1.0 and max(errors) < 35, (child, errors)
-    # The hips follow the pelvis path, scaled by the legs (the test body's are 1.095x SMPL's).
-    played = play_nodes(out, 89, animation="danceanyway")
-    scale = np.linalg.norm(played[name["pelvis"]]) / np.linalg.norm(dance.joints[89, 0])
-    assert abs(scale - 0.89 / 0.8134) < 0.01
+    # Over the floor the hips follow the pelvis path, scaled by the legs (the test body's are
+    # 1.095x SMPL's); in height they stand the character's own lowest foot point where the
+    # dance's lowest foot joint is, scaled (issue 32: its proportions and its soles no longer
+    # lift it off the floor or sink it).
+    for frame in (0, 45, 89):
+        played = play_nodes(out, frame, animation="danceanyway")
+        np.testing.assert_allclose(played[name["pelvis"]][[0, 2]], dance.joints[frame, 0, [0, 2]] * 0.89 / 0.8134,
+                                   atol=0.01 * (1 + np.abs(dance.joints[frame, 0, [0, 2]]).max()))
+        feet = [j for j in ("left_ankle", "right_ankle", "left_foot", "right_foot") if j in name]
+        lowest = min(played[name[j]][1] for j in feet)
+        dance_lowest = min(dance.joints[frame, SMPL.index(j), 1] for j in feet)
+        # the mesh's lowest foot point is there (the joint at most a test triangle above it)
+        assert -1e-3 <= lowest - dance_lowest * 0.89 / 0.8134 <= 0.035, (kind, frame)
 
 
 def _as_matrices(path: Path) -> Path:

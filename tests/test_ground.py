@@ -162,3 +162,35 @@ def test_contacts_on_real_street_clips():
         bones, root = joints_to_bones(joints)
         after = grounded_joints(bones, root)
         assert gm.on_floor_share(after) >= min(0.95, gm.on_floor_share(joints) - 0.02), clip.name
+
+
+def test_a_retargeted_character_stands_on_the_floor_in_blender(tmp_path):
+    """The bundled model's grounded dance on a Mixamo-named character (centimetre armature, its
+    own proportions, a sole 3 cm under its toe joints), imported by Blender's glTF importer: its
+    mesh's lowest vertex is within 2 cm of the floor in at least 80 % of frames (issue 32)."""
+    import json
+    import shutil
+    import subprocess
+    import sys
+
+    import danceanyway
+
+    blender = shutil.which("blender")
+    if blender is None:
+        pytest.skip("needs Debian's blender (apt install blender python3-numpy)")
+    sys.path.insert(0, str(Path(__file__).parent))
+    from fixtures.characters import MIXAMO, make_character
+
+    character = make_character(tmp_path / "mixamo.glb", names=MIXAMO, prefix="mixamorig:", armature_scale=0.01,
+                               soles=True)
+    song = Path(danceanyway.__file__).parent / "assets" / "example.wav"
+    dance = danceanyway.generate(song, seed=0, fps=30, end=10.0, genre="house")
+    out = danceanyway.retarget(dance, onto=character, out=tmp_path / "dancing.glb")
+    report = tmp_path / "lowest.json"
+    done = subprocess.run([blender, "-b", "--factory-startup", "--python",
+                           str(Path(__file__).parent / "blender" / "lowest_vertex.py"), "--", str(out), "30",
+                           str(report), "danceanyway"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and report.exists(), done.stderr[-2000:]
+    lowest = np.asarray(json.loads(report.read_text())["lowest"])
+    assert len(lowest) >= 290
+    assert np.mean(np.abs(lowest) <= 0.02) >= 0.8, np.percentile(lowest, [5, 50, 95])

@@ -25,9 +25,9 @@ from ..skeleton import JOINT_INDEX, JOINT_NAMES
 from .core import Exportable
 from .gltf import (
     BufferBuilder, add_animation, gltf_quaternions, matrix_to_trs, node_label, node_parents, node_world_matrices,
-    pack_glb, read_glb,
+    pack_glb, read_accessor, read_glb,
 )
-from .retarget import REQUIRED_JOINTS, VRM_BONES, Rig, leg_scale, nodes_below, retarget
+from .retarget import FOOT_JOINTS, REQUIRED_JOINTS, VRM_BONES, Rig, leg_scale, nodes_below, retarget
 
 #: The largest character read (VRM avatars are 5-60 MB; a 200 MB file is refused).
 MAX_CHARACTER_BYTES = 128 << 20
@@ -102,6 +102,12 @@ class Character:
         return f"{self.path.name}: {len(self.names)} bones by {self.scheme}"
 
 
+#: The sole: the skinned vertices of the feet within this height (m) of the lowest one at rest,
+#: at most ``SOLE_POINTS`` per foot bone (retarget stands the lowest of them on the floor).
+SOLE_REACH = 0.05
+SOLE_POINTS = 256
+
+
 def read_character(path: str | Path, *, bone_map: str | Path | None = None) -> Character:
     """A user's character, checked (module docstring); :class:`MotionFormatError` in one line.
 
@@ -129,10 +135,57 @@ def read_character(path: str | Path, *, bone_map: str | Path | None = None) -> C
         raise MotionFormatError(f"{path}: no bone for {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''} "
                                 f"(bones found by {scheme}); name them in a --bone-map JSON file")
     _check_one_root(joints, parents, path, nodes)
-    rig = Rig(parents=parents, rest_world=node_world_matrices(document, name=str(path)), joints=joints)
+    rest = node_world_matrices(document, name=str(path))
+    rig = Rig(parents=parents, rest_world=rest, joints=joints,
+              soles=_foot_points(document, binary, rest, joints, path=path))
     _check_rest(rig, path, nodes)
     return Character(path=path, document=document, binary=binary, rig=rig, scheme=scheme,
                      names={j: str(nodes[k].get("name", k)) for j, k in joints.items()})
+
+
+def _foot_points(document: dict[str, Any], binary: bytes, rest: np.ndarray, joints: dict[int, int], *,
+                 path: Path) -> dict[int, np.ndarray]:
+    """The soles of the character's feet: per mapped foot node (ankle, toe), the rest offsets
+    (m, in the node's rest axes) of the skinned vertices that node carries most, of those within
+    :data:`SOLE_REACH` of the lowest rest vertex, at most :data:`SOLE_POINTS` of them (a skinned
+    vertex's rest position is in world space when the bind pose is the rest pose, glTF 3.7.3).
+    Empty for a character whose skin has no such vertices."""
+    feet = {k for j, k in joints.items() if j in FOOT_JOINTS}
+    points: dict[int, list[np.ndarray]] = {}
+    for node in document.get("nodes") or []:
+        skin = _list_item(document.get("skins"), node.get("skin"))
+        mesh = _list_item(document.get("meshes"), node.get("mesh"))
+        if not isinstance(skin, dict) or not isinstance(mesh, dict):
+            continue
+        for primitive in mesh.get("primitives") or []:
+            attributes = primitive.get("attributes", {}) if isinstance(primitive, dict) else {}
+            if not all(k in attributes for k in ("POSITION", "JOINTS_0", "WEIGHTS_0")):
+                continue
+            pos, slot, weight = (read_accessor(document, binary, attributes[k], name=str(path), what=k)
+                                 for k in ("POSITION", "JOINTS_0", "WEIGHTS_0"))
+            carrier = slot[np.arange(len(slot)), np.argmax(weight, axis=1)].astype(np.int64)
+            nodes = np.asarray(skin["joints"])[np.clip(carrier, 0, len(skin["joints"]) - 1)]
+            for k in feet:
+                points.setdefault(k, []).append(pos[nodes == k])
+    found = {k: np.concatenate(v) for k, v in points.items() if sum(len(p) for p in v)}
+    if not found:
+        return {}
+    floor = min(float(p[:, 1].min()) for p in found.values())
+    out = {}
+    for k, p in found.items():
+        p = p[p[:, 1] <= floor + SOLE_REACH]
+        p = p[np.linspace(0, len(p) - 1, min(len(p), SOLE_POINTS)).astype(np.int64)] if len(p) else p
+        axes = np.linalg.norm(rest[k][:3, :3], axis=0, keepdims=True)
+        if len(p) and axes.min() > 1e-9:
+            out[k] = (p - rest[k][:3, 3]) @ (rest[k][:3, :3] / axes)
+    return out
+
+
+def _list_item(items: Any, index: Any) -> Any:
+    """``items[index]`` of a JSON list, or None for anything else."""
+    if isinstance(items, list) and isinstance(index, int) and not isinstance(index, bool) and 0 <= index < len(items):
+        return items[index]
+    return None
 
 
 def _check_document(document: dict[str, Any], path: Path) -> None:

@@ -14,8 +14,10 @@ One rule serves the VRM Animation export (onto the package's T-pose rig) and ``r
 - nodes that are not mapped (fingers, twist bones, an extra spine) keep their rest rotation
   relative to their parent, so they get no track (a character's thousand extra bones cost
   nothing); the local rotation written for a mapped node is ``R_parent(t)^-1 R_k(t)``;
-- the hips follow the dance's pelvis path scaled by the ratio of the legs (the target's
-  hip-knee-ankle length over SMPL's), so the character's proportions set its height.
+- the hips follow the dance's pelvis path over the floor scaled by the ratio of the legs (the
+  target's hip-knee-ankle length over SMPL's), and in height they put the character's own
+  lowest foot joint where the dance's is (scaled), plus the character's sole (how far its rest
+  mesh reaches below that joint): its feet stand on the floor whatever its proportions.
 
 Scales in the target's rest transforms are taken out of the rotations (a Mixamo armature at
 0.01 is common); a non-uniform scale above the skeleton is not supported (the bone directions
@@ -24,14 +26,14 @@ would shear).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import MotionFormatError
 from ..skeleton import (
-    CHILDREN, JOINT_INDEX, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_matrix, kabsch, matrix_to_quat, rest_positions,
-    rotation_between,
+    CHILDREN, JOINT_INDEX, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_matrix, forward_kinematics, kabsch,
+    matrix_to_quat, rest_positions, rotation_between,
 )
 
 #: SMPL joints a character must have to be danced (the rest are used when present).
@@ -55,11 +57,15 @@ class Rig:
         Every node's world transform at rest (row-major, column vectors).
     joints : dict
         SMPL joint index -> node index, for the mapped joints.
+    soles : dict
+        Foot node -> (m, 3) points of its sole, in metres in the node's rest axes: the mesh a
+        planted foot stands on (none for a rig without a mesh: its foot joints stand instead).
     """
 
     parents: tuple[int, ...]
     rest_world: np.ndarray
     joints: dict[int, int]
+    soles: dict[int, np.ndarray] = field(default_factory=dict)
 
 
 def _orthonormal(m: np.ndarray) -> np.ndarray:
@@ -197,10 +203,40 @@ def retarget(rig: Rig, rotations: np.ndarray, root: np.ndarray) -> tuple[dict[in
         local[k] = matrix_to_quat(np.swapaxes(parent_world, 1, 2) @ world[k])
     scale = leg_scale(rig)
     hips_world = np.asarray(root, dtype=np.float64) * scale
+    hips_world[:, 1] += _feet_on_floor(rig, world, rest_rot, rotations, root, scale=scale)
     parent = rig.parents[hips]
     to_parent = np.linalg.inv(rig.rest_world[parent]) if parent >= 0 else np.eye(4)
     hips_local = hips_world @ to_parent[:3, :3].T + to_parent[:3, 3]
     return local, hips_local
+
+
+FOOT_JOINTS: tuple[int, ...] = tuple(JOINT_INDEX[f"{side}_{part}"] for side in ("left", "right")
+                                     for part in ("ankle", "foot"))
+
+
+def _feet_on_floor(rig: Rig, world: dict[int, np.ndarray], rest_rot: np.ndarray, rotations: np.ndarray,
+                   root: np.ndarray, *, scale: float) -> np.ndarray:
+    """How far to raise the scaled hips, per frame, so that the character's own lowest foot
+    point (its sole's lowest point, :attr:`Rig.soles`, or its lowest mapped ankle or toe) is at
+    the dance's lowest foot joint, scaled: where the dance plants a foot, so does the mesh."""
+    feet = [j for j in FOOT_JOINTS if j in rig.joints]
+    dance = forward_kinematics(rotations, np.asarray(root, dtype=np.float64))
+    pos = rig.rest_world[:, :3, 3]
+    hips = rig.joints[0]
+    below = []
+    for j in feet:  # the foot's lowest point under the hips, down the character's own chain
+        node = k = rig.joints[j]
+        height = np.zeros(len(root))
+        while k != hips:
+            p = rig.parents[k]
+            height += np.einsum("tj,j->t", world[p][:, 1], rest_rot[p].T @ (pos[k] - pos[p]))
+            k = p
+        sole = rig.soles.get(node)
+        if sole is not None and len(sole):
+            height = height + np.einsum("tj,mj->tm", world[node][:, 1], sole).min(axis=1)
+        below.append(height)
+    want = scale * dance[:, feet, 1].min(axis=-1)
+    return want - scale * np.asarray(root, dtype=np.float64)[:, 1] - np.min(below, axis=0)
 
 
 def _carrying(mapped: dict[int, int], hips: int, parents: tuple[int, ...]) -> set[int]:
