@@ -55,10 +55,13 @@ GLIDE_GAIN = 2.0
 #: +-180 degrees, so two takes of a song, and two songs, head different ways.
 TURN_RATE = 0.2
 TURN_SECONDS = 4.0
-#: Beyond this distance from its start (m), a dancer travelling outward turns back towards
-#: it, at up to ``HOME_TURN`` rad/s at :data:`FLOOR_SOFT_RADIUS`: it turns before the edge.
+#: Beyond this distance from its start (m), a dancer whose steps lead more than ``HOME_CONE``
+#: rad away from the way back turns towards its start, at up to ``HOME_TURN`` rad/s (full at
+#: :data:`FLOOR_SOFT_RADIUS`): it turns before the edge and comes back across the floor, rather
+#: than circling along the edge (docs/findings/grounding.md#the-common-heading).
 HOME_RADIUS = 1.5
 HOME_TURN = 1.2
+HOME_CONE = np.pi / 6
 
 _FEET = {side: [JOINT_INDEX[f"{side}_ankle"], JOINT_INDEX[f"{side}_foot"]] for side in ("left", "right")}
 
@@ -102,8 +105,8 @@ def turn_on_floor(bones: np.ndarray, root: np.ndarray, turns: np.ndarray, *,
     """The dance turned about the vertical as it travels, steering it back before the edge.
 
     The heading turns at ``turns`` (rad/s per frame), plus, while the dancer is beyond
-    :data:`HOME_RADIUS` from its start and its step leads outward, towards the start at up to
-    :data:`HOME_TURN` (full at :data:`FLOOR_SOFT_RADIUS`). The whole body turns with its path
+    :data:`HOME_RADIUS` from its start and its step leads more than :data:`HOME_CONE` away from
+    the way back, towards the start at up to :data:`HOME_TURN` (full at :data:`FLOOR_SOFT_RADIUS`). The whole body turns with its path
     (every bone and every step by the same angle), so its steps keep leading where it goes.
     The first frame is unchanged. ``bones`` (n, 23, 3), ``root`` (n, 3) -> the same.
     """
@@ -119,7 +122,8 @@ def turn_on_floor(bones: np.ndarray, root: np.ndarray, turns: np.ndarray, *,
         offset = pos - centre
         r = float(np.hypot(*offset))
         rate = float(turns[t - 1])
-        if r > HOME_RADIUS and float(heading @ offset) > 0.0:
+        length = float(np.hypot(*heading))
+        if r > HOME_RADIUS and length > 0.0 and float(heading @ -offset) < np.cos(HOME_CONE) * length * r:
             share = min(1.0, (r - HOME_RADIUS) / max(FLOOR_SOFT_RADIUS - HOME_RADIUS, 1e-9))
             inward = heading[1] * -offset[0] - heading[0] * -offset[1]  # > 0: turning left goes inward
             rate += HOME_TURN * share * (1.0 if inward >= 0 else -1.0)

@@ -3,7 +3,10 @@
 - ``grounding_side.png``: a side-view filmstrip (the dancer seen from its left, the floor
   line drawn) of the same dance before and after grounding, one frame every ``--step`` s;
 - ``grounding_feet.png``: the lowest foot joint's height over 30 s, before and after, with the
-  window seams (t = 2 + 5k s) marked.
+  window seams (t = 2 + 5k s) marked;
+- with ``--dwm FOLDER``, ``dwm_floor.png``: a Dance-with-Melody dancer's lowest foot joint over
+  its capture, on the one tracked floor (``floor="track"``, what ``convert`` wrote before issue
+  32) and on its legs (``floor="feet"``, the default now), with the share of frames within 3 cm.
 
 "Before" is the same dance through ``upsample.output_motion(..., ground=False)``: the
 networks' motion as every earlier version wrote it (lifted where it went below the floor).
@@ -11,6 +14,7 @@ networks' motion as every earlier version wrote it (lifted where it went below t
 Usage::
 
     .venv/bin/python scripts/grounding_figures.py SONG --start 10 --genre krump --out docs
+    .venv/bin/python scripts/grounding_figures.py --dwm ../shared/datasets/dance-with-melody --sequence DANCE_W_14
 """
 
 from __future__ import annotations
@@ -26,8 +30,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import danceanyway  # noqa: E402
 from danceanyway import pipeline, upsample  # noqa: E402
-from danceanyway.metrics.grounding import lowest_foot  # noqa: E402
-from danceanyway.skeleton import PARENTS  # noqa: E402
+from danceanyway.metrics.grounding import lowest_foot, on_floor_share  # noqa: E402
+from danceanyway.motion import motion_bones, read_motion  # noqa: E402
+from danceanyway.skeleton import PARENTS, bones_to_joints  # noqa: E402
 
 FPS = 30
 
@@ -94,9 +99,35 @@ def feet_plot(path: Path, rows: dict[str, np.ndarray], *, title: str) -> None:
     plt.close(fig)
 
 
+def dwm_floor_plot(path: Path, folder: Path) -> None:
+    """A Dance-with-Melody capture's lowest foot joint on its tracked floor and on its legs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    motion = read_motion(folder)
+    fig, ax = plt.subplots(figsize=(9, 2.8))
+    for floor, label in (("track", "one tracked floor (before)"), ("feet", "on the legs (now)")):
+        joints = bones_to_joints(*motion_bones(motion, fps=FPS, floor=floor))
+        height, _ = lowest_foot(joints)
+        share = on_floor_share(joints)
+        ax.plot(np.arange(len(height)) / FPS, 100 * height, lw=0.8, label=f"{label}: {100 * share:.0f} % within 3 cm")
+    ax.axhline(3.0, color="#b44", lw=0.6, ls="--")
+    ax.set_xlabel("seconds of the capture")
+    ax.set_ylabel("lowest foot joint, cm")
+    ax.set_title(f"{folder.name}, the real dancer as convert writes it", fontsize=9, loc="left")
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("song")
+    parser.add_argument("song", nargs="?")
+    parser.add_argument("--dwm", type=Path, default=None, help="draw dwm_floor.png of --sequence instead")
+    parser.add_argument("--sequence", default="DANCE_W_14")
     parser.add_argument("--start", type=float, default=0.0)
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--genre", default=None)
@@ -104,6 +135,13 @@ def main() -> None:
     parser.add_argument("--step", type=float, default=1.0)
     parser.add_argument("--out", type=Path, default=Path("docs"))
     args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.dwm is not None:
+        dwm_floor_plot(args.out / "dwm_floor.png", args.dwm / args.sequence)
+        print(f"wrote {args.out / 'dwm_floor.png'}")
+        return
+    if args.song is None:
+        parser.error("a song, or --dwm")
     rows = dances(args.song, start=args.start, seconds=args.seconds, genre=args.genre, seed=args.seed)
     title = f"{Path(args.song).parent.name or args.song}, {args.genre or 'no --genre'}, seed {args.seed}"
     side_strip(args.out / "grounding_side.png", rows, step=args.step, seconds=min(args.seconds, 12.0), title=title)

@@ -9,14 +9,16 @@ from where its dancer started, at 30 fps:
   within 0.5 m of its farthest distance).
 
 The real dancers' own 30 s are measured the same way (as this checkout's ``convert`` reads
-them). Writes ``LABEL.json``; ``--compare A.json B.json ...`` prints them side by side, so
-that today's main (a checkout of it, with this file and ``danceanyway/metrics/grounding.py``
+them). Writes ``LABEL.json`` (with the pelvis paths of the floor's dances); ``--compare A.json
+B.json ...`` prints them side by side (and ``--paths PNG`` draws each run's paths), so that
+today's main (a checkout of it, with this file and ``danceanyway/metrics/grounding.py``
 copied in) and this checkout are measured by the same code in one sitting.
 
 Usage::
 
     .venv/bin/python scripts/grounding_targets.py --dwm ../shared/datasets/dance-with-melody --label after --out runs/grounding
-    .venv/bin/python scripts/grounding_targets.py --compare runs/grounding/before.json runs/grounding/after.json
+    .venv/bin/python scripts/grounding_targets.py --compare runs/grounding/before.json runs/grounding/after.json \
+        --paths docs/grounding_paths.png
 """
 
 from __future__ import annotations
@@ -103,7 +105,27 @@ def measure_checkout(args: argparse.Namespace) -> dict:
     out["floor"] = {"heading_spread": g.heading_spread(dances), "max_near_farthest": float(max(near)),
                     "headings_deg": [round(float(np.degrees(np.arctan2(*g.farthest_heading(j)[::-1]))))
                                      for j in dances]}
+    out["paths"] = [np.round(j[:, 0, [0, 2]] - j[:1, 0, [0, 2]], 3).tolist() for j in dances]
     return out
+
+
+def plot_paths(runs: dict[str, dict], path: Path) -> None:
+    """Each run's floor dances seen from above: the pelvis path from the start (a dot at the end)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 4.4), squeeze=False)
+    for ax, (label, run) in zip(axes[0], runs.items()):
+        for xz in map(np.asarray, run.get("paths", [])):
+            ax.plot(xz[:, 0], xz[:, 1], lw=0.8)
+            ax.plot(*xz[-1], "o", ms=3, color=ax.lines[-1].get_color())
+        ax.add_patch(plt.Circle((0, 0), 4.5, fill=False, ls="--", lw=0.8, color="grey"))
+        ax.set(title=f"{label}: spread {run['floor']['heading_spread']:.2f}", xlim=(-5, 5), ylim=(-5, 5),
+               aspect="equal", xlabel="x (m)", ylabel="z (m)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
 
 
 def compare(paths: list[Path]) -> str:
@@ -129,10 +151,13 @@ def main() -> None:
     parser.add_argument("--label", default="after")
     parser.add_argument("--out", type=Path, default=Path("runs/grounding"))
     parser.add_argument("--compare", type=Path, nargs="+")
+    parser.add_argument("--paths", type=Path, default=None, help="with --compare: draw the runs' floor paths here")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     if args.compare:
         print(compare(args.compare))
+        if args.paths:
+            plot_paths({p.stem: json.loads(p.read_text()) for p in args.compare}, args.paths)
         return
     args.out.mkdir(parents=True, exist_ok=True)
     result = measure_checkout(args)

@@ -88,6 +88,24 @@ def test_turn_on_floor_turns_the_body_with_its_path_and_back_before_the_edge():
     np.testing.assert_allclose(lengths, 1.0, atol=1e-12)
 
 
+def test_a_dancer_circling_along_the_edge_comes_back_across_the_floor():
+    """Steps that circle the start 2 m out never lead outward, so turning back only outward
+    steps let a dancer orbit near its farthest distance for the whole song; steps that lead
+    more than HOME_CONE away from the way back turn towards the start, so it crosses the floor."""
+    out = np.linspace(0.0, 2.0, 51)
+    angle = np.arange(1, 2950) * 0.04 / 2.0  # 0.4 m/s around a circle of 2 m at 10 fps
+    root = np.zeros((len(out) + len(angle), 3))
+    root[:len(out), 2] = out
+    root[len(out):, 0], root[len(out):, 2] = 2.0 * np.sin(angle), 2.0 * np.cos(angle)
+    bones = straight_walk(len(root))[0]
+    assert time_near_farthest(root[:, None]) > 0.9  # as danced: the orbit
+    path = turn_on_floor(bones, root, np.zeros(len(root)), fps=FPS)[1]
+    distance = np.linalg.norm(path[:, [0, 2]] - path[0, [0, 2]], axis=-1)
+    assert distance.max() < FLOOR_SOFT_RADIUS + 0.5
+    assert time_near_farthest(path[:, None]) < 0.5  # its own curve still loops 1.5-2 m out
+    assert np.mean(distance < 1.0) > 0.1  # it comes back to the middle, again and again
+
+
 def test_takes_turn_their_own_ways():
     """The same drift, danced as eight takes (their own turns), heads every way."""
     n = 600
