@@ -142,17 +142,19 @@ def _upsample(x: np.ndarray, factor: int) -> np.ndarray:
 
 def _fine_targets(fine_toe: np.ndarray, toe: np.ndarray, targets: np.ndarray, held: np.ndarray, *,
                   factor: int) -> np.ndarray:
-    """The toe targets at the output rate: where a model-rate plant holds the toe on both sides
-    of an output frame, the held point; elsewhere the toe's own fine path plus the model-rate
-    offset, interpolated."""
-    if factor == 1:
-        return targets
+    """The toe targets at the output rate: the held point where a model-rate plant holds the
+    toe (at a model frame, or on both sides of a frame between two); elsewhere the toe's own
+    path, as the body finally carries it (``fine_toe``), plus the model-rate offset,
+    interpolated. The same rule at every ``factor``, so a free foot is where it is at every
+    output rate (a rule of its own at the model rate made the model frames pop)."""
     offset = _upsample(targets - toe, factor)
     out = fine_toe + offset
     n = len(toe)
-    lo = np.minimum(np.arange(n * factor) // factor, n - 1)
+    frame = np.arange(n * factor)
+    lo = np.minimum(frame // factor, n - 1)
     hi = np.minimum(lo + 1, n - 1)
-    keep = held[lo] & held[hi] & np.all(targets[lo] == targets[hi], axis=-1)
+    between = held[hi] & np.all(targets[lo] == targets[hi], axis=-1)
+    keep = held[lo] & ((frame % factor == 0) | between)
     out[keep] = targets[lo[keep]]
     return out
 

@@ -194,3 +194,23 @@ def test_a_retargeted_character_stands_on_the_floor_in_blender(tmp_path):
     lowest = np.asarray(json.loads(report.read_text())["lowest"])
     assert len(lowest) >= 290
     assert np.mean(np.abs(lowest) <= 0.02) >= 0.8, np.percentile(lowest, [5, 50, 95])
+
+
+@pytest.mark.parametrize("genre", ["street-jazz", "krump"])
+def test_the_grounded_feet_move_smoothly_between_the_model_frames(genre):
+    """At 60 fps (6 output frames per model frame) a free foot moves as smoothly as the
+    networks' own: the model frames once had a rule of their own for a free foot under a
+    lowered pelvis, and every 6th frame popped (the toes' velocity about the pelvis reversed
+    in 15 % of frames, at 4 m/s)."""
+    import danceanyway
+
+    song = Path(danceanyway.__file__).parent / "assets" / "example.wav"
+    dance = danceanyway.generate(song, seed=0, fps=60, end=12.0, genre=genre)
+    joints = dance.joints.astype(np.float64)
+    for side in ("left", "right"):
+        toe = joints[:, JOINT_INDEX[f"{side}_foot"]] - joints[:, 0]
+        v = np.diff(toe, axis=0)
+        speed = np.linalg.norm(v, axis=-1)
+        moving = (speed[1:] > 1e-4) & (speed[:-1] > 1e-4)
+        cosine = np.sum(v[1:] * v[:-1], axis=-1)[moving] / (speed[1:] * speed[:-1])[moving]
+        assert np.mean(cosine < -0.5) < 0.02, (side, np.mean(cosine < -0.5))
