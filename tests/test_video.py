@@ -96,3 +96,30 @@ def test_video_input_errors(tmp_path, joints):
     with pytest.raises(AudioError, match="ffmpeg could not encode"):
         render_video(tmp_path / "y.mp4", joints=joints[:3], fps=FPS, audio_path=not_audio, size=SIZE)
     assert not (tmp_path / "y.mp4").exists()
+
+
+def test_the_camera_frames_a_standing_dancer_wherever_it_is_on_the_floor():
+    """The rest pose standing 3 m from the origin: its feet on the lower edge's band, its head in
+    the upper third, centred across (the camera follows the pelvis), left limbs blue on one side
+    and right red on the other; and the frame is the same wherever the dancer stands."""
+    from danceanyway.export.video import _StickFigure
+    from danceanyway.skeleton import rest_positions
+
+    rest = rest_positions()
+    standing = rest - [0.0, rest[:, 1].min(), 0.0]
+    scene = _StickFigure(size=(320, 240), title=None)
+    frames = []
+    for offset in ([0.0, 0.0, 0.0], [3.0, 0.0, -2.0]):
+        joints = standing + offset
+        frames.append(np.frombuffer(scene.frame(joints, joints[0, [0, 2]], 0.0), dtype=np.uint8).reshape(240, 320, 3))
+    moved = np.abs(frames[0][:200].astype(int) - frames[1][:200].astype(int)).max(axis=-1)  # above the time
+    assert np.mean(moved > 30) < 0.005  # the same picture, but for the rounding of a few edge pixels
+    img = frames[0].astype(int)
+    figure = (img.max(axis=-1) - img.min(axis=-1) > 60) | (img.max(axis=-1) < 100)  # coloured or dark: bones, head
+    rows, cols = np.nonzero(figure[:220])
+    assert 0.15 * 240 < rows.min() < 0.35 * 240  # the head
+    assert rows.max() > 0.85 * 240  # the feet
+    assert abs(np.median(cols) - 160) < 25
+    blue = (img[..., 2] - img[..., 0] > 80)
+    red = (img[..., 0] - img[..., 2] > 80)
+    assert blue.sum() > 20 and red.sum() > 20

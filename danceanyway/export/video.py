@@ -1,9 +1,10 @@
-"""Stick-figure .mp4 of a dance: matplotlib (Agg) frames piped to the ffmpeg of imageio-ffmpeg.
+"""Stick-figure .mp4 of a dance: frames drawn by Pillow, piped to the ffmpeg of imageio-ffmpeg.
 
-One figure and one set of line artists are built once and updated per frame (rebuilding 3D
-axes per frame is ~10x slower). Frames go to ffmpeg's stdin as raw RGB, the music is muxed in
-the same pass, and the output duration is cut to the dance's (``-t``), so a longer song never
-extends the video. The file appears atomically: ffmpeg writes a temp file that is renamed.
+The skeleton is projected by a fixed camera that follows the dancer and drawn as lines at twice
+the size, then averaged down (a stick figure needs no 3D plotting library: matplotlib's 3D axes
+cost ~30 ms a frame, this a few). Frames go to ffmpeg's stdin as raw RGB while ffmpeg encodes
+the ones before (its own process, on the other core), the music is muxed in the same pass, and
+the output duration is cut to the dance's (``-t``), so a longer song never extends the video. The file appears atomically: ffmpeg writes a temp file that is renamed.
 
 Shape legend: n frames, j = 24 joints.
 """
@@ -15,6 +16,7 @@ import os
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import imageio_ffmpeg
 import numpy as np
@@ -64,70 +66,109 @@ def _smooth(x: np.ndarray, width: int) -> np.ndarray:
     return np.stack([np.convolve(xp[:, c], kernel, mode="valid")[: len(x)] for c in range(x.shape[1])], axis=1)
 
 
-class _StickFigure:
-    """A reusable matplotlib scene: bones, their shadow on the floor, a floor grid, a title.
+#: The camera: elevation and azimuth of the eye about the dancer (degrees; the azimuth from +x
+#: towards -z, as matplotlib's ``view_init(elev=12, azim=-70)`` on the data's (x, -z, y)), its
+#: distance (m) and the height it looks at; the picture holds ``_HEIGHT`` m of air above the floor.
+_ELEVATION, _AZIMUTH = 12.0, -70.0
+_DISTANCE, _LOOK_HEIGHT = 4.0, 0.85
+_SUPERSAMPLE = 2  # drawn at twice the size and averaged down: smooth edges, no antialiasing library
 
-    Bones of one colour share a single line artist, segments separated by NaN: drawing cost
-    grows with the number of artists, not of segments.
+
+class _StickFigure:
+    """The stick-figure scene: a floor grid around the dancer, the bones' shadow on the floor,
+    the bones (left blue, right red, centre grey), the head, the time and a title.
+
+    Drawn by Pillow's ImageDraw on a projected skeleton: a stick figure needs no 3D plotting
+    library, and a frame costs ~1 ms instead of matplotlib's ~30 ms (docs/benchmarks.md).
     """
 
     def __init__(self, *, size: tuple[int, int], title: str | None) -> None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib: only when rendering
-        from matplotlib.figure import Figure
+        from PIL import Image, ImageDraw, ImageFont  # Pillow (matplotlib's own dependency): only when rendering
 
-        dpi = 100
-        self.fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
-        self.canvas = FigureCanvasAgg(self.fig)
-        self.ax = self.fig.add_axes((0.0, -0.06, 1.0, 1.06 if not title else 1.0), projection="3d")
-        ax = self.ax
-        ax.set_axis_off()
-        ax.view_init(elev=12.0, azim=-70.0)
-        ax.set_box_aspect((1.0, 1.0, _HEIGHT / (2 * _VIEW_HALF)), zoom=1.45)
-        self.groups = {c: [j for j in range(1, NUM_JOINTS) if _bone_colour(j) == c] for c in (_LEFT, _RIGHT, _CENTRE)}
-        self.grid = ax.plot([], [], [], color="#c8c8c8", lw=0.8)[0]
-        self.shadow = ax.plot([], [], [], color="#b4b4b4", lw=3.0, solid_capstyle="round")[0]
-        self.bones = {c: ax.plot([], [], [], color=c, lw=3.0, solid_capstyle="round")[0] for c in self.groups}
-        self.head = ax.plot([], [], [], "o", color=_CENTRE, ms=9)[0]
-        self.time = self.fig.text(0.02, 0.02, "", fontsize=9, color="#606060")
-        if title:
-            self.fig.suptitle(title, fontsize=11, y=0.985)
+        self._image_module, self._draw_module = Image, ImageDraw
+        self.size = (int(size[0]), int(size[1]))
+        self.title = title or None
+        k = _SUPERSAMPLE
+        self._canvas = (self.size[0] * k, self.size[1] * k)
+        scale = min(self.size) / 480.0
+        self._bone_width = max(2, int(round(4.2 * scale * k)))
+        self._grid_width = max(1, int(round(1.1 * scale * k)))
+        self._head_radius = max(2, int(round(6.2 * scale * k)))
+        self._font = ImageFont.load_default(size=max(8, int(round(12 * scale * k))))
+        self._title_font = ImageFont.load_default(size=max(8, int(round(15 * scale * k))))
+        elev, azim = np.radians(_ELEVATION), np.radians(_AZIMUTH)
+        eye = np.array([np.cos(elev) * np.cos(azim), np.sin(elev), -np.cos(elev) * np.sin(azim)])
+        right = np.cross(np.array([0.0, 1.0, 0.0]), eye)
+        right /= np.linalg.norm(right)
+        self._axes = np.stack([right, np.cross(eye, right), eye])  # camera x (right), y (up), z (back)
+        self._eye = eye
+        # The framing: the floor under the dancer 5 % above the bottom, a head at 1.55 m 27 %
+        # below the top (as the matplotlib frames had them).
+        self._focal, self._horizon = 1.0, 0.0
+        floor, head = self._project(np.array([[0.0, 0.0, 0.0], [0.0, 1.55, 0.0]]), np.array([0.0, _LOOK_HEIGHT, 0.0]))[:, 1]
+        self._focal = (0.95 - 0.27) * self._canvas[1] / (floor - head)
+        self._horizon = 0.95 * self._canvas[1] - self._focal * floor
+        self.groups = {c: np.array([j for j in range(1, NUM_JOINTS) if _bone_colour(j) == c])
+                       for c in (_LEFT, _RIGHT, _CENTRE)}
+
+    def _project(self, points: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """World points (m, 3) -> canvas pixels (m, 2), the camera looking at ``target``."""
+        cam = (points - (target + _DISTANCE * self._eye)) @ self._axes.T
+        depth = np.maximum(-cam[:, 2], 1e-3)
+        u = self._canvas[0] / 2 + self._focal * cam[:, 0] / depth
+        v = self._horizon - self._focal * cam[:, 1] / depth
+        return np.stack([u, v], axis=1)
 
     @staticmethod
-    def _segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Polyline through segments a[i] -> b[i], NaN-separated: (3 * len(a), 3)."""
-        out = np.full((len(a), 3, a.shape[-1]), np.nan)
-        out[:, 0], out[:, 1] = a, b
-        return out.reshape(-1, a.shape[-1])
+    def _lines(draw: Any, a: np.ndarray, b: np.ndarray, colour: str, width: int) -> None:
+        for x0, y0, x1, y1 in np.concatenate([a, b], axis=1).tolist():
+            draw.line((x0, y0, x1, y1), fill=colour, width=width)
+
+    @staticmethod
+    def _dots(draw: Any, points: np.ndarray, colour: str, radius: float) -> None:
+        """Round ends and joints: a disc at each point."""
+        for x, y in points.tolist():
+            draw.ellipse((x - radius, y - radius, x + radius, y + radius), fill=colour)
+
+    def _grid(self, draw: Any, centre: np.ndarray, target: np.ndarray) -> None:
+        cx, cz = centre
+        lo_x, hi_x, lo_z, hi_z = cx - _VIEW_HALF, cx + _VIEW_HALF, cz - _VIEW_HALF, cz + _VIEW_HALF
+        xs = np.arange(np.ceil(lo_x / _GRID_STEP), np.floor(hi_x / _GRID_STEP) + 1) * _GRID_STEP
+        zs = np.arange(np.ceil(lo_z / _GRID_STEP), np.floor(hi_z / _GRID_STEP) + 1) * _GRID_STEP
+        starts = [(x, 0.0, lo_z) for x in xs] + [(lo_x, 0.0, z) for z in zs]
+        ends = [(x, 0.0, hi_z) for x in xs] + [(hi_x, 0.0, z) for z in zs]
+        if starts:
+            self._lines(draw, self._project(np.array(starts), target), self._project(np.array(ends), target),
+                        "#c8c8c8", self._grid_width)
 
     def frame(self, joints: np.ndarray, centre: np.ndarray, seconds: float) -> bytes:
         """Draw one pose (24, 3) y-up, the camera centred on ``centre`` (x, z); return RGB bytes."""
-        # Data y-up (x, y, z) -> matplotlib z-up (x, -z, y): a rotation, so no mirroring.
-        p = np.stack([joints[:, 0], -joints[:, 2], joints[:, 1]], axis=1)
-        cx, cy = centre[0], -centre[1]
-        lo_x, hi_x, lo_y, hi_y = cx - _VIEW_HALF, cx + _VIEW_HALF, cy - _VIEW_HALF, cy + _VIEW_HALF
-        ax = self.ax
-        ax.set_xlim(lo_x, hi_x)
-        ax.set_ylim(lo_y, hi_y)
-        ax.set_zlim(0.0, _HEIGHT)
-        xs = np.arange(np.ceil(lo_x / _GRID_STEP), np.floor(hi_x / _GRID_STEP) + 1) * _GRID_STEP
-        ys = np.arange(np.ceil(lo_y / _GRID_STEP), np.floor(hi_y / _GRID_STEP) + 1) * _GRID_STEP
-        starts = np.concatenate([np.stack([xs, np.full_like(xs, lo_y)], 1), np.stack([np.full_like(ys, lo_x), ys], 1)])
-        ends = np.concatenate([np.stack([xs, np.full_like(xs, hi_y)], 1), np.stack([np.full_like(ys, hi_x), ys], 1)])
-        g = self._segments(starts, ends)
-        self.grid.set_data_3d(g[:, 0], g[:, 1], np.where(np.isnan(g[:, 0]), np.nan, 0.0))
+        image = self._image_module.new("RGB", self._canvas, "white")
+        draw = self._draw_module.Draw(image)
+        target = np.array([centre[0], _LOOK_HEIGHT, centre[1]])
+        self._grid(draw, np.asarray(centre, dtype=np.float64), target)
+        parents = np.array(PARENTS)
         child = np.arange(1, NUM_JOINTS)
-        parent = np.array(PARENTS[1:])
-        sh = self._segments(p[parent], p[child])
-        self.shadow.set_data_3d(sh[:, 0], sh[:, 1], np.where(np.isnan(sh[:, 0]), np.nan, 0.0))
-        for colour, line in self.bones.items():
-            js = np.array(self.groups[colour])
-            seg = self._segments(p[np.array(PARENTS)[js]], p[js])
-            line.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
-        head = JOINT_NAMES.index("head")
-        self.head.set_data_3d(p[head:head + 1, 0], p[head:head + 1, 1], p[head:head + 1, 2])
-        self.time.set_text(f"{seconds:6.2f} s")
-        self.canvas.draw()
-        return np.asarray(self.canvas.buffer_rgba())[:, :, :3].tobytes()
+        shadow = np.array(joints, dtype=np.float64)
+        shadow[:, 1] = 0.0
+        flat = self._project(shadow, target)
+        self._lines(draw, flat[parents[child]], flat[child], "#b4b4b4", self._bone_width)
+        pixels = self._project(np.asarray(joints, dtype=np.float64), target)
+        depth = (np.asarray(joints) - target) @ self._eye  # nearer the eye: drawn later
+        for colour in sorted(self.groups, key=lambda c: depth[self.groups[c]].mean()):
+            js = self.groups[colour]
+            self._lines(draw, pixels[parents[js]], pixels[js], colour, self._bone_width)
+            self._dots(draw, pixels[np.union1d(parents[js], js)], colour, self._bone_width / 2.0)
+        hx, hy = pixels[JOINT_NAMES.index("head")]
+        r = self._head_radius
+        draw.ellipse((hx - r, hy - r, hx + r, hy + r), fill=_CENTRE)
+        k = _SUPERSAMPLE
+        draw.text((0.02 * self._canvas[0], self._canvas[1] - 0.02 * self._canvas[1]), f"{seconds:6.2f} s",
+                  fill="#606060", font=self._font, anchor="ld")
+        if self.title:
+            draw.text((self._canvas[0] / 2, 0.015 * self._canvas[1]), self.title, fill="black",
+                      font=self._title_font, anchor="ma")
+        return image.reduce(k).tobytes()
 
 
 def render_video(path: str | os.PathLike, *, joints: np.ndarray, fps: float,
@@ -181,7 +222,7 @@ def encode_video(target: Path, *, joints: np.ndarray, fps: float, audio_path: st
     n = len(joints)
     centre = _smooth(joints[:, 0, [0, 2]], max(1, int(round(fps * 0.5))))
     scene = _StickFigure(size=size, title=title)
-    width, height = scene.canvas.get_width_height()
+    width, height = scene.size
     cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error",
            "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{float(fps):g}", "-i", "-"]
     if audio_path is not None:
@@ -223,7 +264,7 @@ def render_filmstrip(path: str | os.PathLike, rows: list[tuple[str, np.ndarray]]
     times : list of float
         Seconds of the columns; a time past a motion's end shows its last frame.
     """
-    from matplotlib.image import imsave  # matplotlib: only when rendering
+    from PIL import Image, ImageDraw, ImageFont  # Pillow: only when rendering
 
     path = check_writable(Path(path), overwrite=overwrite)
     scene = _StickFigure(size=size, title=None)
@@ -236,16 +277,14 @@ def render_filmstrip(path: str | os.PathLike, rows: list[tuple[str, np.ndarray]]
             i = min(int(round(t * fps)), joints.shape[0] - 1)
             rgb = np.frombuffer(scene.frame(joints[i], joints[i, 0, [0, 2]], t), dtype=np.uint8)
             grid[r * h:(r + 1) * h, label_w + c * w:label_w + (c + 1) * w] = rgb.reshape(h, w, 3)
-    from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib: only when rendering
-    from matplotlib.figure import Figure
-
-    # Row labels, drawn once as a strip of text.
-    fig = Figure(figsize=(label_w / 100, h * len(rows) / 100), dpi=100)
-    FigureCanvasAgg(fig)
-    for r, (label, _) in enumerate(rows):
-        fig.text(0.05, 1 - (r + 0.5) / len(rows), label, fontsize=9, va="center", wrap=True)
-    fig.canvas.draw()
-    grid[:, :label_w] = np.asarray(fig.canvas.buffer_rgba())[: h * len(rows), :label_w, :3]
+    image = Image.fromarray(grid)
+    draw, font = ImageDraw.Draw(image), ImageFont.load_default(size=12)
+    for r, (label, _) in enumerate(rows):  # the row labels, wrapped to the label column
+        words, lines = str(label).split(), [""]
+        for word in words:
+            trial = f"{lines[-1]} {word}".strip()
+            lines[-1:] = [trial] if draw.textlength(trial, font=font) <= label_w - 12 or not lines[-1] else [lines[-1], word]
+        draw.multiline_text((8, r * h + h / 2), "\n".join(lines), fill="black", font=font, anchor="lm")
     with atomic_path(path) as tmp:
-        imsave(tmp, grid, format="png")
+        image.save(tmp, format="PNG")
     return path
