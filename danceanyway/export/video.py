@@ -2,7 +2,7 @@
 
 The skeleton is projected by a fixed camera that follows the dancer and drawn as lines at twice
 the size, then averaged down (a stick figure needs no 3D plotting library: matplotlib's 3D axes
-cost ~30 ms a frame, this a few). Frames go to ffmpeg's stdin as raw RGB while ffmpeg encodes
+cost 14-30 ms a frame, this 2-3). Frames go to ffmpeg's stdin as raw RGB while ffmpeg encodes
 the ones before (its own process, on the other core), the music is muxed in the same pass, and
 the output duration is cut to the dance's (``-t``), so a longer song never extends the video. The file appears atomically: ffmpeg writes a temp file that is renamed.
 
@@ -71,7 +71,7 @@ def _smooth(x: np.ndarray, width: int) -> np.ndarray:
 #: distance (m) and the height it looks at; the picture holds ``_HEIGHT`` m of air above the floor.
 _ELEVATION, _AZIMUTH = 12.0, -70.0
 _DISTANCE, _LOOK_HEIGHT = 4.0, 0.85
-_SUPERSAMPLE = 2  # drawn at twice the size and averaged down: smooth edges, no antialiasing library
+_SUPERSAMPLE = 2  # the figure drawn at twice the size and averaged down: smooth edges, no antialiasing library
 
 
 class _StickFigure:
@@ -79,7 +79,9 @@ class _StickFigure:
     the bones (left blue, right red, centre grey), the head, the time and a title.
 
     Drawn by Pillow's ImageDraw on a projected skeleton: a stick figure needs no 3D plotting
-    library, and a frame costs ~1 ms instead of matplotlib's ~30 ms (docs/benchmarks.md).
+    library. The grid and the text are drawn at the picture's size; the figure and its shadow
+    at twice the size inside their own bounding box, averaged down and pasted: smooth edges
+    for a few milliseconds a frame (matplotlib's 3D axes took 14-30 ms; docs/benchmarks.md).
     """
 
     def __init__(self, *, size: tuple[int, int], title: str | None) -> None:
@@ -88,14 +90,12 @@ class _StickFigure:
         self._image_module, self._draw_module = Image, ImageDraw
         self.size = (int(size[0]), int(size[1]))
         self.title = title or None
-        k = _SUPERSAMPLE
-        self._canvas = (self.size[0] * k, self.size[1] * k)
         scale = min(self.size) / 480.0
-        self._bone_width = max(2, int(round(4.2 * scale * k)))
-        self._grid_width = max(1, int(round(1.1 * scale * k)))
-        self._head_radius = max(2, int(round(6.2 * scale * k)))
-        self._font = ImageFont.load_default(size=max(8, int(round(12 * scale * k))))
-        self._title_font = ImageFont.load_default(size=max(8, int(round(15 * scale * k))))
+        self._bone_width = max(2, int(round(4.2 * scale * _SUPERSAMPLE)))  # at the figure's size
+        self._grid_width = max(1, int(round(1.1 * scale)))
+        self._head_radius = max(2, int(round(6.2 * scale * _SUPERSAMPLE)))
+        self._font = ImageFont.load_default(size=max(7, int(round(12 * scale))))
+        self._title_font = ImageFont.load_default(size=max(7, int(round(15 * scale))))
         elev, azim = np.radians(_ELEVATION), np.radians(_AZIMUTH)
         eye = np.array([np.cos(elev) * np.cos(azim), np.sin(elev), -np.cos(elev) * np.sin(azim)])
         right = np.cross(np.array([0.0, 1.0, 0.0]), eye)
@@ -106,16 +106,16 @@ class _StickFigure:
         # below the top (as the matplotlib frames had them).
         self._focal, self._horizon = 1.0, 0.0
         floor, head = self._project(np.array([[0.0, 0.0, 0.0], [0.0, 1.55, 0.0]]), np.array([0.0, _LOOK_HEIGHT, 0.0]))[:, 1]
-        self._focal = (0.95 - 0.27) * self._canvas[1] / (floor - head)
-        self._horizon = 0.95 * self._canvas[1] - self._focal * floor
+        self._focal = (0.95 - 0.27) * self.size[1] / (floor - head)
+        self._horizon = 0.95 * self.size[1] - self._focal * floor
         self.groups = {c: np.array([j for j in range(1, NUM_JOINTS) if _bone_colour(j) == c])
                        for c in (_LEFT, _RIGHT, _CENTRE)}
 
     def _project(self, points: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """World points (m, 3) -> canvas pixels (m, 2), the camera looking at ``target``."""
+        """World points (m, 3) -> picture pixels (m, 2), the camera looking at ``target``."""
         cam = (points - (target + _DISTANCE * self._eye)) @ self._axes.T
         depth = np.maximum(-cam[:, 2], 1e-3)
-        u = self._canvas[0] / 2 + self._focal * cam[:, 0] / depth
+        u = self.size[0] / 2 + self._focal * cam[:, 0] / depth
         v = self._horizon - self._focal * cam[:, 1] / depth
         return np.stack([u, v], axis=1)
 
@@ -141,34 +141,46 @@ class _StickFigure:
             self._lines(draw, self._project(np.array(starts), target), self._project(np.array(ends), target),
                         "#c8c8c8", self._grid_width)
 
-    def frame(self, joints: np.ndarray, centre: np.ndarray, seconds: float) -> bytes:
-        """Draw one pose (24, 3) y-up, the camera centred on ``centre`` (x, z); return RGB bytes."""
-        image = self._image_module.new("RGB", self._canvas, "white")
-        draw = self._draw_module.Draw(image)
-        target = np.array([centre[0], _LOOK_HEIGHT, centre[1]])
-        self._grid(draw, np.asarray(centre, dtype=np.float64), target)
+    def _figure(self, image: Any, pixels: np.ndarray, shadow: np.ndarray, depth: np.ndarray) -> None:
+        """The shadow, the bones and the head, at twice the size inside their bounding box."""
+        k = _SUPERSAMPLE
+        pad = self._bone_width + self._head_radius
+        both = np.concatenate([pixels, shadow])
+        x0, y0 = np.maximum(np.floor(both.min(axis=0)) - pad, 0).astype(int)
+        x1, y1 = np.minimum(np.ceil(both.max(axis=0)) + pad, self.size).astype(int)
+        if x1 <= x0 or y1 <= y0:
+            return  # the figure is out of the picture
+        box = (int(x0), int(y0), int(x1), int(y1))
+        fine = image.crop(box).resize(((box[2] - box[0]) * k, (box[3] - box[1]) * k), self._image_module.NEAREST)
+        draw = self._draw_module.Draw(fine)
+        origin = np.array(box[:2], dtype=np.float64)
+        pixels, shadow = (pixels - origin) * k, (shadow - origin) * k
         parents = np.array(PARENTS)
         child = np.arange(1, NUM_JOINTS)
-        shadow = np.array(joints, dtype=np.float64)
-        shadow[:, 1] = 0.0
-        flat = self._project(shadow, target)
-        self._lines(draw, flat[parents[child]], flat[child], "#b4b4b4", self._bone_width)
-        pixels = self._project(np.asarray(joints, dtype=np.float64), target)
-        depth = (np.asarray(joints) - target) @ self._eye  # nearer the eye: drawn later
-        for colour in sorted(self.groups, key=lambda c: depth[self.groups[c]].mean()):
+        self._lines(draw, shadow[parents[child]], shadow[child], "#b4b4b4", self._bone_width)
+        for colour in sorted(self.groups, key=lambda c: depth[self.groups[c]].mean()):  # nearer: later
             js = self.groups[colour]
             self._lines(draw, pixels[parents[js]], pixels[js], colour, self._bone_width)
             self._dots(draw, pixels[np.union1d(parents[js], js)], colour, self._bone_width / 2.0)
-        hx, hy = pixels[JOINT_NAMES.index("head")]
-        r = self._head_radius
-        draw.ellipse((hx - r, hy - r, hx + r, hy + r), fill=_CENTRE)
-        k = _SUPERSAMPLE
-        draw.text((0.02 * self._canvas[0], self._canvas[1] - 0.02 * self._canvas[1]), f"{seconds:6.2f} s",
-                  fill="#606060", font=self._font, anchor="ld")
+        self._dots(draw, pixels[JOINT_NAMES.index("head"):][:1], _CENTRE, self._head_radius)
+        image.paste(fine.reduce(k), box[:2])
+
+    def frame(self, joints: np.ndarray, centre: np.ndarray, seconds: float) -> bytes:
+        """Draw one pose (24, 3) y-up, the camera centred on ``centre`` (x, z); return RGB bytes."""
+        joints = np.asarray(joints, dtype=np.float64)
+        image = self._image_module.new("RGB", self.size, "white")
+        draw = self._draw_module.Draw(image)
+        target = np.array([centre[0], _LOOK_HEIGHT, centre[1]])
+        self._grid(draw, np.asarray(centre, dtype=np.float64), target)
+        shadow = joints.copy()
+        shadow[:, 1] = 0.0
+        self._figure(image, self._project(joints, target), self._project(shadow, target), (joints - target) @ self._eye)
+        draw.text((0.02 * self.size[0], 0.98 * self.size[1]), f"{seconds:6.2f} s", fill="#606060", font=self._font,
+                  anchor="ld")
         if self.title:
-            draw.text((self._canvas[0] / 2, 0.015 * self._canvas[1]), self.title, fill="black",
-                      font=self._title_font, anchor="ma")
-        return image.reduce(k).tobytes()
+            draw.text((self.size[0] / 2, 0.015 * self.size[1]), self.title, fill="black", font=self._title_font,
+                      anchor="ma")
+        return image.tobytes()
 
 
 def render_video(path: str | os.PathLike, *, joints: np.ndarray, fps: float,
@@ -210,6 +222,24 @@ def render_video(path: str | os.PathLike, *, joints: np.ndarray, fps: float,
     return path
 
 
+#: x264's veryfast preset with a cheaper motion search (diamond, no subpixel refinement, no
+#: trellis, one reference, one B-frame, a short lookahead): a flat-coloured stick figure needs
+#: no more, and the encoder, now the slower half of the work, takes about half the time for a
+#: file ~1.4x the size (docs/benchmarks.md#video-issue-35).
+_X264 = "me=dia:subme=0:trellis=0:ref=1:bframes=1:rc-lookahead=5"
+
+
+def _widen_pipe(pipe: Any) -> None:
+    """A 1 MiB pipe to ffmpeg where Linux allows it (a frame is ~0.9 MB; the default 64 KiB pipe
+    costs a context switch every 64 KiB, ~15 % of the time). Elsewhere, or if refused, as it is."""
+    try:
+        import fcntl
+
+        fcntl.fcntl(pipe.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), 1 << 20)
+    except (ImportError, OSError, ValueError):
+        pass
+
+
 def encode_video(target: Path, *, joints: np.ndarray, fps: float, audio_path: str | os.PathLike | None,
                  audio_start: float, title: str | None, size: tuple[int, int] = (640, 480),
                  progress: bool = False, name: Path | None = None) -> None:
@@ -228,10 +258,11 @@ def encode_video(target: Path, *, joints: np.ndarray, fps: float, audio_path: st
     if audio_path is not None:
         cmd += ["-ss", f"{audio_start:.6f}", "-i", str(audio_path), "-map", "0:v:0", "-map", "1:a:0",
                 "-c:a", "aac", "-b:a", "128k"]
-    cmd += ["-c:v", "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p",
+    cmd += ["-c:v", "libx264", "-preset", "veryfast", "-x264-params", _X264, "-crf", "23", "-pix_fmt", "yuv420p",
             "-t", f"{n / fps:.6f}", "-movflags", "+faststart", "-f", "mp4", str(target)]
     with tempfile.TemporaryFile() as err:
         proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=err)
+        _widen_pipe(proc.stdin)
         try:
             for i in tqdm(range(n), desc="render", unit="frame", disable=not progress, leave=False):
                 proc.stdin.write(scene.frame(joints[i], centre[i], i / fps))  # type: ignore[union-attr]
