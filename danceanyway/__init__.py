@@ -6,7 +6,7 @@ load torch lazily.
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "generate", "Dance", "retarget"]
+__all__ = ["__version__", "generate", "Dance", "retarget", "DanceAnyWayError"]
 
 
 def __getattr__(name):  # lazy: keep `import danceanyway` light
@@ -22,4 +22,12 @@ def __getattr__(name):  # lazy: keep `import danceanyway` light
         from .dance import retarget
 
         return retarget
+    if name == "DanceAnyWayError":
+        from .errors import DanceAnyWayError
+
+        return DanceAnyWayError
     raise AttributeError(f"module 'danceanyway' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

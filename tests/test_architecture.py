@@ -235,3 +235,19 @@ def test_one_home_for_each_check():
     assert defined["song_span"] == ["audio.py"]
     source = "\n".join(p.read_text(encoding="utf-8") for p in PACKAGE.rglob("*.py"))
     assert source.count('"exists and is not a folder"') == 1  # the message, not the docs
+
+
+def test_the_package_root_lists_its_public_names_and_stays_light():
+    """``dir(danceanyway)`` shows what ``__all__`` promises (generate, Dance, retarget and the
+    error every failure derives from), and listing them imports no torch."""
+    import subprocess
+    import sys
+
+    code = ("import sys, danceanyway; names = dir(danceanyway); print('torch' in sys.modules); "
+            "print(' '.join(n for n in danceanyway.__all__ if n in names)); "
+            "from danceanyway import DanceAnyWayError; from danceanyway.errors import OutputExistsError; "
+            "print(issubclass(OutputExistsError, DanceAnyWayError))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[0] == "False"
+    assert set(out[1].split()) == {"__version__", "generate", "Dance", "retarget", "DanceAnyWayError"}
+    assert out[2] == "True"

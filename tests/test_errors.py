@@ -95,5 +95,5 @@ def test_ansi_escapes_in_a_dances_song_path_are_escaped_when_viewed(tmp_path, ca
     click_track(Path(meta["music"]), seconds=1.0)  # the song exists: the page embeds it, and says so
     assert main(["view", str(path), "-o", str(tmp_path / "v.html"), "--quiet"]) == 0
     err = capsys.readouterr().err
-    assert len(err.splitlines()) == 1 and "\x1b" not in err and "warning:" in err, repr(err)
+    assert len(err.splitlines()) == 1 and "\x1b" not in err and "note:" in err, repr(err)
     assert "embeds " + str(tmp_path) + "/\\x1b[2J\\x1b[31mgone\\nsong.wav, the song" in err, repr(err)

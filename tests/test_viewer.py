@@ -70,6 +70,17 @@ def test_view_shows_several_dances_and_keeps_pages(dances, tmp_path, capsys):
     assert not (tmp_path / "x.html").exists()
 
 
+def test_view_writes_its_page_beside_the_first_dance(dances, tmp_path, monkeypatch, capsys):
+    """Without -o the page is <first dance>.html beside that dance, wherever the command runs."""
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main(["view", str(dances["b"]), "--no-music", "--quiet"]) == 0
+    page = dances["b"].parent / "song.html"
+    assert page.is_file() and not any(elsewhere.iterdir())
+    page.unlink()
+
+
 def test_build_page_refuses_broken_joints():
     from danceanyway.errors import MotionFormatError
 
@@ -151,7 +162,7 @@ def test_the_song_a_dance_names_is_embedded_visibly_or_not_at_all(dances, tmp_pa
     page = tmp_path / "p.html"
     assert main(["view", str(dances["a"]), "-o", str(page), "--quiet"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"danceanyway view: warning: {page} embeds {dances['song'].resolve()}, the song {dances['a']} "
+    assert err == [f"danceanyway view: note: {page} embeds {dances['song'].resolve()}, the song {dances['a']} "
                    f"names (--music SONG for another, --no-music for none)"]
     assert 'src="data:audio/' in page.read_text()
     assert main(["view", str(dances["a"]), "-o", str(page), "--no-music", "--overwrite", "--quiet"]) == 0

@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start", type=float, default=None, metavar="SEC",
                         help="with --music: the song time of the dances' first frame (default 0)")
     parser.add_argument("-o", "--out", default=None, metavar="PAGE",
-                        help="the page to write (default: <first dance>.html in the current folder)")
+                        help="the page to write (default: <first dance>.html beside the first dance)")
     parser.add_argument("--title", default=None, help="page title (default: the page's name)")
     parser.add_argument("--figure", choices=FIGURES, default="sticks",
                         help="draw joints and bones (sticks), or the package's skinned mannequin as the .glb "
@@ -35,7 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fps", type=float, default=None,
                         help="frame rate of files that do not state their own (EDGE, Bailando pkl)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing page")
-    parser.add_argument("--quiet", action="store_true", help="print only errors")
+    parser.add_argument("--quiet", action="store_true",
+                        help="print only errors, and which song of this machine the page embeds")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -46,13 +47,13 @@ def run(args: argparse.Namespace) -> int:
         shown = [dataclasses.replace(d, figure=figure_glb(m)) for d, m in zip(shown, motions)]
     if args.no_music:
         shown = [dataclasses.replace(d, music=None) for d in shown]
-    out = Path(args.out) if args.out else Path(f"{shown[0].label}.html")
+    out = Path(args.out) if args.out else Path(args.dances[0]).resolve().parent / f"{shown[0].label}.html"
     write_page(out, shown, title=args.title, music=None if args.no_music else args.music,
                music_start=args.start if args.music is not None else None, figure=args.figure,
                overwrite=args.overwrite)
     if args.music is None and shown[0].music is not None:
         # The page is meant to be mailed: say which file of this machine went into it.
-        print(printable(f"danceanyway view: warning: {out} embeds {shown[0].music}, the song {args.dances[0]} "
+        print(printable(f"danceanyway view: note: {out} embeds {shown[0].music}, the song {args.dances[0]} "
                         f"names (--music SONG for another, --no-music for none)"), file=sys.stderr)
     if not args.quiet:
         print(f"{out} ({len(shown)} dance{'s' if len(shown) > 1 else ''}; open it in a browser)")
