@@ -423,6 +423,33 @@ def _fit_frames(x: np.ndarray, n_frames: int, *, name: str) -> np.ndarray:
     return np.pad(x, [(0, 0)] * (x.ndim - 1) + [(0, n_frames - t)], mode="edge")
 
 
+def librosa_beat() -> Any:
+    """``librosa.beat``, with its one numba function that librosa does not cache compiled once
+    and cached like the others (librosa 0.11 declares ``__beat_local_score`` with
+    ``cache=False``: ~2 s of compilation at every start of a process that tracks beats).
+
+    The decorator sees ``cache=True`` only while ``librosa.beat`` is first imported; the code
+    numba compiles, and so every beat, is the same. Every caller in the package takes it from
+    here."""
+    import sys
+
+    if "librosa.beat" in sys.modules:
+        return sys.modules["librosa.beat"]
+    import numba
+
+    original = numba.guvectorize
+
+    def cached(*args: Any, **kwargs: Any) -> Any:
+        return original(*args, **{**kwargs, "cache": True})
+
+    numba.guvectorize = cached
+    try:
+        import librosa.beat
+    finally:
+        numba.guvectorize = original
+    return librosa.beat
+
+
 def _track_beats(y: np.ndarray, *, config: AudioConfig, n_frames: int) -> tuple[np.ndarray, float]:
     """Beat frames at ``config.fps`` (int64, sorted, unique, < n_frames) and tempo in BPM."""
     import librosa  # heavy (numba); only where audio is analysed
@@ -440,7 +467,7 @@ def _track_beats(y: np.ndarray, *, config: AudioConfig, n_frames: int) -> tuple[
         onset_envelope=part, sr=sr, hop_length=hop, win_length=win), chunk=TEMPO_CHUNK_FRAMES, margin=win)
     tempo = float(librosa.feature.tempo(tg=tempogram.mean(axis=1, keepdims=True), sr=sr, hop_length=hop,
                                         aggregate=None)[0])
-    _, times = librosa.beat.beat_track(
+    _, times = librosa_beat().beat_track(
         onset_envelope=envelope, sr=sr, hop_length=hop, bpm=tempo, units="time"
     )
     # Round half up (not numpy's half-to-even) so a beat exactly between frames always moves later.

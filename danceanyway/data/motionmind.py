@@ -25,7 +25,7 @@ from typing import Callable
 import numpy as np
 import soundfile as sf
 
-from ..audio import load_audio
+from ..audio import librosa_beat, load_audio
 from ..errors import DatasetError, MotionFormatError
 from ..genres import parse_genre
 from ..io import atomic_path
@@ -93,12 +93,10 @@ class Carrier:
 
 def carrier_songs(songs: list[tuple[Path, float]]) -> list[Carrier]:
     """The songs (file, start) with their tempo and beats (librosa's tracker, from ``start``)."""
-    import librosa
-
     out = []
     for path, start in songs:
         y = load_audio(path, sample_rate=MUSIC_RATE)[int(start * MUSIC_RATE):]
-        tempo, frames = librosa.beat.beat_track(y=y, sr=MUSIC_RATE, units="time")
+        tempo, frames = librosa_beat().beat_track(y=y, sr=MUSIC_RATE, units="time")
         beats = np.asarray(frames, dtype=np.float64)
         if len(beats) >= 8:
             out.append(Carrier(path=Path(path), start=float(start), bpm=60.0 / float(np.median(np.diff(beats))),
@@ -117,7 +115,7 @@ def carried_track(carrier: Carrier, *, bpm: float, first: float, seconds: float)
     y = librosa.effects.time_stretch(y, rate=rate)
     # The stretched song's own beats (the tracker prepare uses): the phase they share most, moved
     # onto `first` by dropping the start.
-    _, beats = librosa.beat.beat_track(y=y, sr=MUSIC_RATE, units="time")
+    _, beats = librosa_beat().beat_track(y=y, sr=MUSIC_RATE, units="time")
     period = 60.0 / bpm
     phases = np.mod(np.asarray(beats, dtype=np.float64), period)
     bins = np.histogram(phases, bins=PHASE_STEPS, range=(0.0, period))[0]

@@ -120,7 +120,7 @@ def music_beats_from_audio(path: str | os.PathLike, *, fps: float = SMPL_FPS) ->
     """
     import librosa  # heavy import, only needed when music is scored
 
-    from ..audio import load_audio
+    from ..audio import librosa_beat, load_audio
 
     path = Path(path)
     fps = check_fps(fps)
@@ -133,7 +133,7 @@ def music_beats_from_audio(path: str | os.PathLike, *, fps: float = SMPL_FPS) ->
         raise AudioError(f"{path}: audio has {y.size} samples at {sr} Hz, expected at least {HOP_LENGTH}")
     _, percussive = librosa.effects.hpss(y)
     env = librosa.onset.onset_strength(y=percussive, sr=sr, aggregate=np.median, hop_length=HOP_LENGTH)
-    _, beats = librosa.beat.beat_track(onset_envelope=env, sr=sr, hop_length=HOP_LENGTH)
+    _, beats = librosa_beat().beat_track(onset_envelope=env, sr=sr, hop_length=HOP_LENGTH)
     return np.unique(np.asarray(beats, dtype=np.int64))
 
 
