@@ -34,7 +34,10 @@ CALL = """
 import sys, time, warnings
 import torch
 warnings.simplefilter("ignore")
-from danceanyway.pipeline import generate
+try:
+    from danceanyway.dancer import generate
+except ImportError:  # a checkout from before the Dancer
+    from danceanyway.pipeline import generate
 try:
     from danceanyway.model_file import load_model
 except ImportError:  # a checkout from before the pipeline split

@@ -65,7 +65,7 @@ def make_song(path: Path, seconds: float) -> Path:
 
 def run_once(song: Path, model_path: Path, out_dir: Path, *, device: str) -> dict[str, float]:
     from danceanyway.model_file import load_model
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     t0 = time.perf_counter()
     loaded = load_model(model_path, device=device)

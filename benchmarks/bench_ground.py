@@ -37,13 +37,13 @@ def main() -> None:
     args = parser.parse_args()
     warnings.simplefilter("ignore")
 
-    from danceanyway import floor, pipeline, upsample, windows
+    from danceanyway import dancer, floor, pipeline, upsample, windows
     from danceanyway.model_file import load_model
 
     work = Path(tempfile.mkdtemp(prefix="bench_ground_"))
     song, warmup = make_song(work / "song.wav", args.seconds), make_song(work / "warmup.wav", 10.0)
     loaded = load_model(None, device="cpu")
-    pipeline.generate(warmup, model=loaded, fps=30, seed=0)
+    dancer.generate(warmup, model=loaded, fps=30, seed=0)
     captured = {}
     original = pipeline.dancer_motion
 
@@ -53,7 +53,7 @@ def main() -> None:
 
     pipeline.dancer_motion = capture
     start = time.perf_counter()
-    dance = pipeline.generate(song, model=loaded, fps=30, seed=0)
+    dance = dancer.generate(song, model=loaded, fps=30, seed=0)
     total = time.perf_counter() - start
     pipeline.dancer_motion = original
     fps, factor = int(dance.model_fps), 30 // int(dance.model_fps)

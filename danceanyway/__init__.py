@@ -6,14 +6,14 @@ load torch lazily.
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "generate", "Dance", "retarget", "DanceAnyWayError"]
+__all__ = ["__version__", "generate", "Dance", "Dancer", "retarget", "DanceAnyWayError"]
 
 
 def __getattr__(name):  # lazy: keep `import danceanyway` light
-    if name == "generate":
-        from .pipeline import generate
+    if name in ("generate", "Dancer"):
+        from . import dancer
 
-        return generate
+        return getattr(dancer, name)
     if name == "Dance":
         from .dance import Dance
 

@@ -1,8 +1,10 @@
-"""The door of :func:`danceanyway.generate`: every argument checked once, before any work.
+"""The doors of :class:`danceanyway.Dancer`: every argument checked once, before any work.
 
-After these checks the steps trust their inputs: :mod:`danceanyway.pipeline` does not check
-them again, and a command with many songs (``generate A.wav B.wav``) checks the options once
-and each song's file as it comes (:mod:`danceanyway.batch`).
+:func:`check_model_options` when a dancer loads its model, :func:`check_take_options` and
+:func:`check_genre` when it starts a take, :func:`check_music` for each song. After these
+checks the steps trust their inputs: :mod:`danceanyway.pipeline` does not check them again,
+and a command with many songs (``generate A.wav B.wav``) checks the options once and each
+song's file as it comes (:mod:`danceanyway.batch`).
 """
 
 from __future__ import annotations
@@ -24,27 +26,23 @@ from .models import DanceAnyWayModel
 from .upsample import OUTPUT_FPS
 
 
-def check_inputs(music: Any, *, checkpoint: Any, seed_motion: Any, start: Any, end: Any,
-                 fps: Any, seed: Any, device: Any, model: Any, travel: Any = "feet") -> torch.device:
-    """Validate every argument of :func:`~danceanyway.pipeline.generate` before any work; errors
-    name the argument. Returns the resolved device."""
+def check_music(music: Any) -> Path:
+    """A music file's path, or one :class:`AudioError` line naming it."""
     if not isinstance(music, (str, os.PathLike)):
         raise AudioError(f"music={music!r}: expected a path to an audio file")
+    if Path(music).is_dir():
+        raise AudioError(f"{music}: is a folder, expected a music file")
     if not Path(music).is_file():
         raise AudioError(f"{music}: music file not found")
-    return check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
-                         fps=fps, seed=seed, device=device, model=model, travel=travel)
+    return Path(music)
 
 
-def check_options(*, checkpoint: Any, seed_motion: Any, start: Any, end: Any, fps: Any,
-                  seed: Any, device: Any, model: Any, travel: Any = "feet") -> torch.device:
-    """The checks of :func:`check_inputs` that do not depend on the music file (a command
-    with many songs makes them once). Returns the resolved device."""
+def check_model_options(*, checkpoint: Any, device: Any, model: Any) -> torch.device:
+    """The arguments of :class:`~danceanyway.dancer.Dancer`: which model, on which device.
+    Returns the resolved device."""
     if model is not None and not isinstance(model, (LoadedModel, DanceAnyWayModel)):
         raise ConfigError(f"model: got a {type(model).__name__}, expected a LoadedModel "
                           f"(danceanyway.model_file.load_model) or a DanceAnyWayModel")
-    if travel not in TRAVEL_SOURCES:
-        raise ConfigError(f"travel={travel!r}: expected one of {', '.join(TRAVEL_SOURCES)}")
     if checkpoint is not None:
         if model is not None:
             raise ConfigError("checkpoint and model: pass one of them, not both")
@@ -52,6 +50,14 @@ def check_options(*, checkpoint: Any, seed_motion: Any, start: Any, end: Any, fp
             raise CheckpointError(f"checkpoint={checkpoint!r}: expected a path to a model file")
         if not Path(checkpoint).is_file():
             raise CheckpointError(f"{checkpoint}: checkpoint not found")
+    return resolve_device(device)
+
+
+def check_take_options(*, seed_motion: Any, start: Any, end: Any, fps: Any, seed: Any, travel: Any = "feet") -> None:
+    """The options of a take (:meth:`~danceanyway.dancer.Dancer.take`), one
+    :class:`~danceanyway.errors.DanceAnyWayError` line naming the first that is wrong."""
+    if travel not in TRAVEL_SOURCES:
+        raise ConfigError(f"travel={travel!r}: expected one of {', '.join(TRAVEL_SOURCES)}")
     if seed_motion is not None and not (isinstance(seed_motion, str) and seed_motion == "idle"):
         if not isinstance(seed_motion, (str, os.PathLike)):
             raise MotionFormatError(f"seed_motion={seed_motion!r}: expected None, 'idle' or a motion file path")
@@ -70,7 +76,6 @@ def check_options(*, checkpoint: Any, seed_motion: Any, start: Any, end: Any, fp
         raise ConfigError(f"fps={fps!r}: expected one of {', '.join(map(str, OUTPUT_FPS))}")
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**63:
         raise ConfigError(f"seed={seed!r}: expected an integer in [0, 2**63)")
-    return resolve_device(device)
 
 
 def check_genre(genre: Any) -> str | None:

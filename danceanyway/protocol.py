@@ -48,8 +48,7 @@ from .metrics import (
 )
 from .metrics.evaluate import GT_KEYS, PRED_KEYS, clean
 from .motion.formats.npz import read_npz
-from .model_file import load_model
-from .pipeline import dance_song, first_seed
+from .dancer import Dancer
 from .skeleton import bones_to_joints
 
 DEFAULT_SPLITS: tuple[str, ...] = ("test", "val")
@@ -175,7 +174,7 @@ def _check_inputs(*, aist_dir: Any, music_dir: Any, dwm_dir: Any, checkpoint: An
     return AistDataset(aist_dir, music_dir), splits
 
 
-def _generate_one(*, dataset: Any, seq: str, loaded: Any, seconds: float, seed: int, path: Path,
+def _generate_one(*, dataset: Any, seq: str, dancer: Dancer, seconds: float, seed: int, path: Path,
                   tag: dict[str, Any], overwrite: bool) -> np.ndarray:
     """Joints of the dance for ``seq``, generated or (resuming) read back from ``path``."""
     if path.exists():
@@ -197,9 +196,9 @@ def _generate_one(*, dataset: Any, seq: str, loaded: Any, seconds: float, seed: 
     end = start + float(seconds) if _song_seconds(music) > start + seconds else None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # beatless-audio fallback is in the metadata
-        seed_src = first_seed(dataset.seed_source(seq), loaded, seed=seed)
-        dance = dance_song(music, loaded, seed_src, key=None, start=start or None, end=end, fps=PROTOCOL_FPS,
-                           seed=seed, travel="feet", genre=dance_genre(dataset, seq, loaded))
+        take = dancer.take(seed=seed, genre=dance_genre(dataset, seq, dancer.loaded), start=start or None, end=end,
+                           fps=PROTOCOL_FPS, seed_motion=dataset.seed_source(seq), song_take=False)
+        dance = take.dance(music)
     dance.metadata["evaluate"] = tag
     dance.save(path, overwrite=True)
     return np.asarray(dance.joints, dtype=np.float64)
@@ -266,12 +265,13 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
                                     seconds=seconds, seed=seed, overwrite=overwrite)
     out_dir, seconds = Path(out_dir), float(seconds)
     sequences, reference, figure_seq = _plan(dataset, splits)
-    loaded = load_model(checkpoint, device=device)
+    dancer = Dancer(checkpoint, device)
+    loaded = dancer.loaded
     info = _model_info(checkpoint)
     label = label or ("DanceAnyWay" if info.get("ablation") in (None, "none")
                       else f"DanceAnyWay ({info['ablation']})")
     beats = BeatCache()
-    pred_scores, figure_pred = _score_generated(dataset, sequences, loaded, out_dir=out_dir, seconds=seconds,
+    pred_scores, figure_pred = _score_generated(dataset, sequences, dancer, out_dir=out_dir, seconds=seconds,
                                                 seed=seed, overwrite=overwrite, beats=beats,
                                                 progress=progress, figure_seq=figure_seq)
     gt_scores, figure_gt = _score_reference(dataset, reference, seconds=seconds, beats=beats,
@@ -309,15 +309,15 @@ def _plan(dataset: Any, splits: tuple[str, ...]) -> tuple[list[str], list[str], 
     return sequences, reference, first_test if first_test is not None else sequences[0]
 
 
-def _score_generated(dataset: Any, sequences: list[str], loaded: Any, *, out_dir: Path, seconds: float,
+def _score_generated(dataset: Any, sequences: list[str], dancer: Dancer, *, out_dir: Path, seconds: float,
                      seed: int, overwrite: bool, beats: BeatCache, progress: bool, figure_seq: str
                      ) -> tuple[list[MotionScores], np.ndarray]:
     """One dance per sequence, saved to ``pred/`` and scored while it is in memory."""
     scores, figure = [], None
     for seq in tqdm(sequences, desc="generating", unit="seq", disable=not progress):
         tag = {"sequence": seq, "seconds": seconds, "seed": sequence_seed(seed, seq),
-               "checkpoint_sha256": loaded.checkpoint_sha256}
-        joints = _generate_one(dataset=dataset, seq=seq, loaded=loaded, seconds=seconds, seed=tag["seed"],
+               "checkpoint_sha256": dancer.loaded.checkpoint_sha256}
+        joints = _generate_one(dataset=dataset, seq=seq, dancer=dancer, seconds=seconds, seed=tag["seed"],
                                path=out_dir / PRED_DIR / f"{seq}.npz", tag=tag, overwrite=overwrite)
         scores.append(motion_scores(seq, joints, max_seconds=seconds,
                                     music_beats=beats(dataset.music_path(seq), dataset.music_start(seq)),
@@ -326,22 +326,21 @@ def _score_generated(dataset: Any, sequences: list[str], loaded: Any, *, out_dir
     return scores, figure
 
 
-def dwm_window_dances(dataset: Any, seqs: Sequence[str], loaded: Any, *, seconds: float, seed: int,
+def dwm_window_dances(dataset: Any, seqs: Sequence[str], dancer: Any, *, seconds: float, seed: int,
                       shift: float = 0.0, genre: Any = None) -> dict[str, np.ndarray]:
     """Joints (60 fps) of each sequence's dance of the ``seconds`` its real dancer danced, from
     ``shift`` seconds after the capture's start in the song, seeded as ``generate`` seeds (the
-    model's bank, drawn for the take): the dances the choreography scripts score. ``genre`` is
-    one name for every song, or a function of the sequence (``None``: the music decides)."""
-    from .pipeline import generate
-
+    model's bank, drawn for the take): the dances the choreography scripts score. ``dancer`` is
+    a :class:`~danceanyway.dancer.Dancer` (or a loaded model, danced by one); ``genre`` is one
+    name for every song, or a function of the sequence (``None``: the music decides)."""
+    dancer = dancer if isinstance(dancer, Dancer) else Dancer(model=dancer)
     out = {}
     for seq in seqs:
         start = dataset.music_start(seq) + shift
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # beatless-audio fallback: in the metadata
-            out[seq] = generate(dataset.music_path(seq), model=loaded, start=start, end=start + seconds,
-                                fps=PROTOCOL_FPS, seed=seed,
-                                genre=genre(seq) if callable(genre) else genre).joints
+            out[seq] = dancer.dance(dataset.music_path(seq), start=start, end=start + seconds, fps=PROTOCOL_FPS,
+                                    seed=seed, genre=genre(seq) if callable(genre) else genre).joints
     return out
 
 

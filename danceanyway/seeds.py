@@ -187,3 +187,25 @@ def _to_numpy(value: Any) -> np.ndarray:
     if hasattr(value, "detach"):
         value = value.detach().cpu().numpy()
     return np.asarray(value, dtype=np.float64)
+
+
+def genre_bank(bank: Mapping[str, Any] | None, genre: str | None) -> Mapping[str, Any] | None:
+    """The seed bank's windows of ``genre`` (a bank that records genres, and has that one); for
+    no genre, its windows danced to their own song (a bank that records that: the clips the "no
+    genre" slot learnt on); else the whole bank."""
+    from .genres import genre_index
+
+    if bank is None:
+        return bank
+    if genre is None:
+        keep = _as_array(bank["own_music"]).astype(bool) if "own_music" in bank else None
+    else:
+        keep = _as_array(bank["genre"]) == genre_index(genre) if "genre" in bank else None
+    if keep is None or not bool(keep.any()):
+        return bank
+    return {k: _as_array(v)[keep] for k, v in bank.items()}
+
+
+def _as_array(value: Any) -> np.ndarray:
+    """A bank's array as numpy, in its own dtype."""
+    return np.asarray(value.detach().cpu().numpy() if hasattr(value, "detach") else value)

@@ -102,8 +102,10 @@ def limit_pose_speed(bones: np.ndarray, *, fps: float, limit: float = WRIST_SPEE
         weight[:-1][fast] = 1.0
         weight[1:][fast] = 1.0
         smooth = gaussian_filter1d(out, 1.0, axis=0, mode="nearest")
-        smooth /= np.maximum(np.linalg.norm(smooth, axis=-1, keepdims=True), 1e-12)
-        out = slerp_directions(out, smooth, np.ascontiguousarray(np.broadcast_to(weight[:, None], out.shape[:2])))
+        eased = np.flatnonzero(weight)  # only these change (the others keep every bit: a song's
+        # first frames come out the same however much of the song follows, docs/design/pipeline.md)
+        ahead = smooth[eased] / np.maximum(np.linalg.norm(smooth[eased], axis=-1, keepdims=True), 1e-12)
+        out[eased] = slerp_directions(out[eased], ahead, np.ones(ahead.shape[:2]))
     return out
 
 

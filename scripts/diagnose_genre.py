@@ -78,7 +78,7 @@ def variant(loaded, name: str):
 
 
 def diagnose(loaded, dataset: DwmDataset, songs: list[str], seconds: float, name: str, classifier) -> dict:
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     hits, first, later, seen, speeds = [], [], [], Counter(), {}
     with variant(loaded, name):

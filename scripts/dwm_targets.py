@@ -146,7 +146,7 @@ def long_roots(models: list[tuple[str, str, str | None]], song: Path, cache: Pat
     """Each model's pelvis path (10 fps) over the long song, seed 0, in the row's genre (none for
     ``own``: the long song is several genres' songs); kept in ``cache``."""
     from danceanyway.model_file import load_model
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     out = {}
     for name, path, genre in models:

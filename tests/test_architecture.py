@@ -249,5 +249,5 @@ def test_the_package_root_lists_its_public_names_and_stays_light():
             "print(issubclass(OutputExistsError, DanceAnyWayError))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
     assert out[0] == "False"
-    assert set(out[1].split()) == {"__version__", "generate", "Dance", "retarget", "DanceAnyWayError"}
+    assert set(out[1].split()) == {"__version__", "generate", "Dance", "Dancer", "retarget", "DanceAnyWayError"}
     assert out[2] == "True"

@@ -9,7 +9,7 @@ import torch
 from danceanyway.checkpoint import NO_GENRE_NETWORKS, load_checkpoint
 from danceanyway.genres import GENRES
 from danceanyway.model_file import BUNDLED_CHECKPOINT, BUNDLED_SONG
-from danceanyway.pipeline import generate
+from danceanyway.dancer import generate
 
 MAX_BYTES = 25 * 1024 * 1024
 

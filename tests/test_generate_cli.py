@@ -166,32 +166,32 @@ def _counting(monkeypatch, module, name: str, calls: dict[str, int]) -> None:
 
 def test_many_songs_are_checked_once_each_and_the_options_once(env, tmp_path, capsys, monkeypatch):
     """The walk of docs/design/pipeline.md: each input is checked where it enters, once."""
-    from danceanyway import inputs, model_file, pipeline, seeds
+    from danceanyway import dancer, inputs, model_file
 
     calls: dict[str, int] = {}
-    _counting(monkeypatch, inputs, "check_options", calls)
+    for name in ("check_model_options", "check_take_options", "check_music", "load_seed", "bank_seed"):
+        _counting(monkeypatch, dancer, name, calls)
     _counting(monkeypatch, inputs, "resolve_device", calls)
     _counting(monkeypatch, model_file, "resolve_device", calls)
-    _counting(monkeypatch, pipeline, "load_seed", calls)
-    _counting(monkeypatch, pipeline, "check_inputs", calls)
-    _counting(monkeypatch, pipeline, "song_bank_seed", calls)
     rc, _, err = run_cli(capsys, "generate", env["a"], env["b"], "-o", tmp_path, "--checkpoint",
                          env["model"], "--format", "npz", "--quiet", "--device", "cpu")
     assert rc == 0, err
-    # the seed is read once; the bank's window is then drawn for each song (seeds.bank_seed)
-    assert calls == {"check_options": 1, "resolve_device": 1, "load_seed": 1, "song_bank_seed": 2}
+    # the options once; the bank's window is drawn for each song (no seed file to read)
+    assert calls == {"check_model_options": 1, "resolve_device": 1, "check_take_options": 1, "check_music": 2,
+                     "bank_seed": 2}
 
 
 def test_the_library_door_checks_once(env, capsys, monkeypatch):
-    from danceanyway import inputs, model_file
-    from danceanyway.pipeline import generate
+    from danceanyway import dancer, inputs, model_file
+    from danceanyway.dancer import generate
 
     calls: dict[str, int] = {}
-    _counting(monkeypatch, inputs, "check_options", calls)
+    for name in ("check_model_options", "check_take_options", "check_music"):
+        _counting(monkeypatch, dancer, name, calls)
     _counting(monkeypatch, inputs, "resolve_device", calls)
     _counting(monkeypatch, model_file, "resolve_device", calls)
-    generate(env["a"], checkpoint=env["model"], device="cpu")
-    assert calls == {"check_options": 1, "resolve_device": 1}
+    generate(env["a"], checkpoint=env["model"], device="cpu", seed_motion="idle")
+    assert calls == {"check_model_options": 1, "resolve_device": 1, "check_take_options": 1, "check_music": 1}
 
 
 def test_device_accepts_cuda_n(env, tmp_path, capsys):

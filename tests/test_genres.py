@@ -151,7 +151,7 @@ def test_the_cache_knows_genres_and_training_balances_them(tmp_path):
 
 
 def test_a_dance_without_genre_starts_from_the_no_genre_slots_own_clips():
-    from danceanyway.pipeline import genre_bank
+    from danceanyway.seeds import genre_bank
 
     bank = {"bones": torch.arange(4.0), "genre": torch.tensor([0, 1, 11, 13]),
             "own_music": torch.tensor([False, False, True, True])}
@@ -165,7 +165,7 @@ def test_a_dance_without_genre_starts_from_the_no_genre_slots_own_clips():
 def test_a_file_with_no_genre_networks_dances_them_without_a_genre(genre_model, songs, tmp_path):
     from danceanyway.errors import CheckpointError
     from danceanyway.model_file import attach_no_genre_networks, load_model
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     plain = make_model_file(tmp_path / "plain.pt", seed_bank_size=4)  # no genre input at all
     joined = attach_no_genre_networks(genre_model, plain, tmp_path / "joined.pt")

@@ -41,20 +41,20 @@ def loaded(assets):
 
 @pytest.fixture(scope="module")
 def short30(assets, loaded):
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     return generate(assets["short"], model=loaded, fps=30, seed=1)
 
 
 @pytest.fixture(scope="module")
 def long10(assets, loaded):
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     return generate(assets["long"], model=loaded, fps=10, seed=0)
 
 
 def test_dance_shapes_at_every_fps(assets, loaded, short30):
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
     from danceanyway.upsample import output_motion
 
     d10 = generate(assets["short"], model=loaded, fps=10, seed=1)
@@ -106,7 +106,7 @@ def test_long_song_chains_windows_without_jumps(long10):
 
 
 def test_same_seed_same_dance_other_seed_other_dance(assets, loaded, short30):
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     again = generate(assets["short"], model=loaded, fps=30, seed=1)
     np.testing.assert_array_equal(again.joints, short30.joints)
@@ -117,7 +117,7 @@ def test_same_seed_same_dance_other_seed_other_dance(assets, loaded, short30):
 
 
 def test_start_end_select_part_of_the_song(assets, loaded):
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     dance = generate(assets["long"], model=loaded, fps=10, start=10.0, end=12.5, seed_motion="idle")
     assert dance.bones.shape[0] == 25
@@ -134,7 +134,7 @@ def test_start_end_select_part_of_the_song(assets, loaded):
 def test_silent_music_dances_on_a_grid_with_a_warning(tmp_path, loaded):
     import soundfile as sf
 
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     path = tmp_path / "silence.wav"
     sf.write(path, np.zeros(SR * 3, dtype=np.float32), SR)
@@ -181,7 +181,7 @@ def test_saved_files_reproduce_the_joints(tmp_path, short30):
 
 
 def test_check_inputs_names_the_argument(assets, loaded, tmp_path):
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     song = assets["short"]
     with pytest.raises(AudioError, match="missing.wav: music file not found"):
@@ -222,7 +222,7 @@ def test_check_inputs_names_the_argument(assets, loaded, tmp_path):
 def test_travel_from_the_feet_or_the_predictor(assets, loaded, monkeypatch):
     from danceanyway import floor, pipeline
     from danceanyway.floor import FLOOR_SOFT_RADIUS, feet_travel
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     # Without the take's turn and the turn back (tests/test_choreography.py), the path is the feet's.
     monkeypatch.setattr(pipeline, "take_turns", lambda key, *, frames, fps: np.zeros(frames))
@@ -248,7 +248,7 @@ def test_a_start_later_in_the_song_meets_the_same_noise(assets, loaded):
     same noise at the same song second (the dances still differ: their seeds and windows do)."""
     import dataclasses
 
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     calls = []
     real = loaded.model.window_step
@@ -301,7 +301,7 @@ def test_no_bps_ablation_model_skips_bps(assets, loaded):
     import dataclasses
 
     from danceanyway.models import DanceAnyWayModel
-    from danceanyway.pipeline import generate
+    from danceanyway.dancer import generate
 
     calls = []
 

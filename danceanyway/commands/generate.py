@@ -98,26 +98,18 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
     Errors that concern every song (checkpoint, seed motion, options) raise; errors of one
     song are printed as one line and the other songs continue.
     """
-    from ..inputs import check_genre, check_genre_input, check_options
-    from ..model_file import read_model_file
-    from ..pipeline import dance_song, first_seed, song_bank_seed, song_key
+    from ..dancer import Dancer, take_options
 
     out = check_out_folder(out_dir, flag="-o")
-    dev = check_options(checkpoint=checkpoint, seed_motion=seed_motion, start=start, end=end,
-                        fps=fps, seed=seed, device=device, model=None, travel=travel)
-    genre = check_genre(genre)
-    loaded = read_model_file(checkpoint, dev)
-    check_genre_input(loaded, genre)
-    with _warnings_as_lines(prog):  # a bad seed fails every song: loaded once, before any song
-        seed_src = first_seed(seed_motion, loaded, seed=seed, genre=genre)
-    per_song = seed_motion is None and loaded.seed_bank is not None  # the bank's draw knows the song
+    options = take_options(seed=seed, genre=genre, start=start, end=end, fps=fps, seed_motion=seed_motion,
+                           travel=travel)  # before the model loads
+    dancer = Dancer(checkpoint, device)
+    with _warnings_as_lines(prog):  # a bad seed fails every song: read once, before any song
+        take = dancer.take_of(options)
 
     def make(path: Path) -> Any:
         with _warnings_as_lines(prog):
-            key = song_key(path)
-            song_seed = song_bank_seed(loaded, seed=seed, genre=genre, key=key) if per_song else seed_src
-            return dance_song(path, loaded, song_seed, start=start, end=end, fps=fps, seed=seed,
-                              travel=travel, genre=genre, progress=not quiet, key=key)
+            return take.dance(path, progress=not quiet)
 
     result = run_batch(music, out_dir=out, formats=formats, overwrite=overwrite, name_of=lambda p: p.stem,
                        check=_check_song, make=make, on_error=_print_error(prog, len(music)),
