@@ -176,9 +176,11 @@ class Take:
         AudioError
             Naming the file.
         """
-        return self._dance(check_music(music), progress=progress)
+        return self.dance_checked(check_music(music), progress=progress)
 
-    def _dance(self, music: Any, *, progress: bool) -> Dance:
+    def dance_checked(self, music: Any, *, progress: bool = False) -> Dance:
+        """:meth:`dance` of a path already checked by ``inputs.check_music`` (a batch checks
+        every song before any work, :mod:`danceanyway.batch`)."""
         music, args = self._song(music)
         seed_src = args.pop("seed_src")
         return dance_song(music, self.loaded, seed_src, progress=progress, **args)
@@ -248,4 +250,4 @@ def generate(music: str | os.PathLike, *, checkpoint: str | os.PathLike | None =
     music = check_music(music)  # every argument before the model loads
     options = take_options(seed=seed, genre=genre, start=start, end=end, fps=fps, seed_motion=seed_motion,
                            travel=travel)
-    return Dancer(checkpoint, device, model=model).take_of(options)._dance(music, progress=progress)
+    return Dancer(checkpoint, device, model=model).take_of(options).dance_checked(music, progress=progress)

@@ -142,7 +142,7 @@ def dancer_path(bones: np.ndarray, root: np.ndarray, *, travel: str = "feet") ->
     ``travel="feet"`` replaces the horizontal part of ``root`` with :func:`feet_travel` of the
     (final, rigid) ``bones``, from the same first position; ``"predictor"`` keeps it. Heights are
     kept either way. Then :func:`stay_on_floor`. (``travel`` is checked where it enters,
-    ``inputs.check_options``.)
+    ``inputs.check_take_options``.)
 
     ``bones`` [shape=(n, 23, 3)], ``root`` [shape=(n, 3)] -> [shape=(n, 3)].
     """

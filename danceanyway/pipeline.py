@@ -354,10 +354,10 @@ def window_poses(loaded: LoadedModel, song: SongFeatures, seed_src: SeedMotion, 
 #: Windows of the first batch of the trajectory predictor, then of every later batch. The
 #: predictor's numbers depend (in float32's last bits) on how many windows share a batch, so
 #: :func:`dance_song` and :func:`stream_song` batch them alike; the first batch is small so a
-#: stream's first piece comes early, the later ones large because a batch costs ~0.13 s
+#: stream's first piece comes early, the later ones large because a batch costs 0.13-0.25 s
 #: however few windows it holds (docs/design/pipeline.md#streaming).
 FIRST_TRAJECTORY_BATCH = 4
-TRAJECTORY_BATCH = 12
+TRAJECTORY_BATCH = 32
 
 
 def trajectory_batches(windows: int) -> list[range]:

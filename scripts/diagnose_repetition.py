@@ -33,7 +33,8 @@ from danceanyway.metrics.choreography import pose_distance, random_pair_distance
 from danceanyway.models.model import beat_poses  # noqa: E402
 from danceanyway.clock import StageClock  # noqa: E402
 from danceanyway.model_file import load_model  # noqa: E402
-from danceanyway.pipeline import dance_windows, first_seed, song_features  # noqa: E402
+from danceanyway.dancer import Dancer  # noqa: E402
+from danceanyway.pipeline import dance_windows, song_features  # noqa: E402
 from danceanyway.windows import seed_phase  # noqa: E402
 from danceanyway.skeleton import bones_to_joints  # noqa: E402
 
@@ -102,7 +103,7 @@ def main() -> int:
             warnings.simplefilter("ignore", UserWarning)
             song = song_features(dataset.music_path(seq), loaded, start=start, end=start + args.seconds,
                                  clock=StageClock())
-            seed_src = first_seed(None, loaded, seed=k)
+            seed_src = Dancer(model=loaded).take(seed=k).first_seconds(None)
             bones = dance_windows(loaded, song, seed_src, seed=k, key=None, progress=False, clock=StageClock())
         dances.append(rel_joints(bones[:song.n]))
         ws = window_inputs(loaded, song, bones, seed=k)

@@ -171,12 +171,14 @@ def test_many_songs_are_checked_once_each_and_the_options_once(env, tmp_path, ca
     calls: dict[str, int] = {}
     for name in ("check_model_options", "check_take_options", "check_music", "load_seed", "bank_seed"):
         _counting(monkeypatch, dancer, name, calls)
+    _counting(monkeypatch, inputs, "check_music", calls)  # the batch's door
     _counting(monkeypatch, inputs, "resolve_device", calls)
     _counting(monkeypatch, model_file, "resolve_device", calls)
     rc, _, err = run_cli(capsys, "generate", env["a"], env["b"], "-o", tmp_path, "--checkpoint",
                          env["model"], "--format", "npz", "--quiet", "--device", "cpu")
     assert rc == 0, err
-    # the options once; the bank's window is drawn for each song (no seed file to read)
+    # the options once, each song's path once (in the batch's plan); the bank's window is drawn
+    # for each song (no seed file to read)
     assert calls == {"check_model_options": 1, "resolve_device": 1, "check_take_options": 1, "check_music": 2,
                      "bank_seed": 2}
 

@@ -99,6 +99,7 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
     song are printed as one line and the other songs continue.
     """
     from ..dancer import Dancer, take_options
+    from ..inputs import check_music
 
     out = check_out_folder(out_dir, flag="-o")
     options = take_options(seed=seed, genre=genre, start=start, end=end, fps=fps, seed_motion=seed_motion,
@@ -109,10 +110,10 @@ def dance_files(music: Sequence[str | os.PathLike], *, out_dir: str | os.PathLik
 
     def make(path: Path) -> Any:
         with _warnings_as_lines(prog):
-            return take.dance(path, progress=not quiet)
+            return take.dance_checked(path, progress=not quiet)
 
     result = run_batch(music, out_dir=out, formats=formats, overwrite=overwrite, name_of=lambda p: p.stem,
-                       check=_check_song, make=make, on_error=_print_error(prog, len(music)),
+                       check=check_music, make=make, on_error=_print_error(prog, len(music)),
                        on_done=None if quiet else _print_done, write_options={"figure": figure})
     return report(result, inputs=music, noun="songs", verb="danced", quiet=quiet)
 
@@ -127,14 +128,6 @@ def _warnings_as_lines(prog: str) -> Iterator[None]:
         finally:
             for w in caught:
                 print(printable(f"{prog}: warning: {w.message}"), file=sys.stderr)
-
-
-def _check_song(path: Path) -> None:
-    """The door of one song: the only check of its file (the steps after it trust it)."""
-    if path.is_dir():
-        raise AudioError(f"{path}: is a folder, expected a music file")
-    if not path.is_file():
-        raise AudioError(f"{path}: music file not found")
 
 
 def _print_error(prog: str, count: int) -> Any:
