@@ -4,7 +4,7 @@ The core (skeleton, audio, data, metrics) imports without torch; ``generate`` an
 load torch lazily.
 """
 
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = ["__version__", "generate", "Dance", "Dancer", "retarget", "DanceAnyWayError"]
 

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from .errors import ConfigError, DanceAnyWayError, OutputExistsError
+from .errors import ConfigError, DanceAnyWayError
+from .io import check_writable
 from .motion import write_motions
 
 
@@ -111,8 +112,7 @@ def _plan(inputs: Sequence[str | os.PathLike], *, out_dir: Path, formats: Sequen
             for target in outputs:
                 if target in claimed:
                     raise ConfigError(f"{item}: its output {target} is also the output of {claimed[target]}")
-                if target.exists() and not overwrite:
-                    raise OutputExistsError(f"{target}: already exists (pass --overwrite to replace it)")
+                check_writable(target, overwrite=overwrite)
         except DanceAnyWayError as exc:
             _fail(result, str(item), str(exc), on_error)
             continue

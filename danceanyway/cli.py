@@ -16,7 +16,7 @@ import sys
 import traceback
 from typing import Any
 
-from . import __version__
+from .version import __version__
 from .batch import describe_error
 from .errors import DanceAnyWayError, printable
 

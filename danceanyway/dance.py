@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .errors import ConfigError
 from .io import as_path
 from .motion import motion_bones, read_motion, write_motion

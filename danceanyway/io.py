@@ -76,8 +76,12 @@ def check_writable(path: str | os.PathLike, *, overwrite: bool) -> Path:
     """Raise :class:`OutputExistsError` if ``path`` exists and ``overwrite`` is false."""
     path = Path(path)
     if path.exists() and not overwrite:
-        raise OutputExistsError(f"{path}: already exists (pass --overwrite to replace it)")
+        raise _exists(path)
     return path
+
+
+def _exists(path: Path) -> OutputExistsError:
+    return OutputExistsError(f"{path}: already exists (pass --overwrite to replace it)")
 
 
 @contextlib.contextmanager
@@ -334,13 +338,13 @@ def _place(tmp: Path, final: Path, *, overwrite: bool) -> None:
     try:
         os.link(tmp, final)  # fails if final exists: the check and the rename are one step
     except FileExistsError:
-        raise OutputExistsError(f"{final}: already exists (pass --overwrite to replace it)") from None
+        raise _exists(final) from None
     except OSError as exc:
         if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EMLINK):
             raise
         # a filesystem without hard links: check, then rename
         if final.exists():
-            raise OutputExistsError(f"{final}: already exists (pass --overwrite to replace it)") from None
+            raise _exists(final) from None
         os.replace(tmp, final)
         return
     tmp.unlink()

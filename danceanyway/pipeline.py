@@ -38,7 +38,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from . import __version__
+from .version import __version__
 from .audio import clip_beats, extract_features, grid_beats, load_audio, song_span
 from .clock import StageClock
 from .dance import Dance

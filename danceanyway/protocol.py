@@ -35,7 +35,7 @@ import numpy as np
 import soundfile as sf
 from tqdm import tqdm
 
-from . import __version__
+from .version import __version__
 from .audio import load_audio, quiet_c_stderr
 from .checkpoint import load_checkpoint
 from .data import SPLITS, AistDataset, parse_sequence_name

@@ -251,3 +251,19 @@ def test_the_package_root_lists_its_public_names_and_stays_light():
     assert out[0] == "False"
     assert set(out[1].split()) == {"__version__", "generate", "Dance", "Dancer", "retarget", "DanceAnyWayError"}
     assert out[2] == "True"
+
+
+def test_the_version_lives_in_one_place():
+    """``danceanyway/version.py`` holds it; ``pyproject.toml`` reads it from there, and the
+    modules import it from there, not from the package root (which would point up a layer)."""
+    import importlib.metadata
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+
+
+    project = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text(encoding="utf-8"))
+    assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "danceanyway.version.__version__"}
+    assert importlib.metadata.version("danceanyway") == danceanyway.__version__
+    from_root = [str(p.relative_to(PACKAGE)) for p, tree in _modules() for node in ast.walk(tree)
+                 if isinstance(node, ast.ImportFrom) and node.level and not node.module
+                 and any(a.name == "__version__" for a in node.names)]
+    assert from_root == []

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ... import __version__
+from ...version import __version__
 from ...errors import MotionFormatError
 from ...skeleton import (
     JOINT_NAMES, NUM_JOINTS, PARENTS, REST_OFFSETS, axis_angle_to_quat, bones_to_joints, bones_to_rotations,
