@@ -3,15 +3,17 @@
 For a synthesised 3-minute song (120 BPM), each checkout dances with its own bundled model:
 
 1. end to end through the CLI, the process start included (``python -m danceanyway generate
-   SONG --format npz,bvh``; the mp4's stick-figure rendering would dominate and is the same
-   code in both);
-2. the ``generate()`` call alone, after a warm-up song, in a fresh process per checkout.
+   SONG --format npz,bvh``, or ``--formats`` of your choice: ``npz,bvh,mp4`` is the default
+   of the command);
+2. the ``generate()`` call alone, after a warm-up song, in a fresh process per checkout
+   (``--no-call`` leaves it out).
 
 The checkouts alternate, ``--repeats`` times each, and the table gives the median seconds and
 the real-time factor (seconds of song per second of work), with this checkout's ratio to the
 other's. Take it on an idle machine.
 
-Usage: ``python benchmarks/bench_against.py --other ../main-checkout [--seconds 180] [--repeats 3]``
+Usage: ``python benchmarks/bench_against.py --other ../main-checkout [--seconds 180] [--repeats 3]
+[--formats npz,bvh,mp4] [--no-call]``
 """
 
 from __future__ import annotations
@@ -50,11 +52,11 @@ print(time.perf_counter() - t)
 """
 
 
-def cli_seconds(tree: Path, song: Path, out: Path) -> float:
+def cli_seconds(tree: Path, song: Path, out: Path, formats: str) -> float:
     env = dict(os.environ, PYTHONPATH=str(tree))
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "danceanyway", "generate", str(song), "-o", str(out),
-                    "--format", "npz,bvh", "--overwrite", "--quiet"], check=True, env=env, cwd=tree,
+                    "--format", formats, "--overwrite", "--quiet"], check=True, env=env, cwd=tree,
                    capture_output=True)
     return time.perf_counter() - start
 
@@ -71,6 +73,8 @@ def main() -> None:
     parser.add_argument("--other", required=True, help="the other checkout (e.g. main)")
     parser.add_argument("--seconds", type=float, default=180.0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--formats", default="npz,bvh", help="the CLI's --format (default: npz,bvh)")
+    parser.add_argument("--no-call", action="store_true", help="time the CLI only")
     args = parser.parse_args()
     trees = {"this checkout": HERE, "other": Path(args.other).resolve()}
     work = Path(tempfile.mkdtemp(prefix="bench_against_"))
@@ -79,13 +83,14 @@ def main() -> None:
     times: dict[str, dict[str, list[float]]] = {name: {"cli": [], "call": []} for name in trees}
     for _ in range(args.repeats):
         for name, tree in trees.items():
-            times[name]["cli"].append(cli_seconds(tree, song, work / name.replace(" ", "_")))
-            times[name]["call"].append(call_seconds(tree, song, warmup))
+            times[name]["cli"].append(cli_seconds(tree, song, work / name.replace(" ", "_"), args.formats))
+            if not args.no_call:
+                times[name]["call"].append(call_seconds(tree, song, warmup))
     print(f"machine: {cpu_name()}, {os.cpu_count()} CPUs; {args.seconds / 60:g}-minute song, "
-          f"median of {args.repeats}; other = {trees['other']}\n")
+          f"--format {args.formats}, median of {args.repeats}; other = {trees['other']}\n")
     print("| checkout | CLI end to end s | × real time | generate() s | × real time |")
     print("|---|---:|---:|---:|---:|")
-    med = {n: {k: statistics.median(v) for k, v in t.items()} for n, t in times.items()}
+    med = {n: {k: statistics.median(v) if v else float("nan") for k, v in t.items()} for n, t in times.items()}
     for name, m in med.items():
         print(f"| {name} | {m['cli']:.2f} | {args.seconds / m['cli']:.1f} | {m['call']:.2f} | "
               f"{args.seconds / m['call']:.1f} |")

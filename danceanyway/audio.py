@@ -21,6 +21,7 @@ import os
 import subprocess
 import sys
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
@@ -297,43 +298,18 @@ def extract_features(y: np.ndarray, *, config: AudioConfig) -> AudioFeatures:
     import librosa  # heavy (numba); only where audio is analysed
 
     y = _check_signal(y, config=config)
-    sr, hop = config.sample_rate, config.hop_length
-    n_frames = y.shape[0] // hop
+    n_frames = y.shape[0] // config.hop_length
 
     with warnings.catch_warnings():
         for message in _QUIET_WARNINGS:
             warnings.filterwarnings("ignore", message=message, category=UserWarning)
-
-        # Frame-local features in chunks of CHUNK_FRAMES (with MARGIN_FRAMES of context each
-        # side), so memory stays that of one chunk for a song of any length (issue 20: a 2-hour
-        # song needed 7.5 GB); a song of one chunk is computed in one piece, as before.
-        mel_db = _by_chunks(y, hop, lambda part: librosa.power_to_db(
-            librosa.feature.melspectrogram(y=part, sr=sr, hop_length=hop), top_db=None))
-        # mfcc's own top_db clamp, over the whole song (librosa's default: 80 dB below the peak).
-        mel_db = np.maximum(mel_db, mel_db.max() - MFCC_TOP_DB)
-        mfcc = librosa.feature.mfcc(S=mel_db, sr=sr, n_mfcc=config.n_mfcc)
-        # Derivatives along TIME (axis=-1 of librosa's (c, t) layout); the authors' code took
-        # them along the coefficient axis. 'nearest' works for any length (interp needs
-        # t >= delta_width) and keeps edge behaviour the same for short and long inputs.
-        d1 = librosa.feature.delta(mfcc, width=config.delta_width, order=1, axis=-1, mode="nearest")
-        d2 = librosa.feature.delta(mfcc, width=config.delta_width, order=2, axis=-1, mode="nearest")
-        mfcc_all = np.concatenate([mfcc, d1, d2], axis=0)
-
-        # The CQT's tuning is estimated over the whole signal when it is one chunk (librosa's
-        # default); over chunks, as the median of theirs, so every chunk uses the same.
-        starts = _chunk_starts(y, hop)
-        tuning = None if starts is None else float(np.nanmedian(
-            [librosa.estimate_tuning(y=y[i: i + CHUNK_FRAMES * hop], sr=sr, bins_per_octave=CENS_BINS_PER_OCTAVE)
-             for i in starts if y.shape[0] - i >= sr] or [0.0]))  # a chunk of at least 1 s
-        chroma = _by_chunks(y, hop, lambda part: librosa.feature.chroma_cens(
-            y=part, sr=sr, hop_length=hop, n_chroma=config.n_chroma, tuning=tuning,
-            bins_per_octave=CENS_BINS_PER_OCTAVE))
-        # CENS normalises each frame; an all-zero frame can come out 0/0.
-        chroma = np.nan_to_num(chroma, nan=0.0, posinf=0.0, neginf=0.0)
-
-        onset = _by_chunks(y, hop, lambda part: librosa.onset.onset_strength(y=part, sr=sr, hop_length=hop)[None])[0]
-
-        beats, tempo = _track_beats(y, config=config, n_frames=n_frames)
+        # The chroma (the CQT) is made beside the rest, on a second thread: librosa's FFTs and
+        # numpy release the GIL, so on two cores the features take the time of the longer part.
+        with ThreadPoolExecutor(max_workers=1) as beside:
+            chroma = beside.submit(_chroma, librosa, y, config=config)
+            mfcc_all, onset = _mfcc_and_onset(librosa, y, config=config)
+            beats, tempo = _track_beats(y, config=config, n_frames=n_frames)
+            chroma = chroma.result()
 
     return AudioFeatures(
         mfcc=_fit_frames(mfcc_all, n_frames, name="mfcc").T.astype(np.float32),
@@ -344,6 +320,51 @@ def extract_features(y: np.ndarray, *, config: AudioConfig) -> AudioFeatures:
         fps=config.fps,
         n_frames=n_frames,
     )
+
+
+def _mfcc_and_onset(librosa: Any, y: np.ndarray, *, config: AudioConfig) -> tuple[np.ndarray, np.ndarray]:
+    """MFCCs with their deltas (3 * n_mfcc, t) and the onset envelope (t,), librosa's layout."""
+    sr, hop = config.sample_rate, config.hop_length
+    # Frame-local features in chunks of CHUNK_FRAMES (with MARGIN_FRAMES of context each
+    # side), so memory stays that of one chunk for a song of any length (issue 20: a 2-hour
+    # song needed 7.5 GB); a song of one chunk is computed in one piece, as before.
+    # The onset envelope comes from the same mel spectrogram (librosa's onset_strength
+    # computes it again, with its own top_db clamp over the part: applied here alike).
+    mel_onset = _by_chunks(y, hop, lambda part: _mel_and_onset(librosa, part, sr=sr, hop=hop))
+    mel_db, onset = mel_onset[:-1], mel_onset[-1]
+    # mfcc's own top_db clamp, over the whole song (librosa's default: 80 dB below the peak).
+    mel_db = np.maximum(mel_db, mel_db.max() - MFCC_TOP_DB)
+    mfcc = librosa.feature.mfcc(S=mel_db, sr=sr, n_mfcc=config.n_mfcc)
+    # Derivatives along TIME (axis=-1 of librosa's (c, t) layout); the authors' code took
+    # them along the coefficient axis. 'nearest' works for any length (interp needs
+    # t >= delta_width) and keeps edge behaviour the same for short and long inputs.
+    d1 = librosa.feature.delta(mfcc, width=config.delta_width, order=1, axis=-1, mode="nearest")
+    d2 = librosa.feature.delta(mfcc, width=config.delta_width, order=2, axis=-1, mode="nearest")
+    return np.concatenate([mfcc, d1, d2], axis=0), onset
+
+
+def _chroma(librosa: Any, y: np.ndarray, *, config: AudioConfig) -> np.ndarray:
+    """Chroma CENS (n_chroma, t), librosa's layout."""
+    sr, hop = config.sample_rate, config.hop_length
+    # The CQT's tuning is estimated over the whole signal when it is one chunk (librosa's
+    # default); over chunks, as the median of theirs, so every chunk uses the same.
+    starts = _chunk_starts(y, hop)
+    tuning = None if starts is None else float(np.nanmedian(
+        [librosa.estimate_tuning(y=y[i: i + CHUNK_FRAMES * hop], sr=sr, bins_per_octave=CENS_BINS_PER_OCTAVE)
+         for i in starts if y.shape[0] - i >= sr] or [0.0]))  # a chunk of at least 1 s
+    chroma = _by_chunks(y, hop, lambda part: librosa.feature.chroma_cens(
+        y=part, sr=sr, hop_length=hop, n_chroma=config.n_chroma, tuning=tuning,
+        bins_per_octave=CENS_BINS_PER_OCTAVE))
+    # CENS normalises each frame; an all-zero frame can come out 0/0.
+    return np.nan_to_num(chroma, nan=0.0, posinf=0.0, neginf=0.0)
+
+
+def _mel_and_onset(librosa: Any, part: np.ndarray, *, sr: int, hop: int) -> np.ndarray:
+    """The mel spectrogram in dB (no clamp) of ``part`` with its onset envelope as one more row:
+    the envelope ``librosa.onset.onset_strength(y=part, ...)`` gives, from the same spectrogram."""
+    mel_db = librosa.power_to_db(librosa.feature.melspectrogram(y=part, sr=sr, hop_length=hop), top_db=None)
+    onset = librosa.onset.onset_strength(S=np.maximum(mel_db, mel_db.max() - ONSET_TOP_DB), sr=sr, hop_length=hop)
+    return np.concatenate([mel_db, _fit_frames(onset[None], mel_db.shape[-1], name="onset")], axis=0)
 
 
 def _check_signal(y: Any, *, config: AudioConfig) -> np.ndarray:
@@ -370,6 +391,7 @@ def _check_signal(y: Any, *, config: AudioConfig) -> np.ndarray:
 CHUNK_FRAMES = 3000
 MARGIN_FRAMES = 100
 MFCC_TOP_DB = 80.0
+ONSET_TOP_DB = 80.0  # librosa's power_to_db default, which onset_strength applies
 
 
 CENS_BINS_PER_OCTAVE = 36  # librosa's default for chroma_cens

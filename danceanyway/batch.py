@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from .errors import ConfigError, DanceAnyWayError
+from .errors import ConfigError, DanceAnyWayError, describe_error
 from .io import check_writable
 from .motion import write_motions
 
@@ -90,14 +90,6 @@ def run_batch(inputs: Sequence[str | os.PathLike], *, out_dir: Path, formats: Se
     order = {str(Path(i)): k for k, i in enumerate(inputs)}
     result.failed.sort(key=lambda f: order.get(f[0], len(order)))
     return result
-
-
-def describe_error(exc: BaseException) -> str:
-    """One line for a user: this package's message, or an OS error's path and cause."""
-    if isinstance(exc, OSError) and not isinstance(exc, DanceAnyWayError):
-        where = exc.filename if exc.filename is not None else "output"
-        return f"{where}: {exc.strerror or exc}"
-    return str(exc)
 
 
 def _plan(inputs: Sequence[str | os.PathLike], *, out_dir: Path, formats: Sequence[str], overwrite: bool,

@@ -17,8 +17,7 @@ import traceback
 from typing import Any
 
 from .version import __version__
-from .batch import describe_error
-from .errors import DanceAnyWayError, printable
+from .errors import DanceAnyWayError, describe_error, printable
 
 DEBUG_ENV = "DANCEANYWAY_DEBUG"
 
@@ -30,13 +29,14 @@ class Terminated(KeyboardInterrupt):
 def _terminate(signum: int, frame: Any) -> None:
     raise Terminated()
 
-# name -> (module, one-line help). Order is the order shown in --help.
+# name -> (module, one-line help). Order is the order shown in --help. {reads} and {writes} are
+# the format registry's names (danceanyway.motion.formats).
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "dance to the bundled example song with the bundled model"),
-    "generate": ("generate", "music file(s) -> dance (npz, bvh, pkl, glb, vrma, mp4, html)"),
+    "generate": ("generate", "music file(s) -> dance ({writes})"),
     "synth-data": ("synth_data", "write a procedural music+dance dataset in the AIST++ layout"),
     "prepare": ("prepare", "preprocess AIST++ and/or Dance-with-Melody into a training cache"),
-    "convert": ("convert", "any motion (DWM folder, AIST++ pkl, npz, bvh, glb) -> npz, bvh, pkl, glb, vrma, mp4, html"),
+    "convert": ("convert", "any motion ({reads}) -> {writes}"),
     "retarget": ("retarget", "put a dance on your own rigged character (.glb / .vrm): it dances"),
     "view": ("view", "dances side by side in the browser: one self-contained HTML page"),
     "train": ("train", "train BPS, RPS and the trajectory predictor"),
@@ -63,7 +63,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true",
                         help=f"show the traceback of an error (also {DEBUG_ENV}=1); anywhere on the line")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    formats = _format_names()
     for name, (module, help_text) in COMMANDS.items():
+        help_text = help_text.format(**formats)
         p = sub.add_parser(name, help=help_text, description=help_text)
         if only is None or name == only:
             try:
@@ -75,6 +77,14 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
             mod.add_arguments(p)
             p.set_defaults(_run=mod.run)
     return parser
+
+
+def _format_names() -> dict[str, str]:
+    from .motion.formats import registry
+
+    fmts = registry().values()
+    return {"reads": ", ".join(f.name for f in fmts if f.read is not None),
+            "writes": ", ".join(f.name for f in fmts if f.write is not None)}
 
 
 def main(argv: list[str] | None = None) -> int:

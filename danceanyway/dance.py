@@ -56,7 +56,7 @@ class Dance:
         return self.bones.shape[0] / self.model_fps
 
     def save(self, path: str | os.PathLike, *, overwrite: bool = False, figure: str = "sticks") -> Path:
-        """Write the dance; the format follows the suffix (.npz, .bvh, .pkl, .glb, .vrma, .mp4, .html).
+        """Write the dance; the format follows the suffix (any of ``motion.writable_formats()``).
 
         Every writer goes through a temporary file and a rename, so ``path`` is never left
         half-written. Raises :class:`OutputExistsError` if it exists and ``overwrite`` is false.

@@ -178,12 +178,13 @@ class Take:
         """
         return self.dance_checked(check_music(music), progress=progress)
 
-    def dance_checked(self, music: Any, *, progress: bool = False) -> Dance:
+    def dance_checked(self, music: Any, *, progress: bool = False, ahead: Any = None) -> Dance:
         """:meth:`dance` of a path already checked by ``inputs.check_music`` (a batch checks
-        every song before any work, :mod:`danceanyway.batch`)."""
+        every song before any work, :mod:`danceanyway.batch`); ``ahead``: a
+        :class:`~danceanyway.song.FeaturesAhead` that may hold the song's features."""
         music, args = self._song(music)
         seed_src = args.pop("seed_src")
-        return dance_song(music, self.loaded, seed_src, progress=progress, **args)
+        return dance_song(music, self.loaded, seed_src, progress=progress, ahead=ahead, **args)
 
     def stream(self, music: str | os.PathLike, *, progress: bool = False) -> Iterator[Dance]:
         """The dance of ``music`` piece by piece, as its windows are made: each piece a

@@ -8,11 +8,12 @@ training's process setup); everything after it receives a ``torch.device``.
 from __future__ import annotations
 
 import contextlib
-from typing import Any, Iterator
-
-import torch
+from typing import TYPE_CHECKING, Any, Iterator
 
 from .errors import ConfigError
+
+if TYPE_CHECKING:
+    import torch
 
 #: What ``--device`` and ``device=`` accept (the CLI's help text).
 DEVICE_CHOICES = "auto, cpu, cuda or cuda:N"
@@ -31,6 +32,8 @@ def resolve_device(device: Any = "auto", *, local_rank: int = 0) -> torch.device
         For any other name, CUDA asked for where none is available, or an index beyond the GPUs
         present.
     """
+    import torch  # here, not at the top: the commands' parsers name DEVICE_CHOICES without torch
+
     if isinstance(device, torch.device):
         name = str(device)
     elif isinstance(device, str):
@@ -59,6 +62,8 @@ def one_cpu_thread(device: Any) -> Iterator[None]:
     Batch-1 calls on 70-frame windows are too small for intra-op threads to pay off: on a busy
     2-core machine 2 threads made BPS 60x slower than 1 (oversubscription). On CUDA: no change.
     """
+    import torch
+
     if torch.device(device).type != "cpu":
         yield
         return

@@ -58,3 +58,11 @@ class CheckpointError(DanceAnyWayError):
 
 class OutputExistsError(DanceAnyWayError):
     """An output file exists and overwriting was not allowed."""
+
+
+def describe_error(exc: BaseException) -> str:
+    """One line for a user: this package's message, or an OS error's path and cause."""
+    if isinstance(exc, OSError) and not isinstance(exc, DanceAnyWayError):
+        where = exc.filename if exc.filename is not None else "output"
+        return f"{where}: {exc.strerror or exc}"
+    return str(exc)

@@ -39,7 +39,7 @@ import torch
 from tqdm import tqdm
 
 from .version import __version__
-from .audio import clip_beats, extract_features, grid_beats, load_audio, song_span
+from .audio import clip_beats, grid_beats
 from .clock import StageClock
 from .dance import Dance
 from .devices import one_cpu_thread
@@ -50,9 +50,10 @@ from .io import file_sha256
 from .model_file import LoadedModel
 from .seeds import SeedMotion
 from .skeleton import rigidify
+from .song import FeaturesAhead, song_audio
 from .upsample import lift_above_floor, output_motion, upsample_factor
 from .windows import (TURN_KEY, blend_onto_seed, chain_trajectories, limit_pose_speed, seed_phase, song_noise,
-                      standing_height, take_key, window_starts)
+                      standing_height, take_key)
 
 __all__ = ["dance_song", "join_pieces", "stream_song"]
 
@@ -62,18 +63,19 @@ FALLBACK_BPM = 120.0
 def dance_song(music: str | os.PathLike, loaded: LoadedModel, seed_src: SeedMotion, *,
                start: float | None, end: float | None, fps: int, seed: int, travel: str,
                key: int | None, genre: str | None = None, progress: bool = False,
-               clock: StageClock | None = None) -> Dance:
+               clock: StageClock | None = None, ahead: FeaturesAhead | None = None) -> Dance:
     """The steps of :func:`generate` after its door, for inputs already checked.
 
     A command with many songs checks its options, loads the model and the first seed once, and
     calls this for each song. ``key`` is the song's :func:`song_key`, as :func:`generate` passes:
     the take's noise and clock phase are drawn from the seed and the song. ``None`` draws them
     from the seed alone (the protocol's take, whose seeds differ per sequence already); it is
-    not ``generate``'s dance of the song.
+    not ``generate``'s dance of the song. ``ahead`` may hold the song's features, made beside
+    the model's loading (:class:`~danceanyway.song.FeaturesAhead`).
     """
     clock = StageClock() if clock is None else clock
     loaded = loaded.networks_for(genre)
-    song = song_features(music, loaded, start=start, end=end, clock=clock)
+    song = song_features(music, loaded, start=start, end=end, clock=clock, ahead=ahead)
     with clock("windows"):
         bones = dance_windows(loaded, song, seed_src, seed=seed, genre=genre, progress=progress, clock=clock,
                               key=key)
@@ -198,7 +200,7 @@ def finish_motion(loaded: LoadedModel, bones: np.ndarray, root: np.ndarray, *, t
     """
     model_fps = int(loaded.audio_config.fps)
     with clock("upsample"):
-        bones = rigidify(limit_pose_speed(bones, fps=model_fps))
+        bones = rigidify(limit_pose_speed(bones, fps=model_fps), through_rotations=True)
         bones, root = dancer_motion(bones, root, travel=travel, fps=model_fps, turns=turns[:len(bones)])
         root = lift_above_floor(bones, root)
         joints, rotations = output_motion(bones, root, factor=upsample_factor(model_fps=model_fps, fps=fps),
@@ -244,28 +246,19 @@ class SongFeatures:
 
 
 def song_features(music: str | os.PathLike, loaded: LoadedModel, *, start: float | None,
-                  end: float | None, clock: StageClock) -> SongFeatures:
-    """Load the audio, cut ``[start, end)``, pad to whole windows, extract features and beats."""
+                  end: float | None, clock: StageClock, ahead: FeaturesAhead | None = None) -> SongFeatures:
+    """Load the audio, cut ``[start, end)``, pad to whole windows, extract features and beats
+    (:func:`~danceanyway.song.song_audio`), or take them from ``ahead`` where it made them."""
     acfg, ccfg = loaded.audio_config, loaded.clip_config
-    with clock("audio"):
-        y = load_audio(music, sample_rate=acfg.sample_rate)
-    with clock("features"):
-        i0, i1 = song_span(len(y), acfg.sample_rate, start=start, end=end, path=music)
-        y = y[i0:i1]
-        n = len(y) // acfg.hop_length
-        if n < 1:
-            raise AudioError(f"{music}: the selected audio lasts {len(y) / acfg.sample_rate:.3f} s, shorter "
-                             f"than one motion frame ({1 / acfg.fps:.3f} s)")
-        starts = window_starts(n, clip=ccfg)
-        total = int(starts[-1]) + ccfg.clip_frames
-        padded = np.zeros(total * acfg.hop_length, dtype=np.float32)
-        padded[: n * acfg.hop_length] = y[: n * acfg.hop_length]
-        feats = extract_features(padded, config=acfg)
-        if feats.n_frames != total:
-            raise AudioError(f"{music}: features have {feats.n_frames} frames, expected {total}")
-    beats, beat_source = _song_beats(feats, n, fps=acfg.fps, music=music)
-    return SongFeatures(music=music, i0=i0, first=int(round(i0 / acfg.hop_length)), n=n, starts=starts,
-                        total=total, feats=feats, beats=beats, beat_source=beat_source)
+    part = None
+    if ahead is not None:
+        with clock("features"):  # waiting for them
+            part = ahead.get(music, audio=acfg, clip=ccfg)
+    if part is None:
+        part = song_audio(music, audio=acfg, clip=ccfg, start=start, end=end, clock=clock)
+    beats, beat_source = _song_beats(part.feats, part.n, fps=acfg.fps, music=music)
+    return SongFeatures(music=music, i0=part.i0, first=part.first, n=part.n, starts=part.starts,
+                        total=part.total, feats=part.feats, beats=beats, beat_source=beat_source)
 
 
 def _song_beats(feats: Any, n: int, *, fps: int, music: Any) -> tuple[np.ndarray, str]:

@@ -501,12 +501,21 @@ def bones_to_rotations(bones: np.ndarray) -> np.ndarray:
     return matrix_to_axis_angle(local)
 
 
-def rigidify(bones: np.ndarray) -> np.ndarray:
+#: The joints with several children (pelvis, spine3), whose child bones rigidify moves.
+_BRANCHES = tuple(j for j in range(NUM_JOINTS) if len(CHILDREN[j]) > 1)
+
+
+def rigidify(bones: np.ndarray, *, through_rotations: bool = False) -> np.ndarray:
     """Project bone directions onto the nearest rigid-skeleton configuration.
 
     Parameters
     ----------
     bones : np.ndarray [shape=(..., 23, 3)]
+    through_rotations : bool
+        Take the round trip through :func:`bones_to_rotations` and forward kinematics (5x
+        slower; the two agree to ~1e-15). A dance's model-rate bones take it: the grounding's
+        contact decisions downstream can flip on a difference that small, and the dances stay
+        what they were.
 
     Returns
     -------
@@ -514,7 +523,19 @@ def rigidify(bones: np.ndarray) -> np.ndarray:
         ``forward_kinematics(bones_to_rotations(bones))``. Single-child bones are unchanged;
         the children of pelvis and spine3 move to their least-squares rigid fit. Idempotent.
     """
-    poses = bones_to_rotations(bones)
-    joints = forward_kinematics(poses, np.zeros(poses.shape[:-2] + (3,)))
-    return joints_to_bones(joints)[0]
+    bones = _as_array(bones, name="bones", tail=(NUM_BONES, 3))
+    target = _normalize(bones)
+    if through_rotations or np.any(np.linalg.norm(target, axis=-1) < 0.5):  # a zero bone keeps its parent's carry
+        poses = bones_to_rotations(bones)
+        joints = forward_kinematics(poses, np.zeros(poses.shape[:-2] + (3,)))
+        return joints_to_bones(joints)[0]
+    # What the round trip gives, without it: a one-child joint's swing puts its
+    # bone on the target exactly, and the children of pelvis and spine3 follow their Kabsch fit.
+    out = target.copy()
+    for j in _BRANCHES:
+        idx = [c - 1 for c in CHILDREN[j]]
+        src = np.broadcast_to(REST_OFFSETS[list(CHILDREN[j])], target.shape[:-2] + (len(idx), 3))
+        fit = kabsch(src, target[..., idx, :] * REST_BONE_LENGTHS[idx][:, None])
+        out[..., idx, :] = _normalize(np.einsum("...ij,cj->...ci", fit, REST_OFFSETS[list(CHILDREN[j])]))
+    return out
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .errors import ConfigError
 from .skeleton import SMPL_FPS, bones_to_joints, bones_to_rotations, rigidify, slerp_directions
@@ -99,6 +98,8 @@ def upsample_root(root: np.ndarray, *, factor: int, method: str = "cubic") -> np
     if method == "linear" or n < 3:
         out = root[lo] * (1.0 - w[:, None]) + root[hi] * w[:, None]
     else:
+
+        from scipy.interpolate import CubicSpline  # 0.5 s to import: only where a root is splined
 
         t = np.minimum(np.arange(n * factor) / factor, n - 1)
         out = CubicSpline(np.arange(n), root, axis=0)(t)

@@ -102,6 +102,14 @@ def test_a_new_format_is_one_module(tmp_path, monkeypatch):
         motion = read_motion(out, fps=30)
         np.testing.assert_allclose(motion.joints, Dance.joints)
         assert motion.kind == "txtj"
+        # every list of formats comes from the registry: the commands' help and options too
+        from danceanyway.cli import build_parser
+        from danceanyway.commands.shared import parse_formats
+
+        assert parse_formats("npz,txtj") == ["npz", "txtj"]
+        commands = build_parser("generate")._subparsers._group_actions[0].choices
+        assert "txtj" in commands["generate"].description and "txtj" in commands["convert"].description
+        assert "txtj" in commands["generate"].format_help()  # --format's choices, --seed-motion's sources
     finally:
         registry.cache_clear()
         sys.modules.pop("danceanyway.motion.formats.txtj", None)

@@ -104,3 +104,19 @@ def test_a_failed_input_is_one_line_and_the_others_go_on(tmp_path):
     assert [c for c in calls if c[0] == "error"] == [("error", "late.wav"), ("error", "full.wav"),
                                                     ("error", "odd.wav")]
     assert sorted(p.name for p in out.iterdir()) == ["ok.npz"]
+
+
+def test_convert_reports_a_batch_as_generate_does(tmp_path, capsys):
+    """One line per failure, a line per motion done, and the summary line (convert printed none)."""
+    from danceanyway.cli import main
+    from fixtures.characters import moving_dance
+
+    good = moving_dance(frames=30, fps=30).save(tmp_path / "good.npz")
+    missing = tmp_path / "missing.npz"
+    assert main(["convert", str(good), str(missing), "-o", str(tmp_path / "out"), "--format", "npz"]) == 1
+    out, err = capsys.readouterr()
+    assert out.splitlines()[0].startswith(f"{good} -> {tmp_path / 'out' / 'good.npz'}")
+    lines = err.splitlines()
+    assert lines[0].startswith(f"danceanyway convert: error: {missing}: motion not found")
+    assert lines[1].startswith(f"1 of 2 motions converted; failed: {missing} (motion not found")
+    assert (tmp_path / "out" / "good.npz").is_file() and not (tmp_path / "out" / "missing.npz").exists()

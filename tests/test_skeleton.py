@@ -238,6 +238,18 @@ def test_rigidify_is_idempotent_and_fixes_rigid_input():
     assert np.abs(once[:, [0, 1, 2]] - unit[:, [0, 1, 2]]).max() > 1e-3
 
 
+def test_rigidify_without_the_round_trip_is_the_round_trip():
+    """The direct projection (the default) is what forward kinematics of bones_to_rotations gives,
+    for poses near rest, far from it, and with a zero bone (which keeps its parent's carry)."""
+    rng = np.random.default_rng(9)
+    rest = sk.REST_OFFSETS[1:] / np.linalg.norm(sk.REST_OFFSETS[1:], axis=-1, keepdims=True)
+    for bones in (rest + rng.normal(scale=0.05, size=(50, 23, 3)), rng.normal(size=(50, 23, 3))):
+        np.testing.assert_allclose(sk.rigidify(bones), sk.rigidify(bones, through_rotations=True), atol=1e-12)
+    zero = rng.normal(size=(4, 23, 3))
+    zero[1, 5] = 0.0
+    np.testing.assert_array_equal(sk.rigidify(zero), sk.rigidify(zero, through_rotations=True))
+
+
 def test_shape_errors_name_argument_and_shape():
     with pytest.raises(MotionFormatError, match=r"poses: expected shape \(\.\.\., 24, 3\), got \(2, 23, 3\)"):
         sk.forward_kinematics(np.zeros((2, 23, 3)), np.zeros((2, 3)))

@@ -9,34 +9,23 @@ a motion's files appear together or not at all, and nothing is replaced without
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 from ..batch import run_batch
 from ..io import check_out_folder
-from ..errors import MotionFormatError, printable
-from ..motion import describe_sources, motion_name, writable_formats
-from ..viewer import FIGURES
-from ..upsample import OUTPUT_FPS
-from .generate import parse_formats, report
+from ..errors import MotionFormatError
+from ..motion import describe_sources, motion_name
+from .shared import add_write_arguments, parse_formats, print_error, report
 
 DEFAULT_FORMATS = "npz,bvh,pkl"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("motions", nargs="+", metavar="MOTION", help=describe_sources())
-    parser.add_argument("-o", "--out-dir", required=True, metavar="OUTDIR", help="folder for the outputs")
-    parser.add_argument("--format", default=DEFAULT_FORMATS, metavar="FMT[,FMT...]",
-                        help=f"comma-separated formats from {','.join(writable_formats())} (default: "
-                             f"{DEFAULT_FORMATS}); mp4 plays the song of a Dance-with-Melody folder")
-    parser.add_argument("--fps", type=int, choices=OUTPUT_FPS, default=30,
-                        help="output frame rate (default: 30); .pkl is always 60 fps")
-    parser.add_argument("--figure", choices=FIGURES, default="sticks",
-                        help="what an html page draws: joints and bones (sticks, the default) or the "
-                             "skinned mannequin of the glb export")
-    parser.add_argument("--overwrite", action="store_true", help="replace existing output files")
-    parser.add_argument("--quiet", action="store_true", help="print only errors")
+    add_write_arguments(parser, formats=DEFAULT_FORMATS, out_required=True,
+                        format_note="; mp4 plays the song of a Dance-with-Melody folder",
+                        fps_note="; .pkl is always 60 fps")
 
 
 def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: int,
@@ -44,17 +33,14 @@ def convert_files(motions: list[str], *, out_dir: str, formats: list[str], fps: 
     """Convert every motion; returns the exit status (1 if any failed)."""
     from ..dance import dance_from_source
 
-    def show_error(item: str, reason: str) -> None:
-        print(printable(f"{prog}: error: {reason}"), file=sys.stderr) if len(motions) > 1 else None
-
     def show_done(item: str, outputs: list[Path], dance: Any, seconds: float) -> None:
         print(f"{item} -> {', '.join(str(p) for p in outputs)} ({dance.joints.shape[0]} frames at {fps} fps)")
 
     result = run_batch(motions, out_dir=check_out_folder(out_dir, flag="-o"), formats=formats, overwrite=overwrite,
                        name_of=motion_name, check=_check_source,
-                       make=lambda p: dance_from_source(p, fps=fps), on_error=show_error,
+                       make=lambda p: dance_from_source(p, fps=fps), on_error=print_error(prog, len(motions)),
                        on_done=None if quiet else show_done, write_options={"figure": figure})
-    return report(result, inputs=motions, noun="motions", verb="converted", quiet=True)
+    return report(result, inputs=motions, noun="motions", verb="converted", quiet=quiet)
 
 
 def _check_source(path: Path) -> None:

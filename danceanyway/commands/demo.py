@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 
 from ..errors import AudioError, CheckpointError
-from .generate import add_output_arguments, dance_files, parse_formats
+from .generate import add_output_arguments, dance_files
+from .shared import parse_formats
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import add_device_argument
+from .shared import add_device_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

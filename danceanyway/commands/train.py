@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import add_device_argument
+from .shared import add_device_argument
 from ..config import ABLATIONS, NO_ABLATION, PRESETS, RECIPES, STAGES
 
 

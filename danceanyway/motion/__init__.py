@@ -5,8 +5,8 @@
 - :func:`write_motion` writes a dance in the format its suffix names;
 - :func:`motion_bones` gives a motion's rigid bones and pelvis path at any rate.
 
-The formats are the modules of :mod:`danceanyway.motion.formats` (npz, pkl, bvh, mp4, dwm); a new
-one is one new module there. This layer imports numpy, scipy and matplotlib only, never torch,
+The formats are the modules of :mod:`danceanyway.motion.formats`, one each, listed by its
+registry (every list of formats in the package comes from it); a new one is one new module there. This layer imports numpy, scipy and matplotlib only, never torch,
 so ``danceanyway.metrics`` stays torch-free.
 """
 
@@ -40,12 +40,12 @@ __all__ = [
 
 
 def readable_suffixes() -> tuple[str, ...]:
-    """File suffixes :func:`read_motion` reads (``.npz``, ``.pkl``, ``.bvh``)."""
+    """File suffixes :func:`read_motion` reads, from the format registry."""
     return tuple(s for f in registry().values() if f.read is not None for s in f.suffixes)
 
 
 def writable_formats() -> tuple[str, ...]:
-    """Format names :func:`write_motion` writes (``npz``, ``bvh``, ``pkl``, ``mp4``)."""
+    """Format names :func:`write_motion` writes, from the format registry."""
     return tuple(f.name for f in registry().values() if f.write is not None)
 
 
@@ -93,7 +93,8 @@ def read_motion(path: str | os.PathLike, *, fps: float | None = None, min_frames
     Parameters
     ----------
     path : str or PathLike
-        A ``.npz``, ``.pkl`` or ``.bvh`` file, or a Dance-with-Melody sequence folder.
+        Any source of :func:`describe_sources` (a file by its suffix, or a Dance-with-Melody
+        sequence folder).
     fps : float, optional
         Frame rate of files that do not state their own (an npz without ``fps``, EDGE and
         Bailando pickles); without it such a file is refused. Formats with a rate keep theirs.

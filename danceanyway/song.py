@@ -1,0 +1,155 @@
+"""A song as the windows see it: the span cut, padded with silence to whole windows, and its
+features. Computed here, or ahead in a second process while the model loads.
+
+A cold ``generate`` spends about 3 s importing librosa (its numba code, loaded from the cache)
+and 0.5 s on the features of a 3-minute song, and about 2 s importing torch and loading the
+model. The two need nothing of each other, so :class:`FeaturesAhead` starts one worker process,
+and it computes every song's features, in order, while this process loads the model and dances
+the songs before it. The numbers are the same: the same function runs.
+
+The worker is forked where that is safe: a process with one thread and no torch yet (a command
+starts it before it imports torch), so no lock held by another thread is inherited; it then
+starts at once, with this process's imports. Anywhere else (a library user's process, the
+tests, a platform without fork) it is a fresh interpreter (``spawn``), about 1.5 s slower to
+start and as safe.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import warnings
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from .audio import AudioFeatures, extract_features, load_audio, song_span
+from .config import AudioConfig, ClipConfig
+from .errors import AudioError
+from .windows import window_starts
+
+__all__ = ["FeaturesAhead", "SongAudio", "song_audio"]
+
+
+@dataclass
+class SongAudio:
+    """The selected span of a song, padded with silence to whole windows, and its features.
+
+    ``i0`` is the excerpt's first sample and ``first`` its first model frame in the whole song;
+    ``n`` model frames of song, ``total`` frames covered by the windows starting at ``starts``.
+    """
+
+    i0: int
+    first: int
+    n: int
+    starts: np.ndarray
+    total: int
+    feats: AudioFeatures
+
+
+def song_audio(music: str | os.PathLike, *, audio: AudioConfig, clip: ClipConfig, start: float | None,
+               end: float | None, clock: Any = None) -> SongAudio:
+    """Load the audio, cut ``[start, end)``, pad to whole windows, extract the features.
+
+    ``clock`` (a :class:`~danceanyway.clock.StageClock`) times the ``audio`` and ``features``
+    stages. :class:`AudioError` names the file.
+    """
+    with _stage(clock, "audio"):
+        y = load_audio(music, sample_rate=audio.sample_rate)
+    with _stage(clock, "features"):
+        i0, i1 = song_span(len(y), audio.sample_rate, start=start, end=end, path=music)
+        y = y[i0:i1]
+        n = len(y) // audio.hop_length
+        if n < 1:
+            raise AudioError(f"{music}: the selected audio lasts {len(y) / audio.sample_rate:.3f} s, shorter "
+                             f"than one motion frame ({1 / audio.fps:.3f} s)")
+        starts = window_starts(n, clip=clip)
+        total = int(starts[-1]) + clip.clip_frames
+        padded = np.zeros(total * audio.hop_length, dtype=np.float32)
+        padded[: n * audio.hop_length] = y[: n * audio.hop_length]
+        feats = extract_features(padded, config=audio)
+        if feats.n_frames != total:
+            raise AudioError(f"{music}: features have {feats.n_frames} frames, expected {total}")
+    return SongAudio(i0=i0, first=int(round(i0 / audio.hop_length)), n=n, starts=starts, total=total, feats=feats)
+
+
+def _stage(clock: Any, name: str) -> Any:
+    return contextlib.nullcontext() if clock is None else clock(name)
+
+
+class FeaturesAhead:
+    """:func:`song_audio` of each of ``music``, in order, in a second process started now.
+
+    :meth:`get` returns a song's result once, if it was computed for the same configs without
+    a warning or an error, and None otherwise: the caller then computes it itself, so every
+    message and warning comes from this process, as without the worker. With one CPU nothing
+    runs ahead and :meth:`get` is always None. ``close`` (or the ``with`` block's end) stops
+    the worker.
+    """
+
+    def __init__(self, music: Sequence[str | os.PathLike], *, start: float | None, end: float | None,
+                 audio: AudioConfig | None = None, clip: ClipConfig | None = None) -> None:
+        self._configs = (audio or AudioConfig(), clip or ClipConfig())
+        self._jobs: dict[str, Any] = {}
+        self._pool = None
+        if not can_run_ahead():
+            return
+        self._pool = multiprocessing.get_context(_start_method()).Pool(1, initializer=_worker_start)
+        for item in music:
+            self._jobs.setdefault(str(item), self._pool.apply_async(
+                _song_audio_or_none, (item,), dict(audio=self._configs[0], clip=self._configs[1], start=start,
+                                                   end=end)))
+
+    def get(self, music: str | os.PathLike, *, audio: AudioConfig, clip: ClipConfig) -> SongAudio | None:
+        job = self._jobs.pop(str(music), None)
+        if job is None or (audio, clip) != self._configs:
+            return None
+        try:
+            return job.get()
+        except Exception:  # the worker died (killed, out of memory): compute it here
+            return None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+    def __enter__(self) -> "FeaturesAhead":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def can_run_ahead() -> bool:
+    """Whether :class:`FeaturesAhead` runs a worker here: with two CPUs or more for this process."""
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return cpus > 1
+
+
+def _start_method() -> str:
+    """``fork`` in a process with one thread and no torch (nothing another thread holds can be
+    inherited locked), ``spawn`` elsewhere."""
+    forkable = "fork" in multiprocessing.get_all_start_methods()
+    return "fork" if forkable and threading.active_count() == 1 and "torch" not in sys.modules else "spawn"
+
+
+def _worker_start() -> None:
+    # Ctrl-C is the parent's to handle (it stops the worker); the worker must not print a trace.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _song_audio_or_none(music: str | os.PathLike, **kwargs: Any) -> SongAudio | None:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            result = song_audio(music, **kwargs)
+        except Exception:
+            return None
+    return None if caught else result
