@@ -55,3 +55,31 @@ def test_usage_mistakes_are_one_line_with_exit_2(capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert err.startswith("danceanyway generate: error: argument --end: invalid float value: 'abc'")
+
+
+DOCS_MAX_LINES = 400
+
+
+def _doc_pages():
+    return [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+def test_no_docs_page_is_over_400_lines():
+    long = [f"{p.relative_to(ROOT)} ({n})" for p in _doc_pages()
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > DOCS_MAX_LINES]
+    assert long == []
+
+
+def test_every_relative_link_in_the_docs_names_a_file_that_exists():
+    """Pages were split (results, benchmarks, reliability): a link into a moved section must follow it."""
+    import re
+
+    broken = []
+    for page in _doc_pages():
+        text = re.sub(r"```.*?```", "", page.read_text(encoding="utf-8"), flags=re.S)  # not code blocks
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"^(https?:|mailto:|#)", target):
+                continue
+            if not (page.parent / target.split("#")[0]).exists():
+                broken.append(f"{page.relative_to(ROOT)} -> {target}")
+    assert broken == []
