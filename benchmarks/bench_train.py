@@ -39,7 +39,7 @@ def build_cache(root: Path, *, sequences: int, seconds: float) -> Path:
 
     summary = write_synthetic_dataset(root / "aist", sequences=sequences, seconds=seconds, seed=0,
                                       progress=False)
-    return prepare_cache(summary.root, summary.root / "wav", root / "cache", progress=False).cache_dir
+    return prepare_cache(root / "cache", {"aist": summary.root, "music": summary.root / "wav"}, progress=False).cache_dir
 
 
 def bench(args: argparse.Namespace) -> tuple[list[tuple[str, int, float, float]], int]:

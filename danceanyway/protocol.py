@@ -38,8 +38,8 @@ from tqdm import tqdm
 from .version import __version__
 from .audio import load_audio, quiet_c_stderr
 from .checkpoint import load_checkpoint
-from .data import SPLITS, AistDataset, parse_sequence_name
-from .data.dwm import DwmDataset
+from .data import SPLITS
+from .data.registry import DatasetKind, open_datasets, registry
 from .errors import CheckpointError, ConfigError, DatasetError, MotionFormatError, OutputExistsError
 from .io import atomic_write_text, check_out_folder, check_writable, read_json
 from .metrics import (
@@ -49,9 +49,7 @@ from .metrics import (
 from .metrics.evaluate import GT_KEYS, PRED_KEYS, clean
 from .motion.formats.npz import read_npz
 from .dancer import Dancer
-from .skeleton import bones_to_joints
 
-DEFAULT_SPLITS: tuple[str, ...] = ("test", "val")
 DEFAULT_SECONDS = 20.0
 REPORT_JSON, REPORT_MD, FIGURE, PRED_DIR = "report.json", "report.md", "beat_alignment.png", "pred"
 REFERENCE_LIST = "reference.txt"
@@ -96,48 +94,10 @@ def parse_splits(text: str) -> tuple[str, ...]:
     return tuple(dict.fromkeys(names))
 
 
-def reference_sequences(dataset: Any) -> list[str]:
-    """The ground-truth reference set: every motion in ``motions/`` minus the ignore list.
-
-    That is every sequence of every split and those AIST++ lists in no crossmodal split
-    (REFERENCE §4: "all AIST++ sequences minus the ignore list"). Sorted by name. For Dance with
-    Melody it is every sequence of the folder.
-    """
-    if isinstance(dataset, DwmDataset):
-        return list(dataset.names)
-
-    ignored = set(dataset.ignore_list)
-    names = []
-    for path in sorted(Path(dataset.motion_dir).glob("*.pkl")):
-        try:
-            parse_sequence_name(path.stem)
-        except DatasetError as exc:
-            raise DatasetError(f"{path}: not an AIST++ motion name ({exc})") from None
-        if path.stem not in ignored:
-            names.append(path.stem)
-    return names
-
-
 def sequence_seed(seed: int, seq: str) -> int:
     """The generation seed of one sequence: a hash of (seed, name), independent of split order."""
     digest = hashlib.sha256(f"{int(seed)}:{seq}".encode()).hexdigest()
     return int(digest[:15], 16)
-
-
-def gt_joints(dataset: Any, seq: str) -> np.ndarray:
-    """Ground-truth joints of a sequence at 60 fps, SMPL-model pelvis (``add_j0=True``).
-
-    Dance with Melody: the rigid SMPL-24 skeleton of the cache, resampled from 25 fps.
-
-    Returns
-    -------
-    np.ndarray [shape=(T, 24, 3)] float64
-    """
-    if isinstance(dataset, DwmDataset):
-        bones, root, _ = dataset.motion(seq, fps=PROTOCOL_FPS)
-        return bones_to_joints(bones, root)
-
-    return dataset.load_motion(seq).joints
 
 
 def _song_seconds(path: Path) -> float:
@@ -149,13 +109,11 @@ def _song_seconds(path: Path) -> float:
         return float(load_audio(path, sample_rate=rate).shape[0]) / rate
 
 
-def _check_inputs(*, aist_dir: Any, music_dir: Any, dwm_dir: Any, checkpoint: Any, out_dir: Any,
+def _check_inputs(*, sources: Mapping[str, Any], checkpoint: Any, out_dir: Any,
                   splits: Any, seconds: Any, seed: Any, overwrite: bool) -> tuple[Any, tuple[str, ...]]:
-    if (aist_dir is None) == (dwm_dir is None):
-        raise ConfigError("give one dataset: --aist DIR with --music DIR, or --dwm DIR")
-    if aist_dir is not None and music_dir is None:
-        raise ConfigError(f"--aist {aist_dir}: needs --music, the folder of its songs")
-
+    kinds = [k for k in registry().values() if k.evaluable and sources.get(k.name) is not None]
+    if len(kinds) > 1:
+        raise ConfigError(f"give one dataset, not {' and '.join('--' + k.name for k in kinds)}")
     if checkpoint is None or not Path(checkpoint).is_file():
         raise CheckpointError(f"{checkpoint}: checkpoint not found (--checkpoint expects a model file)")
     if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
@@ -163,15 +121,15 @@ def _check_inputs(*, aist_dir: Any, music_dir: Any, dwm_dir: Any, checkpoint: An
         raise ConfigError(f"--seconds {seconds!r}: expected a positive number of seconds")
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
         raise ConfigError(f"--seed {seed!r}: expected an integer in [0, 2**63)")
+    (dataset,) = open_datasets(sources, evaluable=True)
+    splits = registry()[dataset.kind].eval_splits if splits is None else splits
     splits = parse_splits(splits) if isinstance(splits, str) else tuple(splits)
     if not splits:
         raise ConfigError("splits: expected at least one split name")
     out_dir = Path(out_dir)
     check_out_folder(out_dir, flag="--out")
     check_writable(out_dir / REPORT_JSON, overwrite=overwrite)
-    if dwm_dir is not None:
-        return DwmDataset(dwm_dir), splits
-    return AistDataset(aist_dir, music_dir), splits
+    return dataset, splits
 
 
 def _generate_one(*, dataset: Any, seq: str, dancer: Dancer, seconds: float, seed: int, path: Path,
@@ -208,11 +166,8 @@ def _generate_one(*, dataset: Any, seq: str, dancer: Dancer, seconds: float, see
 # The protocol
 
 
-def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
-                        music_dir: str | os.PathLike | None = None,
-                        checkpoint: str | os.PathLike, out_dir: str | os.PathLike,
-                        dwm_dir: str | os.PathLike | None = None,
-                        splits: str | Sequence[str] = DEFAULT_SPLITS,
+def evaluate_checkpoint(*, sources: Mapping[str, Any], checkpoint: str | os.PathLike,
+                        out_dir: str | os.PathLike, splits: str | Sequence[str] | None = None,
                         seconds: float = DEFAULT_SECONDS, seed: int = 0, device: Any = "auto",
                         overwrite: bool = False, progress: bool = False,
                         label: str | None = None) -> dict[str, Any]:
@@ -220,20 +175,19 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
 
     Parameters
     ----------
-    aist_dir : path
-        AIST++ folder (``motions/``, ``splits/``, ``ignore_list.txt``).
-    music_dir : path
-        Folder of the songs (``mBR0.wav``, ...).
-    dwm_dir : path
-        Instead of AIST++: a Dance-with-Melody folder (its genre-stratified split; every
-        sequence is the reference set; each dance starts where its capture starts in the song).
+    sources : mapping
+        One dataset the protocol scores against, by its options (the data registry's):
+        ``{"aist": DIR, "music": DIR}`` (AIST++ and its songs) or ``{"dwm": DIR}`` (Dance with
+        Melody: its genre-stratified split; every sequence is the reference set; each dance
+        starts where its capture starts in the song).
     checkpoint : path
         Model file (``kind="model"``).
     out_dir : path
         Report folder: ``pred/<seq>.npz``, ``report.json``, ``report.md``,
         ``beat_alignment.png``, ``reference.txt``.
-    splits : str or sequence of str
-        ``"test+val"`` or ``("test", "val")`` (the Bailando/EDGE 40-sequence test set).
+    splits : str or sequence of str, optional
+        ``"test+val"`` or ``("test", "val")`` (the Bailando/EDGE 40-sequence test set); default
+        the dataset's (``test+val`` on AIST++, ``test`` on Dance with Melody).
     seconds : float
         Seconds generated per song, and the FID/diversity window of every motion.
     seed : int
@@ -260,8 +214,7 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
     DatasetError, CheckpointError, ConfigError, OutputExistsError, AudioError, MotionFormatError
         Naming the folder, file or argument.
     """
-    dataset, splits = _check_inputs(aist_dir=aist_dir, music_dir=music_dir, dwm_dir=dwm_dir,
-                                    checkpoint=checkpoint, out_dir=out_dir, splits=splits,
+    dataset, splits = _check_inputs(sources=sources, checkpoint=checkpoint, out_dir=out_dir, splits=splits,
                                     seconds=seconds, seed=seed, overwrite=overwrite)
     out_dir, seconds = Path(out_dir), float(seconds)
     sequences, reference, figure_seq = _plan(dataset, splits)
@@ -280,7 +233,7 @@ def evaluate_checkpoint(*, aist_dir: str | os.PathLike | None = None,
     report: dict[str, Any] = {
         "pred": {k: clean(table["pred"][k]) for k in (*PRED_KEYS, "genre_acc") if k in table["pred"]},
         "gt": {k: clean(table["gt"][k]) for k in (*GT_KEYS, "genre_acc") if k in table["gt"]},
-        "protocol": _protocol_record(dwm=dwm_dir is not None, splits=splits, seconds=seconds,
+        "protocol": _protocol_record(kind=registry()[dataset.kind], splits=splits, seconds=seconds,
                                      seed=seed, checkpoint=checkpoint, loaded=loaded, info=info,
                                      n_sequences=len(sequences), n_reference=len(reference),
                                      figure_seq=figure_seq, label=label),
@@ -302,7 +255,7 @@ def _plan(dataset: Any, splits: tuple[str, ...]) -> tuple[list[str], list[str], 
     sequences = list(dict.fromkeys(s for split in splits for s in dataset.sequences(split)))
     if not sequences:
         raise DatasetError(f"{dataset.root}: split {'+'.join(splits)} lists no sequences")
-    reference = reference_sequences(dataset)
+    reference = dataset.reference_sequences()
     for seq in dict.fromkeys(sequences + reference):
         dataset.music_path(seq)
     first_test = next(iter(dataset.sequences("test")), None) if "test" in splits else None
@@ -355,17 +308,17 @@ def _score_reference(dataset: Any, reference: list[str], *, seconds: float, beat
     """The reference set, one motion at a time (AIST++ has 1,363; never all in memory)."""
     scores, figure = [], None
     for seq in tqdm(reference, desc="reference", unit="seq", disable=not progress):
-        joints = gt_joints(dataset, seq)
+        joints = dataset.gt_joints(seq)
         scores.append(motion_scores(seq, joints, max_seconds=seconds,
                                     music_beats=beats(dataset.music_path(seq), dataset.music_start(seq)),
                                     genre=dataset.genre(seq)))
         figure = joints if seq == figure_seq else figure
     if figure is None:  # the figure's sequence is on the ignore list
-        figure = gt_joints(dataset, figure_seq)
+        figure = dataset.gt_joints(figure_seq)
     return scores, figure
 
 
-def _protocol_record(*, dwm: bool, splits: tuple[str, ...], seconds: float, seed: int,
+def _protocol_record(*, kind: DatasetKind, splits: tuple[str, ...], seconds: float, seed: int,
                      checkpoint: Any, loaded: Any, info: dict[str, Any], n_sequences: int,
                      n_reference: int, figure_seq: str, label: str) -> dict[str, Any]:
     """``report.json``'s "protocol": what was measured, under which settings."""
@@ -373,9 +326,7 @@ def _protocol_record(*, dwm: bool, splits: tuple[str, ...], seconds: float, seed
         "split": "+".join(splits), "seconds": seconds, "fps": PROTOCOL_FPS,
         "seed_seconds": loaded.clip_config.seed_frames / loaded.audio_config.fps,
         "n_sequences": n_sequences, "n_reference": n_reference,
-        "reference": ("every Dance-with-Melody sequence, full length" if dwm
-                      else "every motion in motions/ minus ignore_list.txt, full length"),
-        "dataset": "dance-with-melody" if dwm else "aist++",
+        "reference": kind.reference, "dataset": kind.title,
         "seed": int(seed), "checkpoint": str(Path(checkpoint)),
         "checkpoint_sha256": loaded.checkpoint_sha256, "model_stages": info.get("stages"),
         "ablation": info.get("ablation"), "device": str(loaded.device),

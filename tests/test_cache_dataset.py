@@ -35,7 +35,7 @@ def tiny(tmp_path_factory):
 def cache(tiny, tmp_path_factory):
     aist, music = tiny
     out = tmp_path_factory.mktemp("cache") / "c"
-    report = prepare_cache(aist, music, out, progress=False)
+    report = prepare_cache(out, {"aist": aist, "music": music}, progress=False)
     return out, report
 
 
@@ -101,7 +101,7 @@ def test_rerun_skips_everything(tiny, cache, monkeypatch):
     out, _ = cache
     mtimes = {p.name: p.stat().st_mtime_ns for p in (out / "seqs").iterdir()}
     calls = count_calls(monkeypatch)
-    report = prepare_cache(aist, music, out, progress=False)
+    report = prepare_cache(out, {"aist": aist, "music": music}, progress=False)
     assert report.written == [] and report.skipped == ALL
     assert calls == []  # no audio re-extracted
     assert {p.name: p.stat().st_mtime_ns for p in (out / "seqs").iterdir()} == mtimes
@@ -110,7 +110,7 @@ def test_rerun_skips_everything(tiny, cache, monkeypatch):
 def test_features_once_per_song(tiny, tmp_path, monkeypatch):
     aist, music = tiny
     calls = count_calls(monkeypatch)
-    report = prepare_cache(aist, music, tmp_path / "c", progress=False)
+    report = prepare_cache(tmp_path / "c", {"aist": aist, "music": music}, progress=False)
     assert report.written == ALL
     # 5 sequences, 4 songs: the train and val sequences on mBR0 share one extraction
     assert sorted(p.name for p in calls) == ["mBR0.wav", "mHO5.wav", "mLO2.wav", "mPO1.wav"]
@@ -132,14 +132,14 @@ def test_interruption_leaves_no_partial_entry(tiny, tmp_path, monkeypatch):
 
     monkeypatch.setattr(np, "savez", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        prepare_cache(aist, music, out, progress=False)
+        prepare_cache(out, {"aist": aist, "music": music}, progress=False)
     assert sorted(p.name for p in (out / "seqs").iterdir()) == [f"{ALL[0]}.npz"]
     assert not (out / "index.json").exists()
     assert hidden_files(out) == []
 
     monkeypatch.setattr(np, "savez", real_savez)
     calls.clear()
-    report = prepare_cache(aist, music, out, progress=False)
+    report = prepare_cache(out, {"aist": aist, "music": music}, progress=False)
     assert report.skipped == [ALL[0]] and report.written == ALL[1:]
     # only the songs of the 4 missing entries are extracted
     assert sorted(p.name for p in calls) == ["mBR0.wav", "mHO5.wav", "mLO2.wav", "mPO1.wav"]
@@ -159,7 +159,7 @@ def test_damaged_entry_and_stale_temp_are_repaired(tiny, cache, tmp_path):
     notes.write_text("mine")
     with pytest.raises(DatasetError, match=f"{ALL[1]}.npz: unreadable cache entry"):
         load_entry(victim, audio_config=AudioConfig())
-    report = prepare_cache(aist, music, out, progress=False)
+    report = prepare_cache(out, {"aist": aist, "music": music}, progress=False)
     assert report.written == [ALL[1]]
     assert hidden_files(out) == [".notes.txt"]
     assert load_entry(victim, audio_config=AudioConfig())["bones"].shape == (EXPECTED_FRAMES[ALL[1]], 23, 3)
@@ -171,10 +171,10 @@ def test_other_audio_config_is_refused(tiny, cache, tmp_path):
     shutil.copytree(cache[0], out)
     other = AudioConfig(n_mfcc=13)
     with pytest.raises(DatasetError, match="c: prepared with audio config .*use a new --out folder"):
-        prepare_cache(aist, music, out, audio_config=other, progress=False)
+        prepare_cache(out, {"aist": aist, "music": music}, audio_config=other, progress=False)
     (out / "index.json").unlink()  # entries carry their config too
     with pytest.raises(DatasetError, match=f"{ALL[0]}.npz: prepared with a different audio config"):
-        prepare_cache(aist, music, out, audio_config=other, progress=False)
+        prepare_cache(out, {"aist": aist, "music": music}, audio_config=other, progress=False)
     with pytest.raises(DatasetError, match="prepared with audio config"):
         load_entry(out / "seqs" / f"{ALL[0]}.npz", audio_config=other)
 
@@ -183,7 +183,7 @@ def test_missing_music_fails_before_any_work(tiny, tmp_path):
     aist, _ = tiny
     (tmp_path / "music").mkdir()
     with pytest.raises(DatasetError, match="mBR0.wav: music file of sequence"):
-        prepare_cache(aist, tmp_path / "music", tmp_path / "c", progress=False)
+        prepare_cache(tmp_path / "c", {"aist": aist, "music": tmp_path / "music"}, progress=False)
     assert not (tmp_path / "c").exists()
 
 

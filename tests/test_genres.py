@@ -131,7 +131,7 @@ def test_the_cache_knows_genres_and_training_balances_them(tmp_path):
     for i in range(6):
         write_clip(street, f"gKR_sBM_cAll_d0{i % 3 + 1}_mKR{i % 6}_ch0{i + 1}", frames=600)
     cache = tmp_path / "cache"
-    prepare_cache(None, None, cache, dwm_dir=dwm, motionmind_dir=street, progress=False)
+    prepare_cache(cache, {"dwm": dwm, "motionmind": street}, progress=False)
     index = json.loads((cache / "index.json").read_text())
     genres = {seq: entry["genre"] for seq, entry in index["sequences"].items()}
     assert genres["DANCE_C_1"] == "cha-cha" and genres["DANCE_W_1"] == "waltz"

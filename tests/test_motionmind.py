@@ -196,7 +196,7 @@ def test_prepare_caches_clips_with_their_own_music(tmp_path):
     names = [f"gLO_sBM_cAll_d13_mLO2_ch0{k}" for k in range(1, 4)] + [f"gHO_sBM_cAll_d19_mHO0_ch0{k}" for k in range(1, 4)]
     for k, name in enumerate(names):
         write_clip(tmp_path / "clips", name, frames=240, seed=k, doubled=True)
-    report = prepare_cache(None, None, tmp_path / "cache", motionmind_dir=tmp_path / "clips", progress=False)
+    report = prepare_cache(tmp_path / "cache", {"motionmind": tmp_path / "clips"}, progress=False)
     index = read_cache_index(tmp_path / "cache")
     assert sorted(report.written) == sorted(names)
     for genre in ("gLO", "gHO"):  # stratified: one test clip per genre, the rest train
@@ -206,7 +206,7 @@ def test_prepare_caches_clips_with_their_own_music(tmp_path):
     assert tracks == sorted(f"{n}.wav" for n in names)
     dataset = MotionMindDataset(tmp_path / "clips", tmp_path / "cache" / "motionmind_music")
     assert dataset.genre(names[0]) == "lock" and dataset.genre(names[-1]) == "house"
-    again = prepare_cache(None, None, tmp_path / "cache", motionmind_dir=tmp_path / "clips", progress=False)
+    again = prepare_cache(tmp_path / "cache", {"motionmind": tmp_path / "clips"}, progress=False)
     assert sorted(again.skipped) == sorted(names) and not again.written
 
 
@@ -219,12 +219,12 @@ def test_a_bad_clip_leaves_no_new_cache_behind(tmp_path):
     bad = write_clip(tmp_path / "clips", "gLO_sBM_cAll_d13_mLO2_ch02", frames=240)
     bad.write_text("{bad")
     with pytest.raises(DatasetError) as err:
-        prepare_cache(None, None, tmp_path / "cache", motionmind_dir=tmp_path / "clips", progress=False)
+        prepare_cache(tmp_path / "cache", {"motionmind": tmp_path / "clips"}, progress=False)
     assert str(bad) in str(err.value) and "\n" not in str(err.value)
     assert not (tmp_path / "cache").exists()
     (tmp_path / "kept").mkdir()  # a folder that was there (a cache being resumed) stays
     with pytest.raises(DatasetError):
-        prepare_cache(None, None, tmp_path / "kept", motionmind_dir=tmp_path / "clips", progress=False)
+        prepare_cache(tmp_path / "kept", {"motionmind": tmp_path / "clips"}, progress=False)
     assert (tmp_path / "kept").is_dir()
 
 
@@ -234,5 +234,5 @@ def test_a_clip_with_a_foreign_name_is_refused(tmp_path):
 
     write_clip(tmp_path / "clips", "my_dance")
     with pytest.raises(DatasetError, match="my_dance.t2.json: .*not an AIST\\+\\+ sequence name"):
-        prepare_cache(None, None, tmp_path / "cache", motionmind_dir=tmp_path / "clips", progress=False)
+        prepare_cache(tmp_path / "cache", {"motionmind": tmp_path / "clips"}, progress=False)
     assert not (tmp_path / "cache").exists()

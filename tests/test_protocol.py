@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 from danceanyway.errors import ConfigError, DatasetError
-from danceanyway.protocol import parse_splits, read_report, reference_sequences, sequence_seed
+from danceanyway.protocol import parse_splits, read_report, sequence_seed
 
 from fixtures.aist import fake_aist
 
@@ -36,12 +36,12 @@ def test_reference_set_is_every_motion_minus_the_ignore_list(tmp_path):
              "val": ["gHO_sFM_cAll_d20_mHO5_ch13"], "test": ["gJB_sBM_cAll_d07_mJB5_ch03"]}
     root = fake_aist(tmp_path / "aist", names=names, ignore=["gPO_sBM_cAll_d10_mPO1_ch02"],
                      extra=["gKR_sBM_cAll_d28_mKR2_ch04"])  # in no split, like 388 AIST++ motions
-    ref = reference_sequences(AistDataset(root, root / "music"))
+    ref = AistDataset(root, root / "music").reference_sequences()
     assert ref == sorted(["gBR_sBM_cAll_d04_mBR0_ch01", "gHO_sFM_cAll_d20_mHO5_ch13",
                           "gJB_sBM_cAll_d07_mJB5_ch03", "gKR_sBM_cAll_d28_mKR2_ch04"])
     (root / "motions" / "notes.pkl").write_bytes(b"")
     with pytest.raises(DatasetError, match="notes.pkl: not an AIST\\+\\+ motion name"):
-        reference_sequences(AistDataset(root, root / "music"))
+        AistDataset(root, root / "music").reference_sequences()
 
 
 def test_read_report_errors(tmp_path):

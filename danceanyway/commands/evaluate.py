@@ -15,16 +15,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .shared import add_device_argument
+from .shared import add_dataset_arguments, add_device_argument, dataset_values
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--aist", metavar="DIR",
-                        help="AIST++ folder (motions/, splits/, ignore_list.txt); with --music")
-    parser.add_argument("--music", metavar="DIR", help="folder of the AIST++ songs (mBR0.wav, ...)")
-    parser.add_argument("--dwm", metavar="DIR",
-                        help="instead of AIST++: a Dance-with-Melody folder (its test split is "
-                             "stratified by genre; use --split test)")
+    add_dataset_arguments(parser, evaluable=True)  # one of them: --aist with --music, or --dwm
     parser.add_argument("--checkpoint", required=True, metavar="CKPT", help="model file (RUN/model.pt)")
     parser.add_argument("--out", required=True, metavar="REPORT_DIR", help="report folder")
     parser.add_argument("--split", default=None,
@@ -45,9 +40,8 @@ def run(args: argparse.Namespace) -> int:
     from ..protocol import REPORT_JSON, evaluate_checkpoint
 
     report = evaluate_checkpoint(
-        aist_dir=args.aist, music_dir=args.music, dwm_dir=args.dwm, checkpoint=args.checkpoint,
-        out_dir=args.out,
-        splits=args.split or ("test" if args.dwm else "test+val"), seconds=args.seconds, seed=args.seed, device=args.device,
+        sources=dataset_values(args), checkpoint=args.checkpoint, out_dir=args.out,
+        splits=args.split, seconds=args.seconds, seed=args.seed, device=args.device,
         overwrite=args.overwrite, progress=not args.quiet, label=args.label,
     )
     if not args.quiet:

@@ -27,6 +27,22 @@ def add_device_argument(parser: argparse.ArgumentParser, *, help: str) -> None:
                         help=f"{help}: {DEVICE_CHOICES} (default: auto = cuda if available)")
 
 
+def add_dataset_arguments(parser: argparse.ArgumentParser, *, evaluable: bool = False) -> None:
+    """``--aist DIR``, ``--music DIR``, ``--dwm DIR``, ...: every dataset's options, from the
+    data registry (only those the Table 1 protocol scores against with ``evaluable``)."""
+    from ..data.registry import dataset_options
+
+    for option, text in dataset_options(evaluable=evaluable).items():
+        parser.add_argument(f"--{option}", metavar="DIR", help=text)
+
+
+def dataset_values(args: argparse.Namespace) -> dict[str, Any]:
+    """The datasets' options as the command line gave them (:func:`add_dataset_arguments`)."""
+    from ..data.registry import dataset_options
+
+    return {option: getattr(args, option, None) for option in dataset_options()}
+
+
 def add_write_arguments(parser: argparse.ArgumentParser, *, formats: str, out_required: bool = False,
                         format_note: str = "", fps_note: str = "") -> None:
     """``-o``, ``--format`` (default ``formats``), ``--fps``, ``--figure``, ``--overwrite`` and

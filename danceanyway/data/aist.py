@@ -26,6 +26,7 @@ from ..genres import parse_genre
 from ..motion import SMPL_FPS, Motion
 from ..motion.formats.pkl import read_aist
 from ..skeleton import joints_to_bones
+from .registry import DatasetKind
 
 AIST_FPS = SMPL_FPS
 SPLITS: tuple[str, ...] = ("train", "val", "test")
@@ -140,6 +141,7 @@ class AistDataset:
     as listed, which is the reference evaluation protocol (Bailando/EDGE).
     """
 
+    kind = "aist"
     #: The sequences dance to their own songs: the music says the genre ("no genre" is trained on them).
     own_music = True
 
@@ -215,6 +217,24 @@ class AistDataset:
     def motion_path(self, seq: str) -> Path:
         return self.motion_dir / f"{seq}.pkl"
 
+    def reference_sequences(self) -> list[str]:
+        """The protocol's ground-truth reference set: every motion in ``motions/`` minus the
+        ignore list, those in no crossmodal split too (REFERENCE §4), sorted by name."""
+        ignored = set(self.ignore_list)
+        names = []
+        for path in sorted(self.motion_dir.glob("*.pkl")):
+            try:
+                parse_sequence_name(path.stem)
+            except DatasetError as exc:
+                raise DatasetError(f"{path}: not an AIST++ motion name ({exc})") from None
+            if path.stem not in ignored:
+                names.append(path.stem)
+        return names
+
+    def gt_joints(self, seq: str) -> np.ndarray:
+        """Ground-truth joints (T, 24, 3) at 60 fps, SMPL-model pelvis (``add_j0=True``)."""
+        return self.load_motion(seq).joints
+
     def load_motion(self, seq: str) -> Motion:
         """The sequence's motion pickle: rotations, trans (metres, no J0), 60 fps."""
         return read_aist(self.motion_path(seq))
@@ -248,3 +268,16 @@ class AistDataset:
             f"(also looked for {', '.join(MUSIC_EXTENSIONS[1:])}); AIST++ music comes from the "
             f"AIST Dance DB as a separate download"
         )
+
+
+def _open(values, opened, out_dir) -> AistDataset:
+    if values.get("music") is None:
+        raise DatasetError(f"{values['aist']}: an AIST++ folder needs its music folder (--music)")
+    return AistDataset(values["aist"], values["music"])
+
+
+DATASET = DatasetKind(
+    name="aist", title="aist++", evaluable=True, open=_open, eval_splits="test+val",
+    reference="every motion in motions/ minus ignore_list.txt, full length",
+    options={"aist": "AIST++ folder with motions/, splits/ and ignore_list.txt",
+             "music": "folder of the AIST Dance DB songs (<music id>.wav); with --aist"})

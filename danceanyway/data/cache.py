@@ -15,13 +15,12 @@ and index.json last, so an interrupted run leaves only complete entries and a re
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -31,12 +30,10 @@ from ..audio import load_features
 from ..config import AudioConfig
 from ..errors import DatasetError
 from ..io import atomic_path, atomic_write_text, check_out_folder, remove_stale_temps, removed_if_new_on_error
-from .aist import SPLITS, AistDataset
-from .dwm import DwmDataset
-from .motionmind import MotionMindDataset, carrier_songs
+from .aist import SPLITS
+from .registry import open_datasets
 
 #: Where ``prepare --motionmind`` keeps the clips' synthesised tracks, inside the cache.
-MOTIONMIND_MUSIC = "motionmind_music"
 
 CACHE_FORMAT = "danceanyway-cache"
 CACHE_VERSION = 1
@@ -213,45 +210,13 @@ def build_entry(bones: np.ndarray, root: np.ndarray, motion_frames: int, feature
     }
 
 
-def _datasets(aist_dir: Any, music_dir: Any, dwm_dir: Any, motionmind_dir: Any = None,
-              out_dir: Path | None = None) -> list[Any]:
-    """The dataset readers asked for; each has ``sequences``, ``ignore_list``, ``music_id``, ``genre``,
-    ``music_path``, ``music_start`` and ``motion``."""
-
-    if aist_dir is None and dwm_dir is None and motionmind_dir is None:
-        raise DatasetError("no dataset given: pass an AIST++ folder (--aist with --music), "
-                           "a Dance-with-Melody folder (--dwm) and/or a MotionMind folder (--motionmind)")
-    datasets: list[Any] = []
-    if aist_dir is not None:
-        if music_dir is None:
-            raise DatasetError(f"{aist_dir}: an AIST++ folder needs its music folder (--music)")
-        datasets.append(AistDataset(aist_dir, music_dir))
-    if dwm_dir is not None:
-        datasets.append(DwmDataset(dwm_dir))
-    if motionmind_dir is not None:
-        # The clips' tracks are part of the cache (made once, deterministic). With Dance with
-        # Melody in the same cache they are its training songs, stretched to each clip's tempo
-        # and phase: every genre is then heard on real music (docs/design/genres.md).
-        # (the songs are read only when a clip's track is first written)
-        carriers = None if dwm_dir is None else functools.partial(_training_songs, datasets[-1])
-        datasets.append(MotionMindDataset(motionmind_dir, Path(out_dir) / MOTIONMIND_MUSIC, carriers=carriers))
-    return datasets
-
-
-def _training_songs(dwm: DwmDataset) -> list:
-    """Dance with Melody's training songs, from where their dances start, as street clips' carriers."""
-    return carrier_songs([(dwm.music_path(s), dwm.music_start(s)) for s in dwm.sequences("train")])
-
-
 def _write_entry(path: Path, arrays: dict[str, np.ndarray]) -> None:
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
 
 
-def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLike | None,
-                  out_dir: str | os.PathLike, *, dwm_dir: str | os.PathLike | None = None,
-                  motionmind_dir: str | os.PathLike | None = None,
+def prepare_cache(out_dir: str | os.PathLike, sources: Mapping[str, Any], *,
                   audio_config: AudioConfig = AudioConfig(), progress: bool = True) -> PrepareReport:
     """Preprocess every sequence of the given datasets' splits into one cache ``out_dir``.
 
@@ -264,19 +229,14 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
 
     Parameters
     ----------
-    aist_dir : str or PathLike or None
-        AIST++ folder (``motions/``, ``splits/``, ``ignore_list.txt``).
-    music_dir : str or PathLike or None
-        Folder of ``<music id>.wav``; required with ``aist_dir``.
-    dwm_dir : str or PathLike or None
-        Dance-with-Melody folder (``DANCE_<G>_<N>/``); its split is stratified by genre
-        (``data.dwm.split_for_genre``).
-    motionmind_dir : str or PathLike or None
-        Folder of AIST++ MotionMind clips (``<AIST++ name>.t2.json``), split stratified by genre;
-        their music is synthesised at each clip's tempo and beat phase into
-        ``out_dir/motionmind_music/`` (``data.motionmind``).
     out_dir : str or PathLike
         Cache folder, created if needed. Rerunning resumes: valid entries are kept.
+    sources : mapping
+        The datasets' options by name (:func:`~danceanyway.data.registry.dataset_options`):
+        ``{"aist": DIR, "music": DIR}`` for AIST++ and its songs, ``{"dwm": DIR}`` for
+        Dance with Melody (split stratified by genre), ``{"motionmind": DIR}`` for AIST++
+        MotionMind clips (split stratified by genre; their music is synthesised at each clip's
+        tempo and beat phase into ``out_dir/motionmind_music/``), any of them together.
     audio_config : AudioConfig
         Feature settings; must equal those of an existing cache in ``out_dir``.
     progress : bool
@@ -298,15 +258,13 @@ def prepare_cache(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLi
     synthesised while the clips are read, so a bad clip after a good one would leave it behind).
     """
     with removed_if_new_on_error(out_dir) as folder:
-        return _prepare(aist_dir, music_dir, folder, dwm_dir=dwm_dir, motionmind_dir=motionmind_dir,
-                        audio_config=audio_config, progress=progress)
+        return _prepare(folder, sources, audio_config=audio_config, progress=progress)
 
 
-def _prepare(aist_dir: str | os.PathLike | None, music_dir: str | os.PathLike | None, out_dir: Path, *,
-             dwm_dir: str | os.PathLike | None, motionmind_dir: str | os.PathLike | None,
-             audio_config: AudioConfig, progress: bool) -> PrepareReport:
+def _prepare(out_dir: Path, sources: Mapping[str, Any], *, audio_config: AudioConfig,
+             progress: bool) -> PrepareReport:
     """:func:`prepare_cache`'s steps, in its ``out_dir``."""
-    datasets = _datasets(aist_dir, music_dir, dwm_dir, motionmind_dir, out_dir)
+    datasets = open_datasets(sources, out_dir=out_dir)
     splits, owner = _merged_splits(datasets)
     ordered = list(dict.fromkeys(seq for s in SPLITS for seq in splits[s]))
     _check_out_dir(out_dir, audio_config)

@@ -16,6 +16,8 @@ import numpy as np
 
 from ..errors import DatasetError
 from ..genres import parse_genre
+from ..skeleton import bones_to_joints
+from .registry import DatasetKind
 from ..motion.formats.dwm import (
     DWM_FPS, DWM_GENRES, SEQUENCE_RE, DwmSequence, genre_of, read_sequence, sequence_bones,
 )
@@ -42,6 +44,10 @@ def split_for_genre(names: list[str]) -> dict[str, list[str]]:
             "train": sorted(ordered[n_test + n_val:])}
 
 
+#: The rate of the protocol's ground truth (AIST++'s own).
+GT_FPS = 60
+
+
 class DwmDataset:
     """A Dance-with-Melody folder: ``DANCE_<G>_<N>/`` sequence folders.
 
@@ -49,6 +55,7 @@ class DwmDataset:
     sequence has its own song, cut from ``start_position / 25`` s.
     """
 
+    kind = "dwm"
     ignore_list: list[str] = []
 
     #: The sequences dance to their own songs: the music says the genre ("no genre" is trained on them).
@@ -100,3 +107,20 @@ class DwmDataset:
         """``(bones, root, motion_frames)`` at ``fps`` (see :func:`sequence_bones`)."""
         bones, root = sequence_bones(self.load(seq), fps=fps, floor="track")
         return bones, root, int(bones.shape[0])
+
+    def reference_sequences(self) -> list[str]:
+        """The protocol's ground-truth reference set: every sequence of the folder."""
+        return list(self.names)
+
+    def gt_joints(self, seq: str) -> np.ndarray:
+        """Ground-truth joints (T, 24, 3) at 60 fps: the cache's rigid SMPL-24 skeleton,
+        resampled from 25 fps."""
+        bones, root, _ = self.motion(seq, fps=GT_FPS)
+        return bones_to_joints(bones, root)
+
+
+DATASET = DatasetKind(
+    name="dwm", title="dance-with-melody", evaluable=True, open=lambda values, opened, out_dir: DwmDataset(values["dwm"]),
+    reference="every Dance-with-Melody sequence, full length",
+    options={"dwm": "Dance-with-Melody folder of DANCE_<G>_<N>/ sequences (audio.mp3, config.json, "
+                    "skeletons.json); split stratified by genre"})

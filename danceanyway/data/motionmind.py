@@ -16,6 +16,7 @@ street-dance music (docs/design/data.md, "AIST++ street dance (MotionMind)").
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from dataclasses import dataclass
@@ -35,6 +36,7 @@ from ..motion.formats.motionmind import SUFFIX, clip_name
 from ..skeleton import SMPL_FPS, bones_to_joints
 from .aist import GENRES, SequenceName, parse_sequence_name
 from .dwm import split_for_genre
+from .registry import DatasetKind
 from .synth_music import aist_music_bpm, synthesize_song
 
 MUSIC_RATE = 22050
@@ -132,6 +134,7 @@ class MotionMindDataset:
     """A folder of ``<AIST++ name>.t2.json`` clips; their music is written into ``music_dir``:
     synthesised, or with ``carriers`` a real song stretched to the clip's tempo and phase."""
 
+    kind = "motionmind"
     ignore_list: list[str] = []
     #: The genre is not in the music (synthesised, or another genre's song): training always tells it.
     own_music = False
@@ -224,3 +227,31 @@ class MotionMindDataset:
         """``(bones, root, motion_frames)`` at ``fps``; a bad clip is one line naming its file."""
         bones, root = motion_bones(self.load(seq), fps=fps)
         return bones, root, int(bones.shape[0])
+
+
+#: The folder of a cache that holds the clips' music tracks.
+MOTIONMIND_MUSIC = "motionmind_music"
+
+
+def _open(values, opened, out_dir) -> MotionMindDataset:
+    if out_dir is None:
+        raise DatasetError(f"{values['motionmind']}: MotionMind clips are prepared into a cache only")
+    # The clips' tracks are part of the cache (made once, deterministic). With Dance with Melody
+    # in the same cache they are its training songs, stretched to each clip's tempo and phase:
+    # every genre is then heard on real music (docs/design/genres.md). The songs are read only
+    # when a clip's track is first written.
+    dwm = opened.get("dwm")
+    carriers = None if dwm is None else functools.partial(_training_songs, dwm)
+    return MotionMindDataset(values["motionmind"], Path(out_dir) / MOTIONMIND_MUSIC, carriers=carriers)
+
+
+def _training_songs(dwm) -> list[Carrier]:
+    """Dance with Melody's training songs, from where their dances start, as street clips' carriers."""
+    return carrier_songs([(dwm.music_path(s), dwm.music_start(s)) for s in dwm.sequences("train")])
+
+
+DATASET = DatasetKind(
+    name="motionmind", title="aist++ motionmind", open=_open,
+    options={"motionmind": "folder of AIST++ street-dance clips as MotionMind exported them "
+                           "(<AIST++ name>.t2.json); split stratified by genre; each clip's music is "
+                           "synthesised at its piece's tempo and its motion's beat phase"})
