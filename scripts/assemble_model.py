@@ -15,14 +15,11 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from danceanyway.config import ClipConfig, ModelConfig  # noqa: E402
-from danceanyway.training import TrainConfig  # noqa: E402
-from danceanyway.training.trainer import write_model_file  # noqa: E402
+from danceanyway.config import ClipConfig, ModelConfig
+from danceanyway.training import TrainConfig
+from danceanyway.training.trainer import write_model_file
 
 
 def main() -> int:

@@ -16,12 +16,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from danceanyway.errors import DanceAnyWayError  # noqa: E402
-from danceanyway.model_file import attach_no_genre_networks, load_model, own_music_genres  # noqa: E402
+from danceanyway.errors import DanceAnyWayError
+from danceanyway.model_file import attach_no_genre_networks, load_model, own_music_genres
 
 
 def main() -> int:

@@ -11,8 +11,8 @@ import numpy
 
 numpy.bool = bool  # Debian's Blender 3.4 glTF importer still uses the removed alias
 
-import bpy  # noqa: E402
-from mathutils import Vector  # noqa: E402
+import bpy
+from mathutils import Vector
 
 argv = sys.argv[sys.argv.index("--") + 1:]
 path, out, frame = argv[0], argv[1], int(argv[2])

@@ -14,21 +14,18 @@ from __future__ import annotations
 
 import argparse
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from danceanyway import generate, retarget
+from danceanyway.model_file import BUNDLED_SONG
+from danceanyway.motion.formats.glb import add_skinned_mesh
+from danceanyway.motion.gltf import BufferBuilder, pack_glb
+from danceanyway.motion.mannequin import figure_on
 
-from danceanyway import generate, retarget  # noqa: E402
-from danceanyway.model_file import BUNDLED_SONG  # noqa: E402
-from danceanyway.motion.formats.glb import add_skinned_mesh  # noqa: E402
-from danceanyway.motion.gltf import BufferBuilder, pack_glb  # noqa: E402
-from danceanyway.motion.mannequin import figure_on  # noqa: E402
-
-from danceanyway.skeleton import JOINT_NAMES, PARENTS, REST_OFFSETS, matrix_to_quat, rotation_between  # noqa: E402
+from danceanyway.skeleton import JOINT_NAMES, PARENTS, REST_OFFSETS, matrix_to_quat, rotation_between
 
 MIXAMO = {"pelvis": "Hips", "spine1": "Spine", "spine2": "Spine1", "spine3": "Spine2", "neck": "Neck", "head": "Head",
           "collar": "Shoulder", "shoulder": "Arm", "elbow": "ForeArm", "wrist": "Hand", "hand": "HandMiddle1",

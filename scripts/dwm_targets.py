@@ -26,11 +26,15 @@ The protocol's measures (speed, MD, FID, BAS) score the seed-0 dances.
 It prints a markdown table with a check of every target, writes the numbers as JSON, and
 writes a filmstrip PNG of ground truth vs the first model for two test songs.
 
-Every row is danced with this checkout's inference. The issue's TODAY row (main before issue
-16) must be danced by its own checkout: run that checkout's ``scripts/dwm_targets.py`` (commit
-fa43b49) with ``TODAY=<its demo.pt>`` and copy its ``dances/<sha>_*`` files into this run's
-``--out``/dances before this run reaches the row, or this script dances the old model with the
-new inference (the OLD row's numbers, not TODAY's; docs/results.md says how that once happened).
+Every row is danced with the inference of the checkout whose package is imported. A row that
+needs another checkout's inference (a TODAY row: main before a change) is danced by that
+checkout's own script, in a worktree of it, into the same ``--out``: its dances are kept under
+``--out/dances/<model sha>_*``, and this run reads them back instead of dancing that model
+with this inference::
+
+    git worktree add ../today <commit>
+    PYTHONPATH=../today .venv/bin/python ../today/scripts/dwm_targets.py --dwm DIR TODAY=<its model> --out runs/t
+    .venv/bin/python scripts/dwm_targets.py --dwm DIR NEW=danceanyway/assets/demo.pt TODAY=<its model> --out runs/t
 
 Usage::
 
@@ -48,12 +52,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from danceanyway.data.dwm import DwmDataset  # noqa: E402
-from danceanyway.metrics import PROTOCOL_FPS, BeatCache, aggregate_scores, motion_scores  # noqa: E402
-from danceanyway.metrics.choreography import body_speed, floor_speed, lag_repetition, max_travel, take_distance  # noqa: E402
-from danceanyway.protocol import dwm_window_dances, gt_joints  # noqa: E402
+from danceanyway.data.dwm import DwmDataset
+from danceanyway.metrics import PROTOCOL_FPS, BeatCache, aggregate_scores, motion_scores
+from danceanyway.metrics.choreography import body_speed, floor_speed, lag_repetition, max_travel, take_distance
+from danceanyway.protocol import dwm_window_dances
 
 FPS = PROTOCOL_FPS
 
@@ -98,7 +100,7 @@ def generate_rows(models: list[tuple[str, str, str | None]], dataset: DwmDataset
     scores again."""
     import torch
 
-    from danceanyway.model_file import load_model
+    from danceanyway.dancer import Dancer
 
     torch.set_num_threads(1)
     out: dict[str, dict[str, dict[str, np.ndarray]]] = {}
@@ -111,7 +113,7 @@ def generate_rows(models: list[tuple[str, str, str | None]], dataset: DwmDataset
                 with np.load(kept) as npz:
                     out[name][variant] = {seq: npz[seq] for seq in tests}
                 continue
-            loaded = loaded or load_model(path, device="cpu")
+            loaded = loaded or Dancer(path, "cpu")
             dances = dwm_window_dances(dataset, tests, loaded, seconds=seconds, seed=seed, shift=shift,
                                        genre=lambda seq: row_genre(genre, dataset, seq))
             print(f"  {name}: {variant} done", file=sys.stderr)
@@ -145,8 +147,7 @@ def long_song(dataset: DwmDataset, tests: list[str], cache: Path) -> Path:
 def long_roots(models: list[tuple[str, str, str | None]], song: Path, cache: Path) -> dict[str, np.ndarray]:
     """Each model's pelvis path (10 fps) over the long song, seed 0, in the row's genre (none for
     ``own``: the long song is several genres' songs); kept in ``cache``."""
-    from danceanyway.model_file import load_model
-    from danceanyway.dancer import generate
+    from danceanyway.dancer import Dancer
 
     out = {}
     for name, path, genre in models:
@@ -155,7 +156,7 @@ def long_roots(models: list[tuple[str, str, str | None]], song: Path, cache: Pat
         if not kept.exists():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                dance = generate(song, model=load_model(path, device="cpu"), fps=10, seed=0, genre=genre)
+                dance = Dancer(path, "cpu").dance(song, fps=10, seed=0, genre=genre)
             np.save(kept, dance.joints[:, :1])
         out[name] = np.load(kept)
     return out
@@ -168,7 +169,7 @@ def random_real(dataset: DwmDataset, tests: list[str], seconds: float, seed: int
     n = int(seconds * FPS)
     out = {}
     for seq in tests:
-        joints = gt_joints(dataset, train[int(rng.integers(len(train)))])
+        joints = dataset.gt_joints(train[int(rng.integers(len(train)))])
         i0 = int(rng.integers(0, max(1, joints.shape[0] - n)))
         out[seq] = joints[i0:i0 + n]
     return out
@@ -196,7 +197,7 @@ def score(rows: dict[str, dict[str, dict[str, np.ndarray]]], gt: dict[str, np.nd
         return [motion_scores(seq, j, music_beats=beats(dataset.music_path(seq), dataset.music_start(seq)),
                               max_seconds=seconds) for seq, j in motions.items()]
 
-    reference = scores({seq: gt_joints(dataset, seq) for seq in dataset.names})
+    reference = scores({seq: dataset.gt_joints(seq) for seq in dataset.names})
     table: dict[str, dict[str, float | None]] = {}
     gt_speed = float(np.mean([body_speed(j, fps=FPS) for j in gt.values()]))
     gt_floor = float(np.mean([floor_speed(j, fps=FPS) for j in gt.values()]))
@@ -288,13 +289,13 @@ def main() -> int:
     dataset = DwmDataset(args.dwm)
     tests = dataset.sequences(args.split)
     n = int(args.seconds * FPS)
-    gt = {seq: gt_joints(dataset, seq)[:n] for seq in tests}
+    gt = {seq: dataset.gt_joints(seq)[:n] for seq in tests}
     models = [parse_row(m) for m in args.models]
     out = Path(args.out)
     rows = generate_rows(models, dataset, tests, args.seconds, out / "dances")
     roots = {} if args.no_long else long_roots(models, long_song(dataset, tests, out / "dances"), out / "dances")
     travel = {name: max_travel(r) for name, r in roots.items()}
-    travel["Ground Truth"] = max(max_travel(gt_joints(dataset, seq)) for seq in tests)
+    travel["Ground Truth"] = max(max_travel(dataset.gt_joints(seq)) for seq in tests)
     rows["Random real clips"] = {"seed0": random_real(dataset, tests, args.seconds, args.seed)}
     table = score(rows, gt, dataset, args.seconds, travel)
     out.mkdir(parents=True, exist_ok=True)

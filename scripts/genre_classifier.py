@@ -12,18 +12,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from danceanyway.data.dwm import DwmDataset  # noqa: E402
-from danceanyway.data.motionmind import MotionMindDataset  # noqa: E402
-from danceanyway.metrics.genre import GenreClassifier, genre_accuracy, plot_confusion  # noqa: E402
-from danceanyway.motion import motion_bones, read_motion  # noqa: E402
-from danceanyway.motion.formats.dwm import DWM_GENRES, genre_of  # noqa: E402
-from danceanyway.skeleton import SMPL_FPS, bones_to_joints  # noqa: E402
+from danceanyway.data.dwm import DwmDataset
+from danceanyway.data.motionmind import MotionMindDataset
+from danceanyway.metrics.genre import GenreClassifier, genre_accuracy, plot_confusion
+from danceanyway.motion import motion_bones, read_motion
+from danceanyway.motion.formats.dwm import DWM_GENRES, genre_of
+from danceanyway.skeleton import SMPL_FPS, bones_to_joints
 
 
 def clips(dwm: Path, motionmind: Path) -> dict[str, list[tuple[str, str, object]]]:

@@ -36,15 +36,13 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from danceanyway.data.dwm import DwmDataset  # noqa: E402
-from danceanyway.data.motionmind import MotionMindDataset  # noqa: E402
-from danceanyway.genres import GENRES  # noqa: E402
-from danceanyway.metrics import PROTOCOL_FPS, BeatCache, motion_scores  # noqa: E402
-from danceanyway.metrics.choreography import body_speed, floor_speed  # noqa: E402
-from danceanyway.metrics.genre import GenreClassifier, genre_accuracy, plot_confusion  # noqa: E402
-from danceanyway.protocol import dwm_window_dances, gt_joints  # noqa: E402
+from danceanyway.data.dwm import DwmDataset
+from danceanyway.data.motionmind import MotionMindDataset
+from danceanyway.genres import GENRES
+from danceanyway.metrics import PROTOCOL_FPS, BeatCache, motion_scores
+from danceanyway.metrics.choreography import body_speed, floor_speed
+from danceanyway.metrics.genre import GenreClassifier, genre_accuracy, plot_confusion
+from danceanyway.protocol import dwm_window_dances
 
 FPS = PROTOCOL_FPS
 #: The filmstrip's genres: two street, two ballroom, as different as they come.
@@ -57,7 +55,7 @@ def generated(model: Path, dataset: DwmDataset, tests: list[str], seconds: float
     code: after a change to inference, use a new ``--out``)."""
     import torch
 
-    from danceanyway.model_file import load_model
+    from danceanyway.dancer import Dancer
 
     torch.set_num_threads(1)
     sha = hashlib.sha256(model.read_bytes()).hexdigest()[:16]
@@ -68,7 +66,7 @@ def generated(model: Path, dataset: DwmDataset, tests: list[str], seconds: float
             with np.load(kept) as npz:
                 out[genre] = {seq: npz[seq] for seq in tests}
             continue
-        loaded = loaded or load_model(model, device="cpu")
+        loaded = loaded or Dancer(model, "cpu")
         dances = dwm_window_dances(dataset, tests, loaded, seconds=seconds, seed=0, genre=genre)
         cache.mkdir(parents=True, exist_ok=True)
         np.savez(kept, **dances)
@@ -86,7 +84,7 @@ def real_clips(dwm: DwmDataset, street: MotionMindDataset, beats: BeatCache
     for split in ("train", "val", "test"):
         for data in (dwm, street):
             for seq in data.sequences(split):
-                joints = gt_joints(dwm, seq) if data is dwm else street.joints(seq)
+                joints = dwm.gt_joints(seq) if data is dwm else street.joints(seq)
                 beat = beats(data.music_path(seq), data.music_start(seq))
                 out[data.genre(seq)]["all"].append((joints, beat))
                 if split != "train":

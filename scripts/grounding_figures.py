@@ -20,19 +20,16 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import sys
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import danceanyway  # noqa: E402
-from danceanyway import pipeline, upsample  # noqa: E402
-from danceanyway.metrics.grounding import lowest_foot, on_floor_share  # noqa: E402
-from danceanyway.motion import motion_bones, read_motion  # noqa: E402
-from danceanyway.skeleton import PARENTS, bones_to_joints  # noqa: E402
+import danceanyway
+from danceanyway import pipeline, upsample
+from danceanyway.metrics.grounding import lowest_foot, on_floor_share
+from danceanyway.motion import motion_bones, read_motion
+from danceanyway.skeleton import PARENTS, bones_to_joints
 
 FPS = 30
 

@@ -25,21 +25,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import danceanyway  # noqa: E402
-from danceanyway.data.dwm import DwmDataset  # noqa: E402
-from danceanyway.genres import GENRES  # noqa: E402
-from danceanyway.metrics import grounding as g  # noqa: E402
-from danceanyway.motion import motion_bones, read_motion  # noqa: E402
-from danceanyway.skeleton import JOINT_INDEX, bones_to_joints  # noqa: E402
+import danceanyway
+from danceanyway.data.dwm import DwmDataset
+from danceanyway.genres import GENRES
+from danceanyway.metrics import grounding as g
+from danceanyway.motion import motion_bones, read_motion
+from danceanyway.skeleton import JOINT_INDEX, bones_to_joints
 
 FPS = 30
 SECONDS = 30.0

@@ -25,18 +25,14 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from danceanyway.data.dwm import DwmDataset  # noqa: E402
-from danceanyway.metrics import PROTOCOL_FPS, aggregate_scores, motion_scores  # noqa: E402
-from danceanyway.metrics.choreography import roam, take_distance  # noqa: E402
-from danceanyway.metrics.stats import diversity, normalize  # noqa: E402
-from danceanyway.protocol import dwm_window_dances, gt_joints  # noqa: E402
+from danceanyway.data.dwm import DwmDataset
+from danceanyway.metrics import PROTOCOL_FPS, aggregate_scores, motion_scores
+from danceanyway.metrics.choreography import roam, take_distance
+from danceanyway.metrics.stats import diversity, normalize
+from danceanyway.protocol import dwm_window_dances
 
 FPS = PROTOCOL_FPS
 MD_TARGET = 0.6
@@ -149,14 +145,14 @@ def main() -> int:
     args = parser.parse_args()
     import torch
 
-    from danceanyway.model_file import load_model
+    from danceanyway.dancer import Dancer
 
     torch.set_num_threads(1)
     dataset = DwmDataset(args.dwm)
-    dancers = {seq: gt_joints(dataset, seq) for seq in dataset.names}  # read once: the reference set
+    dancers = {seq: dataset.gt_joints(seq) for seq in dataset.names}  # read once: the reference set
     reference = scored(dancers, args.seconds)
     print_reference(reference, dancers, args.seconds)
-    models = [(name, load_model(path, device="cpu")) for name, path in (m.split("=", 1) for m in args.models)]
+    models = [(name, Dancer(path, "cpu")) for name, path in (m.split("=", 1) for m in args.models)]
     for split in args.split:
         real = print_dancers(reference, dancers, dataset, split, args.seconds, args.seeds)
         for name, loaded in models:

@@ -13,17 +13,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from danceanyway import generate  # noqa: E402
-from danceanyway.motion import read_motion  # noqa: E402
-from danceanyway.motion.formats.glb import figure_glb, glb_bytes  # noqa: E402
-from danceanyway.viewer import dance_for_viewer, write_page  # noqa: E402
+from danceanyway import generate
+from danceanyway.motion import read_motion
+from danceanyway.motion.formats.glb import figure_glb, glb_bytes
+from danceanyway.viewer import dance_for_viewer, write_page
 
 
 def main() -> int:

@@ -86,7 +86,7 @@ class GenreClassifier:
     @classmethod
     def fit_features(cls, x: np.ndarray, labels: Sequence[str], *, l2: float = L2) -> "GenreClassifier":
         """Fit on feature rows ``x`` (samples, features) labelled ``labels`` (the regression of
-        :meth:`fit`, for features of another kind: ``scripts/diagnose_ballroom_genre.py``'s music)."""
+        :meth:`fit`, for features of another kind: the music of the ballroom diagnostic of docs/findings/motion-diversity.md)."""
         from scipy.optimize import minimize
 
         x = np.asarray(x, dtype=np.float64)
