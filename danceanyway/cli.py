@@ -29,6 +29,9 @@ class Terminated(KeyboardInterrupt):
 def _terminate(signum: int, frame: Any) -> None:
     raise Terminated()
 
+#: The commands that dance songs: their features worker is forked as they start (danceanyway.song).
+DANCING = ("demo", "generate")
+
 # name -> (module, one-line help). Order is the order shown in --help. {reads} and {writes} are
 # the format registry's names (danceanyway.motion.formats).
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -102,6 +105,10 @@ def main(argv: list[str] | None = None) -> int:
     # matplotlib logs cache-folder and font-cache notes through `logging`: not the user's business
     logging.getLogger("matplotlib").setLevel(logging.ERROR)
     previous = _on_sigterm(_terminate)
+    if command in DANCING and not {"-h", "--help"} & set(argv):
+        from .song import start_worker  # light: forks before the parser imports the command
+
+        start_worker()
     try:
         parser = build_parser(only=command if command in COMMANDS else None)  # imports the command
         args = parser.parse_args(argv)
@@ -122,6 +129,10 @@ def main(argv: list[str] | None = None) -> int:
         _show(prog, f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)", debug)
         return 1
     finally:
+        if command in DANCING:
+            from .song import stop_worker
+
+            stop_worker()  # one no dance took (a usage mistake, a bad option)
         _on_sigterm(previous)
 
 

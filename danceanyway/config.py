@@ -16,6 +16,10 @@ from typing import Any, Literal, TypeVar
 
 from .errors import ConfigError
 
+#: Output rates: multiples of the model's 10 fps that divide the SMPL rate (60 fps, the AIST++ pkl
+#: export). Here, not in ``upsample`` (scipy), so a command's parser names them without scipy.
+OUTPUT_FPS: tuple[int, ...] = (10, 30, 60)
+
 T = TypeVar("T", bound="_Config")
 
 

@@ -15,7 +15,7 @@ from .errors import ConfigError
 from .io import as_path
 from .motion import motion_bones, read_motion, write_motion
 from .skeleton import bones_to_joints, bones_to_rotations, rigidify
-from .upsample import OUTPUT_FPS
+from .config import OUTPUT_FPS
 
 
 @dataclass

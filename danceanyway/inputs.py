@@ -23,7 +23,7 @@ from .floor import TRAVEL_SOURCES
 from .genres import parse_genre
 from .model_file import LoadedModel
 from .models import DanceAnyWayModel
-from .upsample import OUTPUT_FPS
+from .config import OUTPUT_FPS
 
 
 def check_music(music: Any) -> Path:

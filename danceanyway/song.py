@@ -3,15 +3,17 @@ features. Computed here, or ahead in a second process while the model loads.
 
 A cold ``generate`` spends about 3 s importing librosa (its numba code, loaded from the cache)
 and 0.5 s on the features of a 3-minute song, and about 2 s importing torch and loading the
-model. The two need nothing of each other, so :class:`FeaturesAhead` starts one worker process,
-and it computes every song's features, in order, while this process loads the model and dances
-the songs before it. The numbers are the same: the same function runs.
+model. The two need nothing of each other, so the command forks one worker as it starts
+(:func:`start_worker`, before it imports anything heavy): the worker imports librosa while the
+command parses its arguments, imports torch and loads the model, and :class:`FeaturesAhead`
+hands it every song, in order, so it makes song k + 1's features while the command dances song
+k. The numbers are the same: the same function runs.
 
-The worker is forked where that is safe: a process with one thread and no torch yet (a command
-starts it before it imports torch), so no lock held by another thread is inherited; it then
-starts at once, with this process's imports. Anywhere else (a library user's process, the
-tests, a platform without fork) it is a fresh interpreter (``spawn``), about 1.5 s slower to
-start and as safe.
+Only a fork helps (a fresh interpreter would import librosa anew, where this process may have
+it already), and a fork is safe only from a process with one thread and no torch (no lock held
+by another thread is inherited held): a command at its start. Anywhere else (a library user's
+process, the tests, a platform without fork, one CPU) nothing runs ahead and the features are
+made where they are needed, as before.
 """
 
 from __future__ import annotations
@@ -31,7 +33,6 @@ import numpy as np
 from .audio import AudioFeatures, extract_features, load_audio, song_span
 from .config import AudioConfig, ClipConfig
 from .errors import AudioError
-from .windows import window_starts
 
 __all__ = ["FeaturesAhead", "SongAudio", "song_audio"]
 
@@ -59,6 +60,8 @@ def song_audio(music: str | os.PathLike, *, audio: AudioConfig, clip: ClipConfig
     ``clock`` (a :class:`~danceanyway.clock.StageClock`) times the ``audio`` and ``features``
     stages. :class:`AudioError` names the file.
     """
+    from .windows import window_starts  # scipy.ndimage: not at the import, which a command does first
+
     with _stage(clock, "audio"):
         y = load_audio(music, sample_rate=audio.sample_rate)
     with _stage(clock, "features"):
@@ -83,23 +86,23 @@ def _stage(clock: Any, name: str) -> Any:
 
 
 class FeaturesAhead:
-    """:func:`song_audio` of each of ``music``, in order, in a second process started now.
+    """:func:`song_audio` of each of ``music``, in order, in the worker of :func:`start_worker`
+    (started now if it was not, where :func:`can_run_ahead`).
 
     :meth:`get` returns a song's result once, if it was computed for the same configs without
     a warning or an error, and None otherwise: the caller then computes it itself, so every
-    message and warning comes from this process, as without the worker. With one CPU nothing
-    runs ahead and :meth:`get` is always None. ``close`` (or the ``with`` block's end) stops
-    the worker.
+    message and warning comes from this process, as without the worker. ``close`` (or the
+    ``with`` block's end) stops the worker.
     """
 
     def __init__(self, music: Sequence[str | os.PathLike], *, start: float | None, end: float | None,
                  audio: AudioConfig | None = None, clip: ClipConfig | None = None) -> None:
         self._configs = (audio or AudioConfig(), clip or ClipConfig())
         self._jobs: dict[str, Any] = {}
-        self._pool = None
-        if not can_run_ahead():
+        start_worker()
+        self._pool = _take_worker()
+        if self._pool is None:
             return
-        self._pool = multiprocessing.get_context(_start_method()).Pool(1, initializer=_worker_start)
         for item in music:
             self._jobs.setdefault(str(item), self._pool.apply_async(
                 _song_audio_or_none, (item,), dict(audio=self._configs[0], clip=self._configs[1], start=start,
@@ -116,8 +119,7 @@ class FeaturesAhead:
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
+            _stop(self._pool)
             self._pool = None
 
     def __enter__(self) -> "FeaturesAhead":
@@ -127,22 +129,52 @@ class FeaturesAhead:
         self.close()
 
 
+#: The worker forked by start_worker and not yet taken by a FeaturesAhead.
+_WORKER: Any = None
+
+
 def can_run_ahead() -> bool:
-    """Whether :class:`FeaturesAhead` runs a worker here: with two CPUs or more for this process."""
+    """Whether a worker can run ahead here: fork, two CPUs or more, one thread and no torch."""
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return cpus > 1
+    return (cpus > 1 and "fork" in multiprocessing.get_all_start_methods()
+            and threading.active_count() == 1 and "torch" not in sys.modules)
 
 
-def _start_method() -> str:
-    """``fork`` in a process with one thread and no torch (nothing another thread holds can be
-    inherited locked), ``spawn`` elsewhere."""
-    forkable = "fork" in multiprocessing.get_all_start_methods()
-    return "fork" if forkable and threading.active_count() == 1 and "torch" not in sys.modules else "spawn"
+def start_worker() -> None:
+    """Fork the features worker now, where :func:`can_run_ahead` (once); it starts importing
+    librosa at once. :func:`stop_worker` stops it if no :class:`FeaturesAhead` took it."""
+    global _WORKER
+    if _WORKER is None and can_run_ahead():
+        _WORKER = multiprocessing.get_context("fork").Pool(1, initializer=_worker_start)
+
+
+def stop_worker() -> None:
+    """Stop a worker that :func:`start_worker` forked and no :class:`FeaturesAhead` took."""
+    pool = _take_worker()
+    if pool is not None:
+        _stop(pool)
+
+
+def _take_worker() -> Any:
+    global _WORKER
+    pool, _WORKER = _WORKER, None
+    return pool
+
+
+def _stop(pool: Any) -> None:
+    pool.terminate()
+    pool.join()
 
 
 def _worker_start() -> None:
     # Ctrl-C is the parent's to handle (it stops the worker); the worker must not print a trace.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import librosa.feature  # noqa: F401  (the import is the slow part: start it before any song)
+    import librosa.onset  # noqa: F401,F811
+
+    from .audio import librosa_beat
+
+    librosa_beat()
 
 
 def _song_audio_or_none(music: str | os.PathLike, **kwargs: Any) -> SongAudio | None:

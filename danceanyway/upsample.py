@@ -17,12 +17,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from .errors import ConfigError
-from .skeleton import SMPL_FPS, bones_to_joints, bones_to_rotations, rigidify, slerp_directions
+from .skeleton import bones_to_joints, bones_to_rotations, rigidify, slerp_directions
 
-# Output rates: multiples of the model's 10 fps that divide the SMPL rate (the AIST++ pkl export).
-OUTPUT_FPS: tuple[int, ...] = (10, 30, SMPL_FPS)
 
 
 def upsample_factor(*, model_fps: int, fps: int) -> int:
@@ -98,8 +97,6 @@ def upsample_root(root: np.ndarray, *, factor: int, method: str = "cubic") -> np
     if method == "linear" or n < 3:
         out = root[lo] * (1.0 - w[:, None]) + root[hi] * w[:, None]
     else:
-
-        from scipy.interpolate import CubicSpline  # 0.5 s to import: only where a root is splined
 
         t = np.minimum(np.arange(n * factor) / factor, n - 1)
         out = CubicSpline(np.arange(n), root, axis=0)(t)

@@ -1,9 +1,17 @@
 """danceanyway.song: a song padded to whole windows with its features, made here or ahead in a
-worker process (FeaturesAhead) while the model loads. Ahead or not, the numbers are the same."""
+forked worker (FeaturesAhead) while the model loads. Ahead or not, the numbers are the same.
+
+A worker is forked only from a process with one thread and no torch (a command as it starts),
+which this test process is not: the tests of the worker run in a fresh interpreter."""
 
 from __future__ import annotations
 
-import dataclasses
+import json
+import multiprocessing
+import os
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -11,11 +19,17 @@ import pytest
 import danceanyway.song as song_module
 from danceanyway.config import AudioConfig, ClipConfig
 from danceanyway.errors import AudioError
-from danceanyway.song import FeaturesAhead, can_run_ahead, song_audio
+from danceanyway.song import FeaturesAhead, song_audio
 
 from fixtures.audio import click_track
 
-needs_worker = pytest.mark.skipif(not can_run_ahead(), reason="FeaturesAhead runs a worker only with 2+ CPUs")
+
+def _cpus() -> list:
+    return list(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else list(range(os.cpu_count() or 1))
+
+
+needs_fork = pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods() or len(_cpus()) < 2,
+                                reason="a worker runs ahead only where fork is the way, with 2+ CPUs")
 SPAN = dict(start=0.5, end=9.0)
 
 
@@ -28,80 +42,93 @@ def songs(tmp_path_factory):
             "bad": bad}
 
 
-def _assert_same(a, b):
-    assert (a.i0, a.first, a.n, a.total) == (b.i0, b.first, b.n, b.total)
-    np.testing.assert_array_equal(a.starts, b.starts)
-    for field in dataclasses.fields(a.feats):
-        x, y = getattr(a.feats, field.name), getattr(b.feats, field.name)
-        assert np.array_equal(x, y), field.name
+def _fresh(code: str) -> str:
+    """Run ``code`` in a fresh interpreter (no torch, one thread); its stdout."""
+    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
 
 
-@needs_worker
+@needs_fork
 def test_features_made_ahead_are_the_ones_made_here(songs):
-    configs = dict(audio=AudioConfig(), clip=ClipConfig())
-    with FeaturesAhead([songs["a"], songs["b"]], **SPAN) as ahead:
-        a, b = ahead.get(songs["a"], **configs), ahead.get(songs["b"], **configs)
-        assert ahead.get(songs["a"], **configs) is None  # each song's result is taken once
-    _assert_same(a, song_audio(songs["a"], **configs, **SPAN))
-    _assert_same(b, song_audio(songs["b"], **configs, **SPAN))
-
-
-@needs_worker
-def test_a_song_ahead_is_none_where_the_caller_must_make_it_itself(songs):
-    """Another model's configs, a file the worker could not read, a song it was not given: the
-    caller computes it (and so raises or warns itself, as without the worker)."""
-    configs = dict(audio=AudioConfig(), clip=ClipConfig())
-    with FeaturesAhead([songs["a"], songs["bad"]], **SPAN) as ahead:
-        assert ahead.get(songs["a"], audio=AudioConfig(fps=20, hop_length=768), clip=ClipConfig()) is None
-        assert ahead.get(songs["bad"], **configs) is None
-        assert ahead.get(songs["b"], **configs) is None
+    """Every field of both songs, bit for bit; each result taken once; None for another model's
+    configs, a file the worker could not read and a song it was not given (the caller then makes
+    it, and so raises or warns itself, as without the worker)."""
+    out = _fresh(f'''
+        import json, dataclasses, numpy as np
+        from danceanyway.config import AudioConfig, ClipConfig
+        from danceanyway.song import FeaturesAhead, can_run_ahead, song_audio
+        a, b, bad = {str(songs["a"])!r}, {str(songs["b"])!r}, {str(songs["bad"])!r}
+        configs = dict(audio=AudioConfig(), clip=ClipConfig())
+        span = dict(start=0.5, end=9.0)
+        result = {{"can": can_run_ahead()}}
+        with FeaturesAhead([a, b, bad, a], **span) as ahead:
+            result["running"] = ahead._pool is not None
+            got = {{name: ahead.get(name, **configs) for name in (a, b)}}
+            result["again"] = ahead.get(a, **configs) is None
+            result["bad"] = ahead.get(bad, **configs) is None
+            result["not given"] = ahead.get(a + ".other", **configs) is None
+        with FeaturesAhead([a], **span) as ahead:
+            result["other configs"] = ahead.get(a, audio=AudioConfig(fps=20, hop_length=768), clip=ClipConfig()) is None
+        def same(x, y):
+            return ((x.i0, x.first, x.n, x.total) == (y.i0, y.first, y.n, y.total) and np.array_equal(x.starts, y.starts)
+                    and all(np.array_equal(getattr(x.feats, f.name), getattr(y.feats, f.name)) for f in dataclasses.fields(x.feats)))
+        result["same"] = [same(got[name], song_audio(name, **configs, **span)) for name in (a, b)]
+        print(json.dumps(result))
+    ''')
+    assert json.loads(out.splitlines()[-1]) == {"can": True, "running": True, "again": True, "bad": True,
+                                                "not given": True, "other configs": True, "same": [True, True]}
     with pytest.raises(AudioError, match="bad.wav: not a readable audio file"):
-        song_audio(songs["bad"], **configs, **SPAN)
+        song_audio(songs["bad"], audio=AudioConfig(), clip=ClipConfig(), **SPAN)
 
 
-def test_nothing_runs_ahead_on_one_cpu(songs, monkeypatch):
-    monkeypatch.setattr(song_module, "can_run_ahead", lambda: False)
+def test_nothing_runs_ahead_from_a_process_with_torch(songs):
+    """This process has torch (and its threads): a fork could inherit a lock held; nothing runs."""
+    import torch  # noqa: F401
+
+    assert not song_module.can_run_ahead()
     with FeaturesAhead([songs["a"]], **SPAN) as ahead:
         assert ahead._pool is None
         assert ahead.get(songs["a"], audio=AudioConfig(), clip=ClipConfig()) is None
 
 
-@needs_worker
-def test_closing_stops_the_worker(songs):
-    ahead = FeaturesAhead([songs["a"]] * 3, **SPAN)
-    workers = list(ahead._pool._pool)
-    ahead.close()
-    assert ahead._pool is None and all(not w.is_alive() for w in workers)
+@needs_fork
+def test_closing_stops_the_worker_and_a_stopped_command_leaves_none(songs):
+    out = _fresh(f'''
+        from danceanyway.song import FeaturesAhead, start_worker, stop_worker
+        import danceanyway.song as s
+        ahead = FeaturesAhead([{str(songs["a"])!r}] * 3, start=0.5, end=9.0)
+        workers = list(ahead._pool._pool)
+        ahead.close()
+        print(all(not w.is_alive() for w in workers))
+        start_worker()
+        early = list(s._WORKER._pool)
+        stop_worker()  # a command that stopped before its dance (a usage mistake)
+        print(s._WORKER is None and all(not w.is_alive() for w in early))
+    ''')
+    assert out.split() == ["True", "True"]
 
 
-@needs_worker
-def test_generate_writes_the_same_dance_with_and_without_the_worker(songs, tiny_model, tmp_path, monkeypatch):
-    from danceanyway.cli import main
-
-    taken = []
-    get = FeaturesAhead.get
-    monkeypatch.setattr(FeaturesAhead, "get", lambda self, *a, **k: taken.append(get(self, *a, **k)) or taken[-1])
+@needs_fork
+def test_generate_writes_the_same_dance_with_and_without_the_worker(songs, tiny_model, tmp_path):
     args = ["generate", str(songs["a"]), "--checkpoint", str(tiny_model), "--format", "npz", "--quiet",
             "--device", "cpu", "--start", "0.5", "--end", "9"]
-    assert main([*args, "-o", str(tmp_path / "ahead")]) == 0
-    assert len(taken) == 1 and taken[0] is not None  # the dance used the worker's features
-    monkeypatch.setattr(song_module, "can_run_ahead", lambda: False)
-    assert main([*args, "-o", str(tmp_path / "here")]) == 0
+    runs = {}
+    for name, ahead in (("ahead", True), ("here", False)):
+        out = _fresh(f'''
+            import sys
+            import danceanyway.song as s
+            if not {ahead}:
+                s.can_run_ahead = lambda: False
+            taken = []
+            get = s.FeaturesAhead.get
+            s.FeaturesAhead.get = lambda self, *a, **k: taken.append(get(self, *a, **k)) or taken[-1]
+            from danceanyway.cli import main
+            rc = main({[*args, "-o", str(tmp_path / name)]!r})
+            print(rc, [t is not None for t in taken])
+        ''')
+        runs[name] = out.splitlines()[-1]
+    assert runs == {"ahead": "0 [True]", "here": "0 [False]"}  # the dance used the worker's features
     ahead, here = (np.load(tmp_path / d / "a.npz") for d in ("ahead", "here"))
     for name in ("joints", "bones", "root", "beat_times"):
         np.testing.assert_array_equal(ahead[name], here[name])
-
-
-def test_the_worker_is_forked_only_from_a_process_with_one_thread_and_no_torch():
-    """A command starts it before torch (fork: it starts at once); a process with torch or other
-    threads, such as this one, spawns a fresh interpreter, so no lock is inherited held."""
-    import subprocess
-    import sys
-
-    import torch  # noqa: F401  (this process has it, as a library user's would)
-
-    fresh = subprocess.run([sys.executable, "-c", "import danceanyway.song as s; print(s._start_method())"],
-                           capture_output=True, text=True, check=True).stdout.strip()
-    if sys.platform.startswith("linux"):
-        assert fresh == "fork"
-    assert song_module._start_method() == "spawn"

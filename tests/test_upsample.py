@@ -77,3 +77,12 @@ def test_output_motion_slice_by_slice_is_the_same(monkeypatch):
     sliced = upsample.output_motion(bones, root, factor=3, model_fps=10)
     for a, b in zip(whole, sliced):
         assert a.shape == b.shape and np.allclose(a, b, atol=1e-12)
+
+
+def test_the_output_rates_divide_the_smpl_rate_and_are_multiples_of_the_model_rate():
+    """config.OUTPUT_FPS (where a command's parser reads them without scipy) against the skeleton's rate."""
+    from danceanyway.config import OUTPUT_FPS, AudioConfig
+    from danceanyway.skeleton import SMPL_FPS
+
+    assert SMPL_FPS in OUTPUT_FPS
+    assert all(SMPL_FPS % fps == 0 and fps % AudioConfig().fps == 0 for fps in OUTPUT_FPS)

@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from ..motion import describe_sources
-from ..upsample import OUTPUT_FPS
+from ..config import OUTPUT_FPS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

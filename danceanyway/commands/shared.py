@@ -17,7 +17,7 @@ from ..batch import BatchResult
 from ..devices import DEVICE_CHOICES
 from ..errors import ConfigError, DanceAnyWayError, printable
 from ..motion import writable_formats
-from ..upsample import OUTPUT_FPS
+from ..config import OUTPUT_FPS
 from ..viewer import FIGURES
 
 
