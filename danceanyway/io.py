@@ -59,17 +59,19 @@ def parse_json(text: str, *, where: str, error: type[Exception] = DatasetError) 
         raise error(f"{where} is not valid JSON ({' '.join(str(exc).split())[:200]})") from None
 
 
-def read_json(path: str | os.PathLike, *, what: str, missing: str) -> Any:
+def read_json(path: str | os.PathLike, *, what: str, missing: str, name: str | None = None) -> Any:
     """The JSON in ``path``; :class:`DatasetError` naming the file if it is absent (``missing`` says
-    what to do) or not readable JSON (``what`` names the kind of file)."""
+    what to do) or not readable JSON (``what`` names the kind of file). ``name`` is how the
+    messages call it (default: its path; a Dance-with-Melody file goes by its sequence)."""
     path = Path(path)
+    name = str(path) if name is None else name
     if not path.is_file():
-        raise DatasetError(f"{path}: {missing}")
+        raise DatasetError(f"{name}: {missing}")
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise DatasetError(f"{path}: not a readable {what} ({exc})") from None
-    return parse_json(text, where=f"{path}: {what}")
+        raise DatasetError(f"{name}: not a readable {what} ({exc})") from None
+    return parse_json(text, where=f"{name}: {what}")
 
 
 def check_writable(path: str | os.PathLike, *, overwrite: bool) -> Path:

@@ -10,7 +10,6 @@ module, its name in :data:`MODULES` and its test.
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any, Callable, Mapping, Protocol, Sequence
 import numpy as np
 
 from ..errors import DatasetError
+from ..registry import collect
 
 #: The dataset modules of this package, in the order their sequences are merged in a cache.
 MODULES = ("aist", "dwm", "motionmind")
@@ -87,14 +87,7 @@ class DatasetKind:
 @lru_cache(maxsize=1)
 def registry() -> dict[str, DatasetKind]:
     """Every dataset of this package, by name, in :data:`MODULES` order."""
-    kinds: dict[str, DatasetKind] = {}
-    for module_name in MODULES:
-        module = importlib.import_module(f"{__package__}.{module_name}")
-        kind = getattr(module, "DATASET", None)
-        if not isinstance(kind, DatasetKind):
-            raise TypeError(f"{module.__name__}: a dataset module must define DATASET = DatasetKind(...)")
-        kinds[kind.name] = kind
-    return kinds
+    return collect((f"{__package__}.{name}" for name in MODULES), attribute="DATASET", entry=DatasetKind)
 
 
 def dataset_options(*, evaluable: bool = False) -> dict[str, str]:

@@ -10,7 +10,6 @@ makes the result atomic, all of a dance's files together. Every module in this p
 
 from __future__ import annotations
 
-import importlib
 import pkgutil
 from dataclasses import dataclass
 from functools import lru_cache
@@ -18,6 +17,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+
+from ...registry import collect
 
 
 @dataclass(frozen=True)
@@ -60,11 +61,5 @@ class MotionFormat:
 @lru_cache(maxsize=1)
 def registry() -> dict[str, MotionFormat]:
     """Every format of this package, by name, in module-name order."""
-    formats: dict[str, MotionFormat] = {}
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        module = importlib.import_module(f"{__name__}.{info.name}")
-        fmt = getattr(module, "FORMAT", None)
-        if not isinstance(fmt, MotionFormat):
-            raise TypeError(f"{module.__name__}: a motion format module must define FORMAT = MotionFormat(...)")
-        formats[fmt.name] = fmt
-    return formats
+    names = sorted(info.name for info in pkgutil.iter_modules(__path__))
+    return collect((f"{__name__}.{name}" for name in names), attribute="FORMAT", entry=MotionFormat)

@@ -30,7 +30,7 @@ import numpy as np
 from scipy.ndimage import percentile_filter, uniform_filter1d
 
 from ...errors import DatasetError, MotionFormatError
-from ...io import parse_json
+from ...io import read_json
 from ...skeleton import JOINT_INDEX, REST_OFFSETS, bones_to_joints, joints_to_bones
 from ...ground import pelvis_height
 from ...upsample import resample_motion
@@ -105,13 +105,7 @@ def genre_of(name: str) -> str:
 
 
 def _read_json(path: Path, seq: str) -> Any:
-    if not path.is_file():
-        raise DatasetError(f"{seq}: {path.name} not found ({path})")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise DatasetError(f"{seq}: {path.name} is not valid JSON ({exc})") from None
-    return parse_json(text, where=f"{seq}: {path.name}")
+    return read_json(path, what=path.name, missing=f"{path.name} not found ({path})", name=seq)
 
 
 def _int_field(data: Any, key: str, path: Path, seq: str) -> int:
