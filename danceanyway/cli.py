@@ -104,11 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     prog = f"danceanyway {command}" if command in COMMANDS else "danceanyway"
     # matplotlib logs cache-folder and font-cache notes through `logging`: not the user's business
     logging.getLogger("matplotlib").setLevel(logging.ERROR)
-    previous = _on_sigterm(_terminate)
     if command in DANCING and not {"-h", "--help"} & set(argv):
         from .song import start_worker  # light: forks before the parser imports the command
 
-        start_worker()
+        start_worker()  # before the SIGTERM handler: the worker keeps the default one
+    previous = _on_sigterm(_terminate)
     try:
         parser = build_parser(only=command if command in COMMANDS else None)  # imports the command
         args = parser.parse_args(argv)

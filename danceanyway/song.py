@@ -167,8 +167,10 @@ def _stop(pool: Any) -> None:
 
 
 def _worker_start() -> None:
-    # Ctrl-C is the parent's to handle (it stops the worker); the worker must not print a trace.
+    # Ctrl-C is the parent's to handle (it stops the worker, with SIGTERM, which ends it as the
+    # default does); the worker must not print a trace.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     import librosa.feature  # noqa: F401  (the import is the slow part: start it before any song)
     import librosa.onset  # noqa: F401,F811
 

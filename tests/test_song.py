@@ -132,3 +132,16 @@ def test_generate_writes_the_same_dance_with_and_without_the_worker(songs, tiny_
     ahead, here = (np.load(tmp_path / d / "a.npz") for d in ("ahead", "here"))
     for name in ("joints", "bones", "root", "beat_times"):
         np.testing.assert_array_equal(ahead[name], here[name])
+
+
+@needs_fork
+def test_a_command_that_stops_early_stops_its_worker_quietly(songs, tmp_path):
+    """A usage mistake after the worker was forked: one line, exit 2, no trace from the worker
+    (it is stopped with SIGTERM, which it takes as the default does, not as the command's)."""
+    proc = subprocess.run([sys.executable, "-m", "danceanyway", "generate", str(songs["a"]), "--fps", "7",
+                           "-o", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.splitlines() == [
+        "danceanyway generate: error: argument --fps: invalid choice: 7 (choose from 10, 30, 60) "
+        "(see 'danceanyway generate --help')"]
+    assert not (tmp_path / "out").exists()
