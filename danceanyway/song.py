@@ -12,7 +12,7 @@ k. The numbers are the same: the same function runs.
 Only a fork helps (a fresh interpreter would import librosa anew, where this process may have
 it already), and a fork is safe only from a process with one thread and no torch (no lock held
 by another thread is inherited held): a command at its start. Anywhere else (a library user's
-process, the tests, a platform without fork, one CPU) nothing runs ahead and the features are
+process, the tests, macOS and Windows, one CPU) nothing runs ahead and the features are
 made where they are needed, as before.
 """
 
@@ -134,10 +134,11 @@ _WORKER: Any = None
 
 
 def can_run_ahead() -> bool:
-    """Whether a worker can run ahead here: fork, two CPUs or more, one thread and no torch."""
+    """Whether a worker can run ahead here: Linux (fork is its way; macOS's system libraries are
+    not fork-safe, Windows has none), two CPUs or more, one thread and no torch."""
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    return (cpus > 1 and "fork" in multiprocessing.get_all_start_methods()
-            and threading.active_count() == 1 and "torch" not in sys.modules)
+    return (sys.platform.startswith("linux") and cpus > 1 and threading.active_count() == 1
+            and "torch" not in sys.modules)
 
 
 def start_worker() -> None:

@@ -7,7 +7,6 @@ which this test process is not: the tests of the worker run in a fresh interpret
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 import subprocess
 import sys
@@ -28,8 +27,8 @@ def _cpus() -> list:
     return list(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else list(range(os.cpu_count() or 1))
 
 
-needs_fork = pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods() or len(_cpus()) < 2,
-                                reason="a worker runs ahead only where fork is the way, with 2+ CPUs")
+needs_fork = pytest.mark.skipif(not sys.platform.startswith("linux") or len(_cpus()) < 2,
+                                reason="a worker runs ahead only on Linux, with 2+ CPUs")
 SPAN = dict(start=0.5, end=9.0)
 
 
