@@ -10,15 +10,13 @@ Usage: ``python benchmarks/bench_dancer.py [--seconds 180] [--repeats 3]``
 
 from __future__ import annotations
 
-import argparse
 import statistics
-import tempfile
 import time
 import warnings
 from pathlib import Path
 
 from _machine import machine_line  # benchmarks/_machine.py
-from bench_generate import make_song  # the same synthesised song
+from bench_generate import song_and_warmup, song_arguments  # the same synthesised song
 
 
 def stream_times(dancer, song: Path) -> tuple[float, float, int]:
@@ -32,15 +30,11 @@ def stream_times(dancer, song: Path) -> tuple[float, float, int]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=180.0)
-    parser.add_argument("--repeats", type=int, default=3)
-    args = parser.parse_args()
+    args = song_arguments(__doc__.splitlines()[0], repeats=3)
     warnings.simplefilter("ignore")
     from danceanyway import Dancer
 
-    work = Path(tempfile.mkdtemp(prefix="bench_dancer_"))
-    song, warmup = make_song(work / "song.wav", args.seconds), make_song(work / "warmup.wav", 10.0)
+    song, warmup = song_and_warmup("bench_dancer_", args.seconds)
     dancer = Dancer(device="cpu")
     dancer.dance(warmup)
     list(dancer.stream(warmup))

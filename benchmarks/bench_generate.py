@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import resource
 import subprocess
 import sys
@@ -50,6 +49,24 @@ def make_model(path: Path) -> Path:
         seed_bank={"bones": torch.tensor(np.stack([seed.bones] * 4)),
                    "root": torch.tensor(np.stack([seed.root] * 4))})
     return save_checkpoint(path, payload)
+
+
+def song_and_warmup(prefix: str, seconds: float) -> tuple[Path, Path]:
+    """A synthesised song of ``seconds`` and a 10 s warm-up song, in a new temporary folder."""
+    import tempfile
+
+    work = Path(tempfile.mkdtemp(prefix=prefix))
+    return make_song(work / "song.wav", seconds), make_song(work / "warmup.wav", 10.0)
+
+
+def song_arguments(description: str, *, repeats: int):
+    """The ``--seconds`` (default 180) and ``--repeats`` options of the song benchmarks, parsed."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--seconds", type=float, default=180.0)
+    parser.add_argument("--repeats", type=int, default=repeats)
+    return parser.parse_args()
 
 
 def make_song(path: Path, seconds: float) -> Path:

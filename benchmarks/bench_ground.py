@@ -18,30 +18,23 @@ Usage: ``python benchmarks/bench_ground.py [--seconds 180] [--repeats 5]``
 
 from __future__ import annotations
 
-import argparse
-import tempfile
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from _machine import best_of, machine_line  # benchmarks/_machine.py
-from bench_generate import make_song  # the same synthesised song
+from bench_generate import song_and_warmup, song_arguments  # the same synthesised song
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=180.0)
-    parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
+    args = song_arguments(__doc__.splitlines()[0], repeats=5)
     warnings.simplefilter("ignore")
 
     from danceanyway import dancer, floor, pipeline, upsample, windows
     from danceanyway.model_file import load_model
 
-    work = Path(tempfile.mkdtemp(prefix="bench_ground_"))
-    song, warmup = make_song(work / "song.wav", args.seconds), make_song(work / "warmup.wav", 10.0)
+    song, warmup = song_and_warmup("bench_ground_", args.seconds)
     loaded = load_model(None, device="cpu")
     dancer.generate(warmup, model=loaded, fps=30, seed=0)
     captured = {}
