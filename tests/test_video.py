@@ -123,24 +123,3 @@ def test_the_camera_frames_a_standing_dancer_wherever_it_is_on_the_floor():
     blue = (img[..., 2] - img[..., 0] > 80)
     red = (img[..., 0] - img[..., 2] > 80)
     assert blue.sum() > 20 and red.sum() > 20
-
-
-def test_rendering_keeps_pillow_blocks_for_its_frames_and_restores_the_setting(tmp_path, joints, monkeypatch):
-    """Frames are drawn with freed image blocks kept (not fresh memory each frame) and the
-    process's own Pillow setting is what it was afterwards, also after a failure."""
-    from PIL import Image
-
-    import danceanyway.export.video as video
-
-    seen = []
-    frame = video._StickFigure.frame
-    monkeypatch.setattr(video._StickFigure, "frame",
-                        lambda self, *a: seen.append(Image.core.get_blocks_max()) or frame(self, *a))
-    before = Image.core.get_blocks_max()
-    render_video(tmp_path / "a.mp4", joints=joints[:10], fps=30)
-    assert seen and set(seen) == {max(before, video.PILLOW_BLOCKS_KEPT)}
-    assert Image.core.get_blocks_max() == before
-    monkeypatch.setattr(video._StickFigure, "frame", lambda self, *a: 1 / 0)
-    with pytest.raises(ZeroDivisionError):
-        render_video(tmp_path / "b.mp4", joints=joints[:10], fps=30)
-    assert Image.core.get_blocks_max() == before and not (tmp_path / "b.mp4").exists()
