@@ -11,13 +11,12 @@ Shape legend: n frames, j = 24 joints.
 
 from __future__ import annotations
 
-import contextlib
 import numbers
 import os
 import subprocess
 import tempfile
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import imageio_ffmpeg
 import numpy as np
@@ -230,26 +229,6 @@ def render_video(path: str | os.PathLike, *, joints: np.ndarray, fps: float,
 _X264 = "me=dia:subme=0:trellis=0:ref=1:bframes=1:rc-lookahead=5"
 
 
-#: Freed image blocks Pillow keeps for the next frame while frames are drawn. Its default is to
-#: keep none, so every frame's picture (1.2 MB at 640x480) was new memory from the system,
-#: faulted in page by page: half of a frame's drawing time (docs/benchmarks.md#video-issue-35).
-PILLOW_BLOCKS_KEPT = 16
-
-
-@contextlib.contextmanager
-def _pillow_blocks_kept() -> Iterator[None]:
-    """Pillow's block allocator keeps :data:`PILLOW_BLOCKS_KEPT` freed blocks for the block (its
-    setting is restored after; the pixels are the same)."""
-    from PIL import Image
-
-    before = Image.core.get_blocks_max()
-    Image.core.set_blocks_max(max(before, PILLOW_BLOCKS_KEPT))
-    try:
-        yield
-    finally:
-        Image.core.set_blocks_max(before)
-
-
 def _widen_pipe(pipe: Any) -> None:
     """A 1 MiB pipe to ffmpeg where Linux allows it (a frame is ~0.9 MB; the default 64 KiB pipe
     costs a context switch every 64 KiB, ~15 % of the time). Elsewhere, or if refused, as it is."""
@@ -285,9 +264,8 @@ def encode_video(target: Path, *, joints: np.ndarray, fps: float, audio_path: st
         proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=err)
         _widen_pipe(proc.stdin)
         try:
-            with _pillow_blocks_kept():
-                for i in tqdm(range(n), desc="render", unit="frame", disable=not progress, leave=False):
-                    proc.stdin.write(scene.frame(joints[i], centre[i], i / fps))  # type: ignore[union-attr]
+            for i in tqdm(range(n), desc="render", unit="frame", disable=not progress, leave=False):
+                proc.stdin.write(scene.frame(joints[i], centre[i], i / fps))  # type: ignore[union-attr]
             proc.stdin.close()  # type: ignore[union-attr]
         except BrokenPipeError:
             pass  # ffmpeg exited early; its message is reported below
