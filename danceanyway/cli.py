@@ -83,11 +83,9 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 
 def _format_names() -> dict[str, str]:
-    from .motion.formats import registry
+    from .motion import readable_formats, writable_formats
 
-    fmts = registry().values()
-    return {"reads": ", ".join(f.name for f in fmts if f.read is not None),
-            "writes": ", ".join(f.name for f in fmts if f.write is not None)}
+    return {"reads": ", ".join(readable_formats()), "writes": ", ".join(writable_formats())}
 
 
 def main(argv: list[str] | None = None) -> int:

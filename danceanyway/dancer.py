@@ -161,12 +161,12 @@ class Take:
         return bank_seed(self.bank, seed=self.options.seed, seed_frames=self.loaded.clip_config.seed_frames,
                          song_key=key)
 
-    def _song(self, music: Any) -> tuple[Any, dict[str, Any]]:
-        """The arguments of a dance of ``music`` (checked)."""
+    def _song(self, music: Any) -> tuple[SeedMotion, dict[str, Any]]:
+        """The first 2 s and the other arguments of a dance of ``music`` (checked)."""
         o = self.options
         key = song_key(music) if o.song_take else None
-        return music, dict(seed_src=self.first_seconds(key), start=o.start, end=o.end, fps=o.fps, seed=o.seed,
-                           travel=o.travel, genre=o.genre, key=key)
+        return self.first_seconds(key), dict(start=o.start, end=o.end, fps=o.fps, seed=o.seed, travel=o.travel,
+                                             genre=o.genre, key=key)
 
     def dance(self, music: str | os.PathLike, *, progress: bool = False) -> Dance:
         """The whole dance of ``music``.
@@ -182,8 +182,7 @@ class Take:
         """:meth:`dance` of a path already checked by ``inputs.check_music`` (a batch checks
         every song before any work, :mod:`danceanyway.batch`); ``ahead``: a
         :class:`~danceanyway.song.FeaturesAhead` that may hold the song's features."""
-        music, args = self._song(music)
-        seed_src = args.pop("seed_src")
+        seed_src, args = self._song(music)
         return dance_song(music, self.loaded, seed_src, progress=progress, ahead=ahead, **args)
 
     def stream(self, music: str | os.PathLike, *, progress: bool = False) -> Iterator[Dance]:
@@ -192,8 +191,8 @@ class Take:
         start in seconds from the dance's start); :func:`join_pieces` of them is :meth:`dance`'s
         dance, bit for bit. The first piece is the first 7 s, after the first four windows
         (docs/design/pipeline.md#streaming). The music is checked before the first piece."""
-        music, args = self._song(check_music(music))
-        seed_src = args.pop("seed_src")
+        music = check_music(music)
+        seed_src, args = self._song(music)
         return stream_song(music, self.loaded, seed_src, progress=progress, **args)
 
 

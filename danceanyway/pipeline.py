@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
@@ -50,7 +50,7 @@ from .io import file_sha256
 from .model_file import LoadedModel
 from .seeds import SeedMotion
 from .skeleton import rigidify
-from .song import FeaturesAhead, song_audio
+from .song import FeaturesAhead, SongAudio, song_audio
 from .upsample import lift_above_floor, output_motion, upsample_factor
 from .windows import (TURN_KEY, blend_onto_seed, chain_trajectories, limit_pose_speed, seed_phase, song_noise,
                       standing_height, take_key)
@@ -226,21 +226,11 @@ def genre_seen(joints: np.ndarray, *, fps: int) -> str:
 
 
 @dataclass
-class SongFeatures:
-    """The selected span of a song, padded with silence to whole windows, and its beats.
-
-    ``i0`` is the excerpt's first sample and ``first`` its first model frame in the whole song;
-    ``n`` model frames of song, ``total`` frames covered by the windows starting at ``starts``;
-    ``beats`` are model frames inside the song (a tempo grid if none were detected).
-    """
+class SongFeatures(SongAudio):
+    """A :class:`~danceanyway.song.SongAudio` of ``music`` with its beats: model frames inside
+    the song (a tempo grid if none were detected, ``beat_source`` "grid")."""
 
     music: str | os.PathLike
-    i0: int
-    first: int
-    n: int
-    starts: np.ndarray
-    total: int
-    feats: Any
     beats: np.ndarray
     beat_source: str
 
@@ -257,8 +247,8 @@ def song_features(music: str | os.PathLike, loaded: LoadedModel, *, start: float
     if part is None:
         part = song_audio(music, audio=acfg, clip=ccfg, start=start, end=end, clock=clock)
     beats, beat_source = _song_beats(part.feats, part.n, fps=acfg.fps, music=music)
-    return SongFeatures(music=music, i0=part.i0, first=part.first, n=part.n, starts=part.starts,
-                        total=part.total, feats=part.feats, beats=beats, beat_source=beat_source)
+    return SongFeatures(**{f.name: getattr(part, f.name) for f in fields(part)}, music=music, beats=beats,
+                        beat_source=beat_source)
 
 
 def _song_beats(feats: Any, n: int, *, fps: int, music: Any) -> tuple[np.ndarray, str]:
@@ -404,16 +394,14 @@ def local_trajectories(loaded: LoadedModel, bones: np.ndarray, starts: np.ndarra
 
 def song_metadata(loaded: LoadedModel, song: SongFeatures, *, fps: int, seed: int, seed_src: SeedMotion,
                   travel: str, genre: str | None) -> dict[str, Any]:
-    """The metadata of a dance of ``song`` (:class:`~danceanyway.dance.Dance`); its span's
-    ``duration``, ``frames``, ``start`` and ``end`` come with it (:func:`motion_dance`)."""
+    """The metadata of a dance of ``song`` (:class:`~danceanyway.dance.Dance`) but its span's:
+    ``duration``, ``frames``, ``model_frames``, ``start`` and ``end`` are :func:`motion_dance`'s."""
     acfg = loaded.audio_config
     return {
-        "fps": fps, "model_fps": int(acfg.fps), "duration": song.n / acfg.fps,
-        "frames": song.n * upsample_factor(model_fps=int(acfg.fps), fps=fps), "model_frames": int(song.n),
+        "fps": fps, "model_fps": int(acfg.fps),
         "checkpoint": loaded.checkpoint, "checkpoint_sha256": loaded.checkpoint_sha256,
         "seed": seed, "seed_motion": seed_src.source, "package_version": __version__,
-        "music": str(Path(song.music).resolve()), "start": song.i0 / acfg.sample_rate,
-        "end": (song.i0 + song.n * acfg.hop_length) / acfg.sample_rate, "beats": song.beat_source,
+        "music": str(Path(song.music).resolve()), "beats": song.beat_source,
         "tempo": float(getattr(song.feats, "tempo", 0.0) or 0.0), "windows": int(len(song.starts)),
         "ablation": loaded.ablation, "travel": travel, "genre": AUTO_NAME if genre is None else genre,
     }

@@ -534,8 +534,9 @@ def rigidify(bones: np.ndarray, *, through_rotations: bool = False) -> np.ndarra
     out = target.copy()
     for j in _BRANCHES:
         idx = [c - 1 for c in CHILDREN[j]]
-        src = np.broadcast_to(REST_OFFSETS[list(CHILDREN[j])], target.shape[:-2] + (len(idx), 3))
-        fit = kabsch(src, target[..., idx, :] * REST_BONE_LENGTHS[idx][:, None])
-        out[..., idx, :] = _normalize(np.einsum("...ij,cj->...ci", fit, REST_OFFSETS[list(CHILDREN[j])]))
+        rest = REST_OFFSETS[list(CHILDREN[j])]
+        fit = kabsch(np.broadcast_to(rest, target.shape[:-2] + rest.shape),
+                     target[..., idx, :] * REST_BONE_LENGTHS[idx][:, None])
+        out[..., idx, :] = _normalize(np.einsum("...ij,cj->...ci", fit, rest))
     return out
 

@@ -18,7 +18,6 @@ made where they are needed, as before.
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing
 import os
 import signal
@@ -31,6 +30,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .audio import AudioFeatures, extract_features, load_audio, song_span
+from .clock import StageClock
 from .config import AudioConfig, ClipConfig
 from .errors import AudioError
 
@@ -54,7 +54,7 @@ class SongAudio:
 
 
 def song_audio(music: str | os.PathLike, *, audio: AudioConfig, clip: ClipConfig, start: float | None,
-               end: float | None, clock: Any = None) -> SongAudio:
+               end: float | None, clock: StageClock | None = None) -> SongAudio:
     """Load the audio, cut ``[start, end)``, pad to whole windows, extract the features.
 
     ``clock`` (a :class:`~danceanyway.clock.StageClock`) times the ``audio`` and ``features``
@@ -62,9 +62,10 @@ def song_audio(music: str | os.PathLike, *, audio: AudioConfig, clip: ClipConfig
     """
     from .windows import window_starts  # scipy.ndimage: not at the import, which a command does first
 
-    with _stage(clock, "audio"):
+    clock = StageClock() if clock is None else clock
+    with clock("audio"):
         y = load_audio(music, sample_rate=audio.sample_rate)
-    with _stage(clock, "features"):
+    with clock("features"):
         i0, i1 = song_span(len(y), audio.sample_rate, start=start, end=end, path=music)
         y = y[i0:i1]
         n = len(y) // audio.hop_length
@@ -79,10 +80,6 @@ def song_audio(music: str | os.PathLike, *, audio: AudioConfig, clip: ClipConfig
         if feats.n_frames != total:
             raise AudioError(f"{music}: features have {feats.n_frames} frames, expected {total}")
     return SongAudio(i0=i0, first=int(round(i0 / audio.hop_length)), n=n, starts=starts, total=total, feats=feats)
-
-
-def _stage(clock: Any, name: str) -> Any:
-    return contextlib.nullcontext() if clock is None else clock(name)
 
 
 class FeaturesAhead:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import DatasetError
 from ..genres import parse_genre
-from ..skeleton import bones_to_joints
+from ..skeleton import SMPL_FPS, bones_to_joints
 from .registry import DatasetKind
 from ..motion.formats.dwm import (
     DWM_FPS, DWM_GENRES, SEQUENCE_RE, DwmSequence, genre_of, read_sequence, sequence_bones,
@@ -42,10 +42,6 @@ def split_for_genre(names: list[str]) -> dict[str, list[str]]:
     n_val = round(VAL_SHARE * n) if n - n_test >= 3 else 0
     return {"test": sorted(ordered[:n_test]), "val": sorted(ordered[n_test:n_test + n_val]),
             "train": sorted(ordered[n_test + n_val:])}
-
-
-#: The rate of the protocol's ground truth (AIST++'s own).
-GT_FPS = 60
 
 
 class DwmDataset:
@@ -115,7 +111,7 @@ class DwmDataset:
     def gt_joints(self, seq: str) -> np.ndarray:
         """Ground-truth joints (T, 24, 3) at 60 fps: the cache's rigid SMPL-24 skeleton,
         resampled from 25 fps."""
-        bones, root, _ = self.motion(seq, fps=GT_FPS)
+        bones, root, _ = self.motion(seq, fps=SMPL_FPS)  # the protocol's rate, AIST++'s own
         return bones_to_joints(bones, root)
 
 

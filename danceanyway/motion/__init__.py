@@ -35,13 +35,18 @@ from .safe_pickle import read_pickle
 __all__ = [
     "SMPL_FPS", "Exportable", "Motion", "MotionFormat", "check_array", "check_fps", "check_joints", "check_positive",
     "check_rotations", "describe_sources", "format_for", "motion_bones", "motion_name", "read_motion", "read_pickle",
-    "readable_suffixes", "resample_joints", "up_axis", "writable_formats", "write_motion", "write_motions",
+    "readable_formats", "readable_suffixes", "resample_joints", "up_axis", "writable_formats", "write_motion", "write_motions",
 ]
 
 
 def readable_suffixes() -> tuple[str, ...]:
     """File suffixes :func:`read_motion` reads, from the format registry."""
     return tuple(s for f in registry().values() if f.read is not None for s in f.suffixes)
+
+
+def readable_formats() -> tuple[str, ...]:
+    """Format names :func:`read_motion` reads, from the format registry."""
+    return tuple(f.name for f in registry().values() if f.read is not None)
 
 
 def writable_formats() -> tuple[str, ...]:
